@@ -1,0 +1,38 @@
+"""mimopi: certified γ-dissipativity and tuning of coupled MIMO-PI controllers.
+
+Data flows one way: plant -> closed loop -> indices -> certificate -> tuner.
+"""
+
+from .certify import Certificate, CertificateLevel, LyapunovLevel, PaperLevel, certify
+from .closedloop import closed_loop_matrix, disturbance_matrix, velocity_form
+from .gains import PIGains
+from .indices import Field, attractor_index, dissipativity_width, pointwise_index, robust_rate
+from .limits import Limits
+from .linalg import spectral_abscissa, transient_constant
+from .plant import Plant
+from .region import Box
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Plant",
+    "PIGains",
+    "Limits",
+    "Box",
+    "closed_loop_matrix",
+    "velocity_form",
+    "disturbance_matrix",
+    "spectral_abscissa",
+    "transient_constant",
+    "pointwise_index",
+    "Field",
+    "dissipativity_width",
+    "robust_rate",
+    "attractor_index",
+    "certify",
+    "Certificate",
+    "CertificateLevel",
+    "PaperLevel",
+    "LyapunovLevel",
+    "__version__",
+]

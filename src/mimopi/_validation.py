@@ -1,0 +1,78 @@
+"""Input checks shared by every public entry point.
+
+Each check raises ``ValueError`` or ``TypeError`` with a one-line message that
+starts with the argument's name, so the CLI can print it unchanged.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+
+def as_float_array(value, name, *, ndim=None, shape=None, allow_inf=False):
+    """Convert ``value`` to a float ndarray and check its shape and finiteness.
+
+    ``shape`` may contain ``None`` for a free dimension.
+    """
+    if isinstance(value, (str, bytes)):
+        raise TypeError(f"{name}: expected numbers, got a string {value!r}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name}: expected an array of real numbers, got {type(value).__name__}") from None
+    if ndim is not None and arr.ndim != ndim:
+        raise ValueError(f"{name}: expected a {ndim}-d array, got shape {arr.shape}")
+    if shape is not None:
+        if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+            want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+            raise ValueError(f"{name}: expected shape {want}, got {arr.shape}")
+    if allow_inf:
+        if np.isnan(arr).any():
+            raise ValueError(f"{name}: contains NaN")
+    elif not np.isfinite(arr).all():
+        raise ValueError(f"{name}: contains NaN or inf")
+    return arr
+
+
+def as_vector(value, name, length=None):
+    arr = np.atleast_1d(as_float_array(value, name))
+    if arr.ndim != 1:
+        raise ValueError(f"{name}: expected a vector, got shape {arr.shape}")
+    if length is not None and arr.shape[0] != length:
+        raise ValueError(f"{name}: expected {length} entries, got {arr.shape[0]}")
+    return arr
+
+
+def as_positive_int(value, name, minimum=1):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name}: expected an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name}: must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def as_positive_float(value, name, *, strict=True):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name}: expected a number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value) or value < 0 or (strict and value == 0):
+        raise ValueError(f"{name}: must be a finite number {'>' if strict else '>='} 0, got {value}")
+    return value
+
+
+def check_choice(value, name, choices):
+    if value not in choices:
+        raise ValueError(f"{name}: must be one of {', '.join(map(repr, choices))}; got {value!r}")
+    return value
+
+
+def points_2d(value, name, n):
+    """Accept a point (n,) or a batch (N, n); return (N, n)."""
+    arr = as_float_array(value, name)
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != n:
+        raise ValueError(f"{name}: expected shape (N, {n}) or ({n},), got {np.shape(value)}")
+    return arr

@@ -1,0 +1,76 @@
+"""The velocity-form closed loop ``ds/dt = A_K(e, u) s + G dw/dt``.
+
+With ``s = [de/dt; C e]`` (``C = I`` in the paper):
+
+    A_K = D1 + D2 K,  D1 = [[J_e, 0], [C, 0]],  D2 = [[J_u], [0]],  G = [[Gamma], [0]].
+
+All functions are batched over points: they take ``e`` (N, n) and ``u`` (N, m)
+and return stacks (N, q, q) with ``q = n + p``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._validation import points_2d
+from .gains import as_gains
+
+
+def velocity_form(plant, e, u=None):
+    """``(D1, D2)`` at the points ``(e, u)``: shapes (N, q, q) and (N, q, m).
+
+    ``u=None`` takes ``J_u`` at the plant's ``u_ref``.
+    """
+    Je, Ju = plant.jacobians(e, u)
+    N, n, p, m = Je.shape[0], plant.n, plant.p, plant.m
+    q = n + p
+    D1 = np.zeros((N, q, q))
+    D1[:, :n, :n] = Je
+    D1[:, n:, :n] = plant.integral_outputs
+    D2 = np.zeros((N, q, m))
+    D2[:, :n, :] = Ju
+    return D1, D2
+
+
+def disturbance_matrix(plant):
+    """``G = [[Gamma], [0]]``, shape (q, l)."""
+    G = np.zeros((plant.q, plant.l))
+    G[: plant.n] = plant.Gamma
+    return G
+
+
+def compose(D1, D2, K):
+    """``A = D1 + D2 K`` for stacks.
+
+    ``K`` of shape (m, q) gives (N, q, q); a batch of gains (NK, m, q) gives
+    (NK, N, q, q).
+    """
+    K = np.asarray(K, dtype=float)
+    if K.ndim == 2:
+        return D1 + D2 @ K
+    return D1[None] + np.einsum("pqm,kmr->kpqr", D2, K)
+
+
+def closed_loop_matrix(plant, K, e, u=None):
+    """``A_K(e, u)`` for a batch of points, shape (N, q, q).
+
+    Parameters
+    ----------
+    plant : Plant
+    K : PIGains or array (m, q)
+    e : array_like (N, n) or (n,)
+    u : array_like (N, m) or (m,), optional
+        Inputs at which ``J_u`` is taken; default the plant's ``u_ref``.
+    """
+    gains = as_gains(K, plant)
+    e = points_2d(e, "e", plant.n)
+    D1, D2 = velocity_form(plant, e, u)
+    return compose(D1, D2, gains.K)
+
+
+def closed_loop_at_origin(plant, K, u=None):
+    """``A_K(0)``: the closed-loop matrix at ``e = 0``, ``u = u_ref``; shape (q, q)."""
+    return closed_loop_matrix(plant, K, np.zeros((1, plant.n)), u)[0]
+
+
+__all__ = ["velocity_form", "disturbance_matrix", "compose", "closed_loop_matrix", "closed_loop_at_origin"]

@@ -1,0 +1,25 @@
+"""Plants that ship with mimopi: the paper's UAV, a linear plant, rigid-body attitude."""
+
+from . import uav
+from .attitude import lqr_gains, rigid_body_attitude
+from .linear import linear_plant
+from .uav import K0, K_STAR, REGIONS, TABLE1_LIMITS, uav_guidance
+
+#: Built-in plants by CLI name.
+BUILTIN_PLANTS = {
+    "uav": uav_guidance,
+    "attitude": rigid_body_attitude,
+}
+
+__all__ = [
+    "uav",
+    "uav_guidance",
+    "K_STAR",
+    "K0",
+    "REGIONS",
+    "TABLE1_LIMITS",
+    "linear_plant",
+    "rigid_body_attitude",
+    "lqr_gains",
+    "BUILTIN_PLANTS",
+]

@@ -1,0 +1,149 @@
+"""MIMO-PI gains ``K = [K_P, K_I]``."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._validation import as_float_array
+
+
+@dataclass(frozen=True, eq=False)
+class PIGains:
+    """Gains of the coupled MIMO-PI controller ``u = K_P e + K_I int(C e) dt``.
+
+    Parameters
+    ----------
+    KP : array_like, shape (m, n)
+        Proportional gain.
+    KI : array_like, shape (m, p)
+        Integral gain (``p = n`` for the paper's structure).
+    """
+
+    KP: np.ndarray
+    KI: np.ndarray
+
+    def __post_init__(self):
+        KP = as_float_array(self.KP, "KP")
+        KI = as_float_array(self.KI, "KI")
+        if KP.ndim == 1:
+            KP = KP[None, :]
+        if KI.ndim == 1:
+            KI = KI[None, :]
+        if KP.ndim != 2:
+            raise ValueError(f"KP: expected a matrix (m, n), got shape {np.shape(self.KP)}")
+        if KI.ndim != 2:
+            raise ValueError(f"KI: expected a matrix (m, p), got shape {np.shape(self.KI)}")
+        if KP.shape[0] != KI.shape[0]:
+            raise ValueError(f"KI: expected {KP.shape[0]} rows like KP, got shape {KI.shape}")
+        KP, KI = KP.copy(), KI.copy()
+        KP.setflags(write=False)
+        KI.setflags(write=False)
+        object.__setattr__(self, "KP", KP)
+        object.__setattr__(self, "KI", KI)
+
+    # ----------------------------------------------------------------- shape
+    @property
+    def m(self):
+        return self.KP.shape[0]
+
+    @property
+    def n(self):
+        return self.KP.shape[1]
+
+    @property
+    def p(self):
+        return self.KI.shape[1]
+
+    @property
+    def K(self):
+        """Stacked ``[K_P, K_I]``, shape (m, n + p)."""
+        return np.hstack([self.KP, self.KI])
+
+    def check_fits(self, plant, name="K"):
+        """Raise ``ValueError`` naming ``name`` if these gains do not fit ``plant``."""
+        if self.KP.shape != (plant.m, plant.n):
+            raise ValueError(f"{name}: KP has shape {self.KP.shape}, plant '{plant.name}' needs ({plant.m}, {plant.n})")
+        if self.KI.shape != (plant.m, plant.p):
+            raise ValueError(f"{name}: KI has shape {self.KI.shape}, plant '{plant.name}' needs ({plant.m}, {plant.p})")
+        return self
+
+    # ------------------------------------------------------------ factories
+    @classmethod
+    def from_stacked(cls, K, n):
+        """Split a stacked ``[K_P, K_I]`` of shape (m, n + p) after column ``n``."""
+        K = as_float_array(K, "K", ndim=2)
+        if not 0 < n < K.shape[1]:
+            raise ValueError(f"K: cannot split shape {K.shape} after {n} columns")
+        return cls(K[:, :n], K[:, n:])
+
+    def perturbed(self, eps):
+        """``K - eps * [I, I]`` (the paper's perturbation of K*)."""
+        eps = float(eps)
+        if not np.isfinite(eps):
+            raise ValueError(f"eps: must be finite, got {eps}")
+        return PIGains(self.KP - eps * np.eye(self.m, self.n), self.KI - eps * np.eye(self.m, self.p))
+
+    # ------------------------------------------------------------------- I/O
+    def to_dict(self):
+        return {"KP": self.KP.tolist(), "KI": self.KI.tolist()}
+
+    @classmethod
+    def from_dict(cls, d, name="gains"):
+        if not isinstance(d, dict):
+            raise TypeError(f"{name}: expected a mapping with keys KP and KI, got {type(d).__name__}")
+        if "K" in d and isinstance(d["K"], dict):  # a TuneResult/Certificate JSON
+            d = d["K"]
+        missing = [k for k in ("KP", "KI") if k not in d]
+        if missing:
+            raise ValueError(f"{name}: missing key(s) {', '.join(missing)}")
+        return cls(d["KP"], d["KI"])
+
+    @classmethod
+    def from_json(cls, path):
+        """Read gains from a JSON file holding ``{"KP": [[...]], "KI": [[...]]}``.
+
+        A certificate or tuning result JSON (which stores the gains under ``"K"``)
+        is accepted too.
+        """
+        try:
+            with open(path, encoding="utf-8") as fh:
+                data = json.load(fh)
+        except OSError as exc:
+            raise ValueError(f"gains: cannot read {path}: {exc.strerror or exc}") from None
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"gains: {path} is not valid JSON ({exc.msg} at line {exc.lineno})") from None
+        return cls.from_dict(data, name="gains")
+
+    def __eq__(self, other):
+        if not isinstance(other, PIGains):
+            return NotImplemented
+        return self.KP.shape == other.KP.shape and self.KI.shape == other.KI.shape and bool(
+            np.array_equal(self.KP, other.KP) and np.array_equal(self.KI, other.KI)
+        )
+
+    def __hash__(self):
+        return hash((self.KP.tobytes(), self.KI.tobytes(), self.KP.shape, self.KI.shape))
+
+    def __repr__(self):
+        return f"PIGains(KP={self.KP.tolist()}, KI={self.KI.tolist()})"
+
+
+def as_gains(K, plant=None, name="K"):
+    """Accept ``PIGains`` or a stacked array (m, n + p); check it fits ``plant``."""
+    if isinstance(K, PIGains):
+        gains = K
+    elif isinstance(K, (list, tuple, np.ndarray)):
+        if plant is None:
+            raise TypeError(f"{name}: a stacked gain array needs a plant to split it; pass PIGains")
+        arr = as_float_array(K, name, ndim=2)
+        if arr.shape != (plant.m, plant.n + plant.p):
+            raise ValueError(f"{name}: expected shape ({plant.m}, {plant.n + plant.p}) for [KP, KI], got {arr.shape}")
+        gains = PIGains.from_stacked(arr, plant.n)
+    else:
+        raise TypeError(f"{name}: expected PIGains or an array [KP, KI], got {type(K).__name__}")
+    if plant is not None:
+        gains.check_fits(plant, name)
+    return gains

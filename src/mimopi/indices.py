@@ -1,0 +1,248 @@
+"""Pointwise and global indices: L_K(e) fields, W_K, R_K, I_K (paper Sections 3-4)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field as dc_field
+
+import numpy as np
+
+from ._validation import as_float_array, check_choice
+from .closedloop import closed_loop_at_origin, compose, velocity_form
+from .gains import as_gains
+from .linalg import (
+    lambda_max_sym,
+    lambda_min_sym,
+    solve_lyapunov,
+    spectral_abscissa,
+    spectral_norm,
+    transient_constant,
+)
+
+#: "theorem": the sound reading of the paper's text (unit-norm kappa(V), exact
+#: sup when nearly defective). "paper-code": the conventions that reproduce the
+#: published numbers (SPEC section 3).
+CONVENTIONS = ("theorem", "paper-code")
+
+
+def transient_method(convention, m_method=None):
+    """The M_K method a convention uses unless ``m_method`` overrides it."""
+    check_choice(convention, "convention", CONVENTIONS)
+    if m_method is not None:
+        return m_method
+    return "last" if convention == "paper-code" else "auto"
+
+
+@dataclass(frozen=True, eq=False)
+class Field:
+    """The pointwise index ``L_K(e)`` on a grid.
+
+    Attributes
+    ----------
+    values : ndarray
+        ``L_K(e)``, shape ``tuple(len(a) for a in axes)`` (ij indexing).
+    axes : tuple of ndarray
+        Grid coordinates per error axis.
+    alpha : ndarray
+        ``alpha(A_K(e))`` on the grid (same shape as ``values``).
+    excess : ndarray
+        ``||A_K(e) - A_K(0)|| M_K^2`` on the grid.
+    M : float
+        Transient constant of ``A_K(0)``; ``M_method`` says how it was computed.
+    alpha0 : float
+        Spectral abscissa of ``A_K(0)``.
+    """
+
+    values: np.ndarray
+    axes: tuple
+    alpha: np.ndarray
+    excess: np.ndarray
+    M: float
+    M_method: str
+    alpha0: float
+    convention: str
+    K: object = None
+    plant_name: str = ""
+    state_names: tuple = ()
+    state_units: tuple = ()
+    meta: dict = dc_field(default_factory=dict)
+
+    @property
+    def shape(self):
+        return self.values.shape
+
+    def points(self):
+        """Grid points, shape (N, n), in the order of ``values.reshape(-1)``."""
+        mesh = np.meshgrid(*self.axes, indexing="ij")
+        return np.stack([m.reshape(-1) for m in mesh], axis=-1)
+
+    def plot(self, ax=None, **kwargs):
+        """Heatmap of L_K(e) with the zero line (see :func:`mimopi.plots.plot_field`)."""
+        from .plots import plot_field
+
+        return plot_field(self, ax=ax, **kwargs)
+
+    def to_csv(self, path):
+        """One row per grid point: the coordinates, L, alpha, excess."""
+        from ._io import atomic_write_text
+
+        pts = self.points()
+        names = list(self.state_names) if self.state_names else [f"e{i + 1}" for i in range(pts.shape[1])]
+        header = ",".join(names + ["L", "alpha", "excess"])
+        data = np.column_stack([pts, self.values.reshape(-1), self.alpha.reshape(-1), self.excess.reshape(-1)])
+        lines = [header] + [",".join(f"{v:.10g}" for v in row) for row in data]
+        atomic_write_text(path, "\n".join(lines) + "\n")
+
+    def to_dict(self):
+        return {
+            "plant": self.plant_name,
+            "convention": self.convention,
+            "K": None if self.K is None else self.K.to_dict(),
+            "M": self.M,
+            "M_method": self.M_method,
+            "alpha0": self.alpha0,
+            "axes": [a.tolist() for a in self.axes],
+            "values": self.values.tolist(),
+        }
+
+
+def pointwise_index(plant, K, axes, convention="theorem", u=None, m_method=None):
+    """``L_K(e) = alpha(A_K(e)) + ||A_K(e) - A_K(0)||_2 M_K^2`` on a grid.
+
+    Parameters
+    ----------
+    plant : Plant
+    K : PIGains
+    axes : sequence of 1-d arrays, one per error coordinate
+        Use a length-1 array to fix a coordinate (slices of larger plants).
+    convention : {"theorem", "paper-code"}
+        How M_K is computed (unit-norm kappa vs last-entry scaling).
+    u : array (m,), optional
+        Input at which J_u is taken; default ``plant.u_ref``.
+    m_method : str, optional
+        Override the M_K method (see :func:`mimopi.linalg.transient_constant`).
+
+    Returns
+    -------
+    Field
+    """
+    gains = as_gains(K, plant)
+    check_choice(convention, "convention", CONVENTIONS)
+    if isinstance(axes, np.ndarray) and axes.ndim == 1 and plant.n == 1:
+        axes = [axes]
+    try:
+        axes = [np.atleast_1d(as_float_array(a, f"axes[{i}]")) for i, a in enumerate(axes)]
+    except TypeError:
+        raise TypeError("axes: expected a sequence of 1-d coordinate arrays, one per error axis") from None
+    if len(axes) != plant.n:
+        raise ValueError(f"axes: expected {plant.n} coordinate arrays (one per error axis), got {len(axes)}")
+    for i, a in enumerate(axes):
+        if a.ndim != 1 or a.size == 0:
+            raise ValueError(f"axes[{i}]: expected a non-empty 1-d array, got shape {a.shape}")
+    mesh = np.meshgrid(*axes, indexing="ij")
+    pts = np.stack([m.reshape(-1) for m in mesh], axis=-1)
+    uu = None if u is None else np.broadcast_to(np.asarray(u, dtype=float), (pts.shape[0], plant.m))
+    D1, D2 = velocity_form(plant, pts, uu)
+    A = compose(D1, D2, gains.K)
+    A0 = closed_loop_at_origin(plant, gains, None if u is None else np.asarray(u, dtype=float)[None])
+    M, methods = transient_constant(A0, transient_method(convention, m_method))
+    alpha = spectral_abscissa(A)
+    with np.errstate(invalid="ignore"):
+        excess = spectral_norm(A - A0) * float(M) ** 2
+    shape = tuple(a.size for a in axes)
+    return Field(
+        values=(alpha + excess).reshape(shape),
+        axes=tuple(axes),
+        alpha=alpha.reshape(shape),
+        excess=excess.reshape(shape),
+        M=float(M),
+        M_method=str(methods),
+        alpha0=float(spectral_abscissa(A0)),
+        convention=convention,
+        K=gains,
+        plant_name=plant.name,
+        state_names=plant.state_names,
+        state_units=plant.state_units,
+    )
+
+
+def dissipativity_width(field, axis, rule="theorem", tol=0.01, offset=0.01):
+    """The dissipativity domain width W_K of a field along one axis.
+
+    Parameters
+    ----------
+    field : Field
+    axis : int
+        The error axis along which the width is measured (1 = e_gamma for the UAV).
+    rule : {"theorem", "paper-code"}
+        ``"theorem"``: the length of the interval, on the axis-parallel line
+        through the origin, on which ``L_K(e) < 0``, with the zero crossings
+        interpolated linearly between grid points (0 if ``L_K(0) >= 0``).
+        ``"paper-code"``: the extent along ``axis`` of all grid points with
+        ``|L_K(e) + offset| <= tol`` (the paper's zero-line rule; NaN if none).
+    tol, offset : float
+        Parameters of the paper-code rule.
+    """
+    if not isinstance(field, Field):
+        raise TypeError(f"field: expected a Field from pointwise_index, got {type(field).__name__}")
+    if isinstance(axis, bool) or not isinstance(axis, (int, np.integer)) or not 0 <= axis < len(field.axes):
+        raise ValueError(f"axis: must be an integer in 0..{len(field.axes) - 1}, got {axis!r}")
+    check_choice(rule, "rule", ("theorem", "paper-code"))
+    coords = field.axes[axis]
+    if rule == "paper-code":
+        mask = np.abs(field.values + offset) <= tol
+        if not mask.any():
+            return float("nan")
+        idx = np.nonzero(mask)[axis]
+        sel = coords[idx]
+        return float(sel.max() - sel.min())
+    # The line through the grid point nearest the origin.
+    index = [int(np.argmin(np.abs(a))) for a in field.axes]
+    index[axis] = slice(None)
+    line = field.values[tuple(index)]
+    i0 = int(np.argmin(np.abs(coords)))
+    if not line[i0] < 0:
+        return 0.0
+
+    def crossing(step):
+        i = i0
+        while 0 <= i + step < line.size and line[i + step] < 0:
+            i += step
+        if not 0 <= i + step < line.size:
+            return coords[i]  # still negative at the grid's edge
+        a, b = line[i], line[i + step]
+        return coords[i] + (coords[i + step] - coords[i]) * (-a) / (b - a)
+
+    return float(crossing(+1) - crossing(-1))
+
+
+def _origin_lyapunov(plant, K, u=None):
+    gains = as_gains(K, plant)
+    A0 = closed_loop_at_origin(plant, gains, None if u is None else np.atleast_2d(u))
+    return A0, solve_lyapunov(A0)
+
+
+def robust_rate(plant, K, u=None):
+    """``R_K = 1 / lambda_max(P~_K)``, the convergence-rate index of the prior work.
+
+    ``P~_K`` solves ``A_K(0)^T P + P A_K(0) + I = 0``. NaN when ``A_K(0)`` is not
+    Hurwitz (no rate exists).
+    """
+    _, P = _origin_lyapunov(plant, K, u)
+    if not np.isfinite(P).all():
+        return float("nan")
+    return float(1.0 / lambda_max_sym(P))
+
+
+def attractor_index(plant, K, u=None):
+    """``I_K = tau(P~) / (R_K sigma_min(A_K(0)))``, tau = lambda_max / lambda_min.
+
+    The prior work's attractor-size index (the one the paper's K* minimises).
+    NaN when ``A_K(0)`` is not Hurwitz.
+    """
+    A0, P = _origin_lyapunov(plant, K, u)
+    if not np.isfinite(P).all():
+        return float("nan")
+    lmax, lmin = float(lambda_max_sym(P)), float(lambda_min_sym(P))
+    R = 1.0 / lmax
+    smin = float(np.linalg.svd(A0, compute_uv=False)[-1])
+    return float((lmax / lmin) / (R * smin))

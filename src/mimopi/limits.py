@@ -1,0 +1,91 @@
+"""Actuator limits: magnitude and rate bounds on the control input."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._validation import as_float_array
+
+
+@dataclass(frozen=True, eq=False)
+class Limits:
+    """Box limits ``u_min <= u <= u_max`` and ``du_min <= du/dt <= du_max``.
+
+    Any bound may be ``None`` (unbounded, stored as +-inf). All arrays have
+    length ``m``.
+
+    Parameters
+    ----------
+    u_min, u_max : array_like or None
+        Magnitude limits.
+    du_min, du_max : array_like or None
+        Rate limits (per second).
+    """
+
+    u_min: np.ndarray | None = None
+    u_max: np.ndarray | None = None
+    du_min: np.ndarray | None = None
+    du_max: np.ndarray | None = None
+
+    def __post_init__(self):
+        sizes = {len(np.atleast_1d(v)) for v in (self.u_min, self.u_max, self.du_min, self.du_max) if v is not None}
+        if len(sizes) > 1:
+            raise ValueError(f"limits: bounds have different lengths {sorted(sizes)}")
+        m = sizes.pop() if sizes else 0
+        for name, sign in (("u_min", -1), ("u_max", 1), ("du_min", -1), ("du_max", 1)):
+            v = getattr(self, name)
+            arr = np.full(m, sign * np.inf) if v is None else np.atleast_1d(as_float_array(v, f"limits.{name}", allow_inf=True)).copy()
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        if np.any(self.u_min >= self.u_max):
+            raise ValueError("limits: u_min must be < u_max in every channel")
+        if np.any(self.du_min >= self.du_max):
+            raise ValueError("limits: du_min must be < du_max in every channel")
+
+    @classmethod
+    def symmetric(cls, u_abs=None, du_abs=None):
+        """Limits ``|u| <= u_abs`` and ``|du/dt| <= du_abs``."""
+        u = None if u_abs is None else np.asarray(u_abs, dtype=float)
+        du = None if du_abs is None else np.asarray(du_abs, dtype=float)
+        return cls(None if u is None else -u, u, None if du is None else -du, du)
+
+    @property
+    def m(self):
+        return len(self.u_min)
+
+    @property
+    def has_magnitude(self):
+        return bool(np.isfinite(self.u_min).any() or np.isfinite(self.u_max).any())
+
+    @property
+    def has_rate(self):
+        return bool(np.isfinite(self.du_min).any() or np.isfinite(self.du_max).any())
+
+    def saturate(self, u):
+        """Clip ``u`` (shape (..., m)) to the magnitude limits."""
+        return np.clip(u, self.u_min, self.u_max)
+
+    def saturate_rate(self, du):
+        """Clip a rate ``du`` (shape (..., m)) to the rate limits."""
+        return np.clip(du, self.du_min, self.du_max)
+
+    def to_dict(self):
+        def enc(a):
+            return [None if not np.isfinite(x) else float(x) for x in a]
+
+        return {"u_min": enc(self.u_min), "u_max": enc(self.u_max), "du_min": enc(self.du_min), "du_max": enc(self.du_max)}
+
+    @classmethod
+    def from_dict(cls, d):
+        def dec(a, sign):
+            return None if a is None else [sign * np.inf if x is None else x for x in a]
+
+        return cls(dec(d.get("u_min"), -1), dec(d.get("u_max"), 1), dec(d.get("du_min"), -1), dec(d.get("du_max"), 1))
+
+    def __repr__(self):
+        return (
+            f"Limits(u_min={self.u_min.tolist()}, u_max={self.u_max.tolist()}, "
+            f"du_min={self.du_min.tolist()}, du_max={self.du_max.tolist()})"
+        )

@@ -1,0 +1,228 @@
+"""Batched small-matrix kernels: spectral abscissa, transient constants, Lyapunov solves.
+
+Every function takes stacks of shape (..., k, k) and loops in LAPACK (numpy's
+gufuncs), never in Python per matrix, except on rare fallback paths
+(nearly defective matrices) that are reported as such.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+#: Eigenvector condition number above which ``method="auto"`` computes the
+#: exact transient constant instead of kappa(V).
+KAPPA_EXACT_THRESHOLD = 1e3
+
+#: M_K methods: eigenvector condition with unit-norm columns, with columns scaled
+#: so their last entry is 1 (the paper's code), and the exact sup over t.
+M_METHODS = ("unit", "last", "exact", "auto")
+
+
+def spectral_abscissa(A):
+    """``max Re lambda(A)`` for a stack (..., k, k); returns shape (...)."""
+    return np.linalg.eigvals(np.asarray(A, dtype=float)).real.max(axis=-1)
+
+
+def spectral_norm(X):
+    """Largest singular value of each matrix of a stack (..., r, c)."""
+    X = np.asarray(X, dtype=float)
+    if X.shape[-1] == 0 or X.shape[-2] == 0:
+        return np.zeros(X.shape[:-2])
+    return np.linalg.svd(X, compute_uv=False)[..., 0]
+
+
+def eigenvector_condition(A, scaling="unit"):
+    """``kappa(V) = ||V|| ||V^-1||`` of the eigenvector matrix of each matrix.
+
+    Parameters
+    ----------
+    A : array (..., k, k)
+    scaling : {"unit", "last"}
+        Column scaling of V: unit 2-norm (numpy's, the sound default) or last
+        entry equal to 1 (the paper's code). ``inf`` where V is singular or a
+        last entry is zero.
+    """
+    A = np.asarray(A, dtype=float)
+    _, V = np.linalg.eig(A)
+    if scaling == "last":
+        last = V[..., -1:, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            V = V / last
+        bad = ~np.isfinite(V).all(axis=(-2, -1)) | (np.abs(last[..., 0, :]) < 1e-300).any(axis=-1)
+    elif scaling == "unit":
+        bad = np.zeros(A.shape[:-2], dtype=bool)
+    else:
+        raise ValueError(f"scaling: must be 'unit' or 'last', got {scaling!r}")
+    V = np.where(bad[..., None, None], np.eye(A.shape[-1]), V)
+    s = np.linalg.svd(V, compute_uv=False)
+    with np.errstate(divide="ignore"):
+        kappa = s[..., 0] / s[..., -1]
+    kappa = np.where(bad | ~np.isfinite(kappa), np.inf, kappa)
+    return kappa
+
+
+def _rightmost_is_defective(A, lam, alpha):
+    """True when an eigenvalue with real part ``alpha`` has a Jordan block (no finite M)."""
+    k = A.shape[0]
+    scale = max(np.linalg.norm(A, 2), 1.0)
+    tol = 1e-7 * scale
+    right = lam[lam.real > alpha - tol]
+    seen = []
+    for mu in right:
+        if any(abs(mu - s) < tol for s in seen):
+            continue
+        seen.append(mu)
+        alg = int(np.sum(np.abs(lam - mu) < 1e3 * tol))
+        if alg < 2:
+            continue
+        sv = np.linalg.svd(A - mu * np.eye(k), compute_uv=False)
+        geo = int(np.sum(sv < 1e-6 * scale))
+        if geo < alg:
+            return True
+    return False
+
+
+def exp_sup_norm(A, alpha=None, n_grid=1200):
+    """``sup_{t >= 0} ||exp((A - alpha I) t)||_2`` for one matrix.
+
+    The smallest M with ``||exp(A t)|| <= M exp(alpha t)``. ``alpha`` defaults to
+    the spectral abscissa; ``inf`` when a rightmost eigenvalue is defective.
+    Computed on a log- and linear-spaced time grid covering the transient,
+    then refined around the largest samples by bounded scalar maximisation.
+    """
+    A = np.asarray(A, dtype=float)
+    k = A.shape[0]
+    lam = np.linalg.eigvals(A)
+    a0 = lam.real.max()
+    if alpha is None:
+        alpha = a0
+    if alpha < a0 - 1e-12 * max(1.0, abs(a0)):
+        return np.inf
+    # A well-conditioned eigenvector matrix means numerically diagonalizable (M <= kappa < inf);
+    # only an ill-conditioned one is tested for a Jordan block at the rightmost eigenvalue.
+    kappa = float(eigenvector_condition(A, "unit"))
+    if not kappa <= 1e10 and alpha <= a0 + 1e-12 * max(1.0, abs(a0)) and _rightmost_is_defective(A, lam, a0):
+        return np.inf
+    B = A - alpha * np.eye(k)
+    scale = max(np.linalg.norm(B, 2), 1e-12)
+    others = lam.real[lam.real < a0 - 1e-9 * max(1.0, abs(a0))]
+    gap = (alpha - others.max()) if others.size else scale
+    gap = max(gap, 1e-8 * scale)
+    T = min(60.0 / gap, 1e8 / scale)
+    # Persisting oscillations of the rightmost modes: cover a few periods too.
+    im = np.abs(lam.imag[lam.real > a0 - 1e-9 * max(1.0, abs(a0))])
+    if im.size and im.max() > 0:
+        T = max(T, 6 * np.pi / im[im > 0].min())
+    t = np.unique(np.concatenate([[0.0], T * np.logspace(-7, 0, n_grid // 2), np.linspace(0, T, n_grid // 2)]))
+    norms = spectral_norm(scipy.linalg.expm(B[None] * t[:, None, None]))
+    best = float(norms.max())
+
+    def neg(tt):
+        return -float(np.linalg.norm(scipy.linalg.expm(B * tt), 2))
+
+    from scipy.optimize import minimize_scalar
+
+    for i in np.argsort(norms)[-4:]:
+        lo = t[max(i - 1, 0)]
+        hi = t[min(i + 1, t.size - 1)]
+        if hi > lo:
+            res = minimize_scalar(neg, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * max(1.0, hi)})
+            best = max(best, -res.fun)
+    return max(best, 1.0)
+
+
+def transient_constant(A, method="auto", kappa_threshold=KAPPA_EXACT_THRESHOLD):
+    """Transient constant ``M`` with ``||exp(A t)|| <= M exp(alpha(A) t)``, batched.
+
+    Parameters
+    ----------
+    A : array (..., k, k)
+    method : {"auto", "unit", "last", "exact"}
+        ``"unit"``: kappa(V) with unit-norm eigenvectors. ``"last"``: kappa(V)
+        with each eigenvector scaled to last entry 1 (the paper's code).
+        ``"exact"``: sup_t ||exp((A - alpha I) t)||. ``"auto"``: "unit", and
+        "exact" where kappa exceeds ``kappa_threshold`` (nearly defective A).
+
+    Returns
+    -------
+    M : ndarray (...)
+        ``inf`` where no finite constant exists (defective rightmost eigenvalue).
+    methods : ndarray of str (...)
+        The method used for each matrix.
+    """
+    A = np.asarray(A, dtype=float)
+    batch = A.shape[:-2]
+    if method not in M_METHODS:
+        raise ValueError(f"m_method: must be one of {', '.join(M_METHODS)}; got {method!r}")
+    if method == "last":
+        return eigenvector_condition(A, "last"), np.full(batch, "last", dtype=object)
+    flat = A.reshape((-1,) + A.shape[-2:])
+    if method == "exact":
+        M = np.array([exp_sup_norm(a) for a in flat]).reshape(batch)
+        return M, np.full(batch, "exact", dtype=object)
+    kappa = eigenvector_condition(flat, "unit")
+    methods = np.full(kappa.shape, "unit", dtype=object)
+    if method == "auto":
+        for i in np.nonzero(~(kappa <= kappa_threshold))[0]:
+            kappa[i] = min(kappa[i], exp_sup_norm(flat[i]))
+            methods[i] = "exact"
+    return kappa.reshape(batch), methods.reshape(batch)
+
+
+def solve_lyapunov(A, Q=None, check=True):
+    """Solve ``A^T P + P A + Q = 0`` for a stack of Hurwitz matrices.
+
+    This is the theorem's ``P~`` (``Q = I``). Batched through the eigen-
+    decomposition ``A = V diag(lambda) V^-1``; matrices whose residual is not
+    small (ill-conditioned V) are re-solved one by one with Bartels-Stewart
+    (``scipy.linalg.solve_continuous_lyapunov``).
+
+    Parameters
+    ----------
+    A : array (..., k, k)
+    Q : array (k, k) or (..., k, k), optional
+        Default identity.
+
+    Returns
+    -------
+    P : array (..., k, k), symmetrised. NaN where A is not Hurwitz.
+    """
+    A = np.asarray(A, dtype=float)
+    k = A.shape[-1]
+    batch = A.shape[:-2]
+    flat = A.reshape((-1, k, k))
+    Qf = np.broadcast_to(np.eye(k) if Q is None else np.asarray(Q, dtype=float), batch + (k, k)).reshape((-1, k, k))
+    lam, V = np.linalg.eig(flat)
+    hurwitz = lam.real.max(axis=-1) < 0
+    with np.errstate(all="ignore"):
+        Vinv = np.linalg.inv(V)
+        # P = V^-T Y V^-1 with Y_ij = -(V^T Q V)_ij / (lambda_i + lambda_j)
+        W = np.swapaxes(V, -1, -2) @ Qf @ V
+        Y = -W / (lam[:, :, None] + lam[:, None, :])
+        P = (np.swapaxes(Vinv, -1, -2) @ Y @ Vinv).real
+        P = 0.5 * (P + np.swapaxes(P, -1, -2))
+        res = np.swapaxes(flat, -1, -2) @ P + P @ flat + Qf
+        scale = np.abs(Qf).max(axis=(-2, -1)) + np.abs(flat).max(axis=(-2, -1)) * np.abs(P).max(axis=(-2, -1))
+        bad = ~(np.abs(res).max(axis=(-2, -1)) <= 1e-10 * scale)
+    if check:
+        for i in np.nonzero(bad & hurwitz)[0]:
+            Pi = scipy.linalg.solve_continuous_lyapunov(flat[i].T, -Qf[i])
+            P[i] = 0.5 * (Pi + Pi.T)
+    P[~hurwitz] = np.nan
+    return P.reshape(batch + (k, k))
+
+
+def lyapunov_paper_code(A):
+    """``P_c`` solving ``A P + P A^T + I = 0`` (the paper's code, transposed)."""
+    A = np.asarray(A, dtype=float)
+    return solve_lyapunov(np.swapaxes(A, -1, -2))
+
+
+def lambda_max_sym(P):
+    """Largest eigenvalue of each symmetric matrix of a stack."""
+    return np.linalg.eigvalsh(P)[..., -1]
+
+
+def lambda_min_sym(P):
+    return np.linalg.eigvalsh(P)[..., 0]

@@ -1,0 +1,162 @@
+"""Regions of the error space: boxes containing the origin, and their sample grids."""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._validation import as_vector
+
+#: Target number of grid points of the default sample of a box.
+DEFAULT_SAMPLE_BUDGET = 4096
+
+
+def default_samples(n):
+    """Points per axis for an n-dimensional box: odd (so 0 is a sample), at least 3."""
+    k = int(np.floor(DEFAULT_SAMPLE_BUDGET ** (1.0 / n)))
+    if k % 2 == 0:
+        k -= 1
+    return max(3, k)
+
+
+@dataclass(frozen=True, eq=False)
+class Box:
+    """An axis-aligned box ``lo <= e <= hi`` that contains the origin.
+
+    Parameters
+    ----------
+    lo, hi : array_like, shape (n,)
+        Lower and upper corners, ``lo < hi`` and ``lo <= 0 <= hi``.
+    samples : int or sequence of int, optional
+        Points per axis of the sampled supremum (a linspace per axis, so the
+        box's corners and edges are always included). Default
+        :func:`default_samples` (odd, so the origin is a sample too).
+    u_box : tuple (u_lo, u_hi), optional
+        Box of inputs the certificate must cover (used by the sound levels);
+        ``None`` means J_u is taken at the plant's ``u_ref``.
+    name : str, optional
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+    samples: tuple | None = None
+    u_box: tuple | None = None
+    name: str | None = None
+
+    def __post_init__(self):
+        lo = as_vector(self.lo, "region lo")
+        hi = as_vector(self.hi, "region hi")
+        if lo.shape != hi.shape:
+            raise ValueError(f"region: lo has {lo.size} entries but hi has {hi.size}")
+        if np.any(lo >= hi):
+            i = int(np.nonzero(lo >= hi)[0][0])
+            raise ValueError(f"region: axis {i} is empty or inverted (lo={lo[i]:g} >= hi={hi[i]:g})")
+        if np.any(lo > 0) or np.any(hi < 0):
+            i = int(np.nonzero((lo > 0) | (hi < 0))[0][0])
+            raise ValueError(f"region: must contain the origin, axis {i} is [{lo[i]:g}, {hi[i]:g}]")
+        n = lo.size
+        if self.samples is None:
+            samples = (default_samples(n),) * n
+        elif isinstance(self.samples, numbers.Integral) and not isinstance(self.samples, bool):
+            samples = (int(self.samples),) * n
+        else:
+            try:
+                samples = tuple(int(s) for s in self.samples)
+            except (TypeError, ValueError):
+                raise TypeError(f"samples: expected an int or {n} ints, got {self.samples!r}") from None
+            if len(samples) != n:
+                raise ValueError(f"samples: expected {n} entries (one per axis), got {len(samples)}")
+        if any(s < 2 for s in samples):
+            raise ValueError(f"samples: need at least 2 points per axis (the box's edges), got {samples}")
+        u_box = self.u_box
+        if u_box is not None:
+            try:
+                u_lo, u_hi = u_box
+            except (TypeError, ValueError):
+                raise TypeError("u_box: expected a pair (u_lo, u_hi)") from None
+            u_lo = as_vector(u_lo, "u_box lo")
+            u_hi = as_vector(u_hi, "u_box hi")
+            if u_lo.shape != u_hi.shape:
+                raise ValueError("u_box: lo and hi have different lengths")
+            if np.any(u_lo > u_hi):
+                raise ValueError("u_box: lo must be <= hi in every channel")
+            u_lo.setflags(write=False)
+            u_hi.setflags(write=False)
+            u_box = (u_lo, u_hi)
+        lo.setflags(write=False)
+        hi.setflags(write=False)
+        object.__setattr__(self, "lo", lo)
+        object.__setattr__(self, "hi", hi)
+        object.__setattr__(self, "samples", samples)
+        object.__setattr__(self, "u_box", u_box)
+
+    @classmethod
+    def symmetric(cls, half_widths, **kwargs):
+        """The box ``|e_i| <= half_widths[i]``."""
+        h = as_vector(half_widths, "half_widths")
+        return cls(-h, h, **kwargs)
+
+    @property
+    def n(self):
+        return self.lo.size
+
+    @property
+    def center(self):
+        return 0.5 * (self.lo + self.hi)
+
+    @property
+    def widths(self):
+        return self.hi - self.lo
+
+    def axes(self):
+        """The per-axis sample coordinates (linspace, edges included)."""
+        return [np.linspace(a, b, k) for a, b, k in zip(self.lo, self.hi, self.samples)]
+
+    def grid(self):
+        """All sample points, shape (prod(samples), n), in ij order."""
+        mesh = np.meshgrid(*self.axes(), indexing="ij")
+        return np.stack([m.reshape(-1) for m in mesh], axis=-1)
+
+    def corners(self):
+        """The 2**n corners, shape (2**n, n)."""
+        n = self.n
+        bits = (np.arange(2**n)[:, None] >> np.arange(n)[None, :]) & 1
+        return np.where(bits == 1, self.hi, self.lo)
+
+    def contains(self, e, tol=0.0):
+        """Boolean mask: which points of ``e`` (N, n) lie in the box."""
+        e = np.atleast_2d(e)
+        return np.all((e >= self.lo - tol) & (e <= self.hi + tol), axis=-1)
+
+    def with_samples(self, samples):
+        return Box(self.lo, self.hi, samples=samples, u_box=self.u_box, name=self.name)
+
+    def with_u_box(self, u_box):
+        return Box(self.lo, self.hi, samples=self.samples, u_box=u_box, name=self.name)
+
+    def check_fits(self, plant, name="region"):
+        if self.n != plant.n:
+            raise ValueError(f"{name}: has {self.n} axes, plant '{plant.name}' has {plant.n} states")
+        if self.u_box is not None and self.u_box[0].size != plant.m:
+            raise ValueError(f"{name}: u_box has {self.u_box[0].size} inputs, plant '{plant.name}' has {plant.m}")
+        return self
+
+    def to_dict(self):
+        d = {"lo": self.lo.tolist(), "hi": self.hi.tolist(), "samples": list(self.samples)}
+        if self.u_box is not None:
+            d["u_box"] = [self.u_box[0].tolist(), self.u_box[1].tolist()]
+        if self.name:
+            d["name"] = self.name
+        return d
+
+    @classmethod
+    def from_dict(cls, d):
+        return cls(d["lo"], d["hi"], samples=d.get("samples"), u_box=d.get("u_box"), name=d.get("name"))
+
+    def __repr__(self):
+        parts = ", ".join(f"[{a:g}, {b:g}]" for a, b in zip(self.lo, self.hi))
+        extra = f", u_box={[self.u_box[0].tolist(), self.u_box[1].tolist()]}" if self.u_box is not None else ""
+        nm = f"{self.name}: " if self.name else ""
+        return f"Box({nm}{parts}, samples={self.samples}{extra})"
