@@ -118,6 +118,7 @@ def uav_guidance(V=25.0, g=9.81, chi_c=0.0, gamma_c=np.pi / 12, u_ref=None):
         input_units=("rad", "-"),
     )
     plant.params = {"V": V, "g": g, "chi_c": chi_c, "gamma_c": gamma_c}
+    plant.heatmap_axes = HEATMAP_AXES
     return plant
 
 

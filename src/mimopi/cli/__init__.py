@@ -1,0 +1,59 @@
+"""The ``mimopi`` command line: one subcommand per module in this package.
+
+Every bad argument ends as one line on stderr naming the argument, with exit
+code 2 and no traceback. A plant or gain that is simply not certified is a
+normal answer (exit 0; ``--strict`` makes it exit 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+#: Subcommand modules; each defines ``register(subparsers)`` which sets ``func``.
+COMMANDS = ["certify", "field"]
+
+
+class UsageError(Exception):
+    """A bad command line (exit code 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage dump
+        raise UsageError(f"{self.prog}: error: {message}")
+
+
+def build_parser():
+    from .. import __version__
+
+    parser = _Parser(prog="mimopi", description="Certify, tune and simulate MIMO-PI controllers (γ-dissipativity).")
+    parser.add_argument("--version", action="version", version=f"mimopi {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMANDS:
+        importlib.import_module(f".{name}", __name__).register(sub)
+    return parser
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help(sys.stderr)
+            return 2
+        code = args.func(args)
+        return 0 if code is None else int(code)
+    except UsageError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    except (ValueError, TypeError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"mimopi: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mimopi: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0

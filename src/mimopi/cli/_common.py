@@ -1,0 +1,188 @@
+"""Argument parsing shared by the CLI commands: matrices, regions, plants, gains."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import sys
+
+import numpy as np
+
+from ..gains import PIGains
+from ..plant import Plant
+from ..region import Box
+
+
+def parse_matrix(text, name):
+    """``"a,b;c,d"`` -> 2-d float array (rows split by ';', entries by ',' or spaces)."""
+    if text is None:
+        return None
+    rows = [r.strip() for r in str(text).strip().strip("[]").split(";")]
+    if not rows or any(not r for r in rows):
+        raise ValueError(f"{name}: malformed matrix {text!r}: expected rows like 'a,b;c,d'")
+    out = []
+    for r in rows:
+        parts = [p for p in r.replace(",", " ").split() if p]
+        try:
+            out.append([float(p) for p in parts])
+        except ValueError:
+            raise ValueError(f"{name}: malformed matrix {text!r}: {r!r} is not a list of numbers") from None
+    widths = {len(r) for r in out}
+    if len(widths) != 1:
+        raise ValueError(f"{name}: malformed matrix {text!r}: rows have different lengths {sorted(widths)}")
+    arr = np.array(out, dtype=float)
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name}: matrix {text!r} contains NaN or inf")
+    return arr
+
+
+def parse_vector(text, name, length=None):
+    parts = [p for p in str(text).replace(",", " ").split() if p]
+    try:
+        vec = np.array([float(p) for p in parts], dtype=float)
+    except ValueError:
+        raise ValueError(f"{name}: expected comma-separated numbers, got {text!r}") from None
+    if vec.size == 0:
+        raise ValueError(f"{name}: expected comma-separated numbers, got {text!r}")
+    if not np.isfinite(vec).all():
+        raise ValueError(f"{name}: {text!r} contains NaN or inf")
+    if length is not None and vec.size != length:
+        raise ValueError(f"{name}: expected {length} numbers, got {vec.size} in {text!r}")
+    return vec
+
+
+def parse_intervals(text, name):
+    """``"-0.7:0.7,-0.3:0.3"`` -> (lo, hi) arrays."""
+    lo, hi = [], []
+    for part in str(text).split(","):
+        part = part.strip()
+        bits = part.split(":")
+        if len(bits) != 2:
+            raise ValueError(f"{name}: malformed interval {part!r} in {text!r}: expected lo:hi per axis, comma-separated")
+        try:
+            a, b = float(bits[0]), float(bits[1])
+        except ValueError:
+            raise ValueError(f"{name}: malformed interval {part!r} in {text!r}: lo and hi must be numbers") from None
+        if not (np.isfinite(a) and np.isfinite(b)):
+            raise ValueError(f"{name}: interval {part!r} is not finite")
+        lo.append(a)
+        hi.append(b)
+    return np.array(lo), np.array(hi)
+
+
+def parse_region(text, plant, samples=None, name="--region"):
+    if text is None:
+        if plant.default_region is None:
+            raise ValueError(f"{name}: plant '{plant.name}' has no default region; give one, e.g. --region -0.1:0.1,...")
+        region = plant.default_region
+        return region if samples is None else region.with_samples(samples)
+    lo, hi = parse_intervals(text, name)
+    if lo.size != plant.n:
+        raise ValueError(f"{name}: has {lo.size} intervals, plant '{plant.name}' has {plant.n} states")
+    try:
+        return Box(lo, hi, samples=samples)
+    except (ValueError, TypeError) as exc:
+        msg = str(exc)
+        raise ValueError(f"{name}: {msg[len('region: '):] if msg.startswith('region: ') else msg}") from None
+
+
+def parse_samples(text, name="--samples"):
+    if text is None:
+        return None
+    parts = [p for p in str(text).replace(",", " ").split() if p]
+    try:
+        vals = [int(p) for p in parts]
+    except ValueError:
+        raise ValueError(f"{name}: expected integers (points per axis), got {text!r}") from None
+    if not vals:
+        raise ValueError(f"{name}: expected integers (points per axis), got {text!r}")
+    return vals[0] if len(vals) == 1 else tuple(vals)
+
+
+def load_plant(spec):
+    """A built-in plant name or ``path/to/file.py:factory``.
+
+    Loading a file runs its code (like ``python file.py`` would): only load
+    files you trust. The factory is called without arguments and must return
+    a :class:`mimopi.Plant`.
+    """
+    from ..examples import BUILTIN_PLANTS
+
+    if spec in BUILTIN_PLANTS:
+        return BUILTIN_PLANTS[spec]()
+    if ":" not in spec or not spec.rsplit(":", 1)[0].endswith(".py"):
+        raise ValueError(
+            f"--plant: unknown plant {spec!r}; use one of {', '.join(BUILTIN_PLANTS)} or path/to/file.py:factory"
+        )
+    path, factory = spec.rsplit(":", 1)
+    if not os.path.isfile(path):
+        raise ValueError(f"--plant: cannot read plant file {path!r}: no such file")
+    if not factory.isidentifier():
+        raise ValueError(f"--plant: {factory!r} is not a function name")
+    mod_name = f"_mimopi_user_plant_{abs(hash(os.path.abspath(path)))}"
+    try:
+        spec_obj = importlib.util.spec_from_file_location(mod_name, path)
+        module = importlib.util.module_from_spec(spec_obj)
+        sys.modules[mod_name] = module
+        spec_obj.loader.exec_module(module)
+    except Exception as exc:
+        sys.modules.pop(mod_name, None)
+        raise ValueError(f"--plant: cannot load {path!r}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
+    fn = getattr(module, factory, None)
+    if fn is None or not callable(fn):
+        raise ValueError(f"--plant: {path!r} has no function {factory!r}")
+    try:
+        plant = fn()
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"--plant: {factory}() failed: {exc}") from None
+    except Exception as exc:
+        raise ValueError(f"--plant: {factory}() raised {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
+    if not isinstance(plant, Plant):
+        raise ValueError(f"--plant: {factory}() returned {type(plant).__name__}, expected a mimopi.Plant")
+    return plant
+
+
+def parse_gains(args, plant):
+    """Gains from --gains FILE, or --kp/--ki, or the plant's reference gains."""
+    gains_file = getattr(args, "gains", None)
+    if gains_file is not None:
+        if args.kp is not None or args.ki is not None:
+            raise ValueError("--gains: give either --gains or --kp/--ki, not both")
+        gains = PIGains.from_json(gains_file)
+    elif args.kp is not None or args.ki is not None:
+        if args.kp is None or args.ki is None:
+            raise ValueError(f"{'--ki' if args.ki is None else '--kp'}: give both --kp and --ki")
+        KP = parse_matrix(args.kp, "--kp")
+        KI = parse_matrix(args.ki, "--ki")
+        if KP.shape != (plant.m, plant.n):
+            raise ValueError(f"--kp: expected a {plant.m}x{plant.n} matrix for plant '{plant.name}', got {KP.shape[0]}x{KP.shape[1]}")
+        if KI.shape != (plant.m, plant.p):
+            raise ValueError(f"--ki: expected a {plant.m}x{plant.p} matrix for plant '{plant.name}', got {KI.shape[0]}x{KI.shape[1]}")
+        gains = PIGains(KP, KI)
+    else:
+        if plant.reference_gains is None:
+            raise ValueError(f"--kp: plant '{plant.name}' has no reference gains; give --kp and --ki")
+        gains = plant.reference_gains
+    return gains.check_fits(plant, "--gains" if gains_file else "--kp/--ki")
+
+
+def add_plant_args(parser, gains=True):
+    parser.add_argument("--plant", default="uav", help="built-in plant (uav, attitude) or path/to/file.py:factory [uav]")
+    if gains:
+        parser.add_argument("--kp", help='proportional gain K_P, rows separated by ";", e.g. "1.7,0.59;-0.59,1.96"')
+        parser.add_argument("--ki", help="integral gain K_I, same format")
+        parser.add_argument("--gains", metavar="FILE", help="read K_P and K_I from a JSON file (e.g. from mimopi tune)")
+
+
+def check_output_path(path, name):
+    """Fail early (before any work) when an output file cannot be written."""
+    if path is None:
+        return None
+    directory = os.path.dirname(os.path.abspath(path)) or "."
+    if not os.path.isdir(directory):
+        raise ValueError(f"{name}: directory {directory!r} does not exist")
+    if not os.access(directory, os.W_OK):
+        raise ValueError(f"{name}: directory {directory!r} is not writable")
+    if os.path.isdir(path):
+        raise ValueError(f"{name}: {path!r} is a directory")
+    return path
