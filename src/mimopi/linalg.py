@@ -165,7 +165,7 @@ def transient_constant(A, method="auto", kappa_threshold=KAPPA_EXACT_THRESHOLD):
     methods = np.full(kappa.shape, "unit", dtype=object)
     if method == "auto":
         for i in np.nonzero(~(kappa <= kappa_threshold))[0]:
-            kappa[i] = min(kappa[i], exp_sup_norm(flat[i]))
+            kappa[i] = exp_sup_norm(flat[i])  # <= kappa mathematically; inf when defective
             methods[i] = "exact"
     return kappa.reshape(batch), methods.reshape(batch)
 

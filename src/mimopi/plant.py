@@ -302,10 +302,28 @@ class Plant:
         return methods
 
     def _probe_points(self):
+        """Points near the origin (scales 1e-2 and 0.2) where f is finite, for Jacobian checks.
+
+        Non-analytic code (abs, clip) only shows away from 0, hence the larger scale.
+        """
         rng = np.random.default_rng(0)
-        e = np.vstack([np.zeros(self.n), 1e-2 * rng.standard_normal(self.n)])
-        u = np.vstack([self.u_ref, self.u_ref + 1e-2 * rng.standard_normal(self.m)])
-        return e, u
+        e = [np.zeros(self.n)]
+        u = [self.u_ref]
+        for scale in (1e-2, 0.2):
+            e.append(scale * rng.standard_normal(self.n))
+            u.append(self.u_ref + scale * rng.standard_normal(self.m))
+        e, u = np.array(e), np.array(u)
+        keep = []
+        for i in range(e.shape[0]):
+            try:
+                with np.errstate(all="ignore"):
+                    out = np.asarray(self._f(e[i:i + 1], u[i:i + 1]), dtype=float)
+                if np.isfinite(out).all():
+                    keep.append(i)
+            except Exception:
+                if i == 0:
+                    raise
+        return e[keep], u[keep]
 
     def _complex_step_works(self):
         e, u = self._probe_points()
@@ -314,14 +332,19 @@ class Plant:
                 warnings.simplefilter("error", np.exceptions.ComplexWarning if hasattr(np, "exceptions") else Warning)
                 out = self._f(e.astype(complex), u.astype(complex))
                 out = np.asarray(out)
-            if not np.iscomplexobj(out) or out.shape != (2, self.n) or not np.isfinite(out).all():
+            if not np.iscomplexobj(out) or out.shape != (e.shape[0], self.n) or not np.isfinite(out).all():
                 return False
-            Jc = np.concatenate([self._numeric_jacobian(e, u, "e", "complex-step"), self._numeric_jacobian(e, u, "u", "complex-step")], axis=2)
+            Jc = np.concatenate(
+                [self._numeric_jacobian(e, u, "e", "complex-step"), self._numeric_jacobian(e, u, "u", "complex-step")], axis=2
+            )
         except Exception:
             return False
-        Jd = np.concatenate([self._numeric_jacobian(e, u, "e", "central-difference"), self._numeric_jacobian(e, u, "u", "central-difference")], axis=2)
+        Jd = np.concatenate(
+            [self._numeric_jacobian(e, u, "e", "central-difference"), self._numeric_jacobian(e, u, "u", "central-difference")],
+            axis=2,
+        )
         # Non-analytic code (abs, max, clip) runs on complex input but gives a wrong derivative.
-        return bool(np.allclose(Jc, Jd, rtol=1e-5, atol=1e-6 * max(1.0, np.abs(Jd).max())))
+        return bool(np.allclose(Jc, Jd, rtol=1e-6, atol=1e-7 * max(1.0, np.abs(Jd).max())))
 
     def _check_user_jacobian(self, key):
         e, u = self._probe_points()

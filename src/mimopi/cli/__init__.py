@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 #: Subcommand modules; each defines ``register(subparsers)`` which sets ``func``.
@@ -35,8 +36,30 @@ def build_parser():
     return parser
 
 
+_NEGATIVE_VALUE = re.compile(r"^-(\d|\.|inf|nan)", re.IGNORECASE)
+
+
+def _attach_negative_values(argv):
+    """``--region -0.7:0.7,...`` -> ``--region=-0.7:0.7,...``.
+
+    argparse takes a value that starts with '-' (and is not a plain number) for an
+    option; region, matrix and vector values often do.
+    """
+    out = []
+    i = 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok.startswith("--") and "=" not in tok and i + 1 < len(argv) and _NEGATIVE_VALUE.match(argv[i + 1]):
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(tok)
+            i += 1
+    return out
+
+
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else list(argv)
+    argv = _attach_negative_values(sys.argv[1:] if argv is None else list(argv))
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
