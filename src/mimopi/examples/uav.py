@@ -119,6 +119,11 @@ def uav_guidance(V=25.0, g=9.81, chi_c=0.0, gamma_c=np.pi / 12, u_ref=None):
     )
     plant.params = {"V": V, "g": g, "chi_c": chi_c, "gamma_c": gamma_c}
     plant.heatmap_axes = HEATMAP_AXES
+    # Used by mimopi.simulate: the paper's main run (e(0) from chi(0) = pi/3, gamma(0) = pi/4) and disturbance.
+    from ..disturbances import Sinusoid
+
+    plant.default_initial_error = paper_initial_error(chi_c=chi_c, gamma_c=gamma_c)
+    plant.default_disturbance = Sinusoid.paper()
     return plant
 
 

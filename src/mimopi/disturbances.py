@@ -1,0 +1,487 @@
+"""Disturbance signals ``w(t)`` for simulation, with their derivatives ``dw/dt``.
+
+The plant is ``de/dt = f(e, u) + Gamma w(t)``; the dissipation inequality of a
+certificate is written in ``dw/dt``, so every disturbance gives both (analytic
+where the signal is known in closed form, by central differences for a user
+callable without a derivative).
+
+A disturbance may leave its number of channels open (a scalar amplitude); the
+simulator then binds it to the plant's ``l`` channels with :meth:`Disturbance.bind`.
+Times where ``w`` or ``dw/dt`` is not smooth are listed in ``breakpoints`` so the
+integrator can stop there instead of stepping over a kink; jumps of ``w`` (a
+step without rise time) are listed in ``jumps`` because they put a Dirac impulse
+into ``dw/dt`` (infinite ``int ||dw/dt||^2``).
+
+All signals evaluate on a scalar time (-> shape (l,)) or on an array of times
+(-> shape (N, l)).
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from ._validation import as_float_array
+
+
+def _times(t):
+    """(t as a 1-d float array, whether the input was a scalar)."""
+    arr = np.asarray(t, dtype=float)
+    return np.atleast_1d(arr), arr.ndim == 0
+
+
+def _channels(value, name, l=None):
+    """A vector of per-channel parameters, broadcast to ``l`` channels when given."""
+    arr = np.atleast_1d(as_float_array(value, name))
+    if arr.ndim != 1:
+        raise ValueError(f"{name}: expected a number or a vector, got shape {arr.shape}")
+    if l is not None:
+        if arr.size == 1:
+            arr = np.full(l, float(arr[0]))
+        elif arr.size != l:
+            raise ValueError(f"{name}: expected 1 or {l} entries (one per disturbance channel), got {arr.size}")
+    return arr.copy()
+
+
+def _common_size(name, *arrays):
+    sizes = {a.size for a in arrays if a.size != 1}
+    if len(sizes) > 1:
+        raise ValueError(f"{name}: parameters have different numbers of channels {sorted(sizes)}")
+    return sizes.pop() if sizes else None
+
+
+class Disturbance:
+    """Base class: a signal ``w(t)`` with derivative ``dw/dt``.
+
+    Subclasses implement ``_value(t)`` and ``_derivative(t)`` for a 1-d array of
+    times (returning (N, l)), set ``l`` (None while the number of channels is
+    open), and may set ``breakpoints`` and ``jumps``.
+    """
+
+    #: Number of channels (None: taken from the plant on :meth:`bind`).
+    l = None
+    #: Times where w or dw/dt is not smooth (the integrator stops there).
+    breakpoints = ()
+    #: ``(time, jump vector)`` of discontinuities of w itself (Dirac impulses in dw/dt).
+    jumps = ()
+    #: True when ``dw/dt`` is exact (closed form), False when estimated numerically.
+    analytic_derivative = True
+
+    def value(self, t):
+        """``w(t)``: shape (l,) for a scalar t, (N, l) for N times."""
+        tt, scalar = _times(t)
+        out = self._value(tt)
+        return out[0] if scalar else out
+
+    def derivative(self, t):
+        """``dw/dt(t)`` (the regular part; impulses at ``jumps`` are not included)."""
+        tt, scalar = _times(t)
+        out = self._derivative(tt)
+        return out[0] if scalar else out
+
+    __call__ = value
+
+    def bind(self, l):
+        """This disturbance with exactly ``l`` channels (raises ValueError if it cannot be)."""
+        if self.l is not None and self.l != l:
+            raise ValueError(f"disturbance: has {self.l} channels, the plant has {l} disturbance inputs")
+        return self
+
+    def to_dict(self):
+        return {"kind": type(self).__name__}
+
+    def __add__(self, other):
+        if not isinstance(other, Disturbance):
+            return NotImplemented
+        return Sum(self, other)
+
+    def __repr__(self):
+        params = ", ".join(f"{k}={v}" for k, v in self.to_dict().items() if k != "kind")
+        return f"{type(self).__name__}({params})"
+
+
+class Zero(Disturbance):
+    """No disturbance."""
+
+    def __init__(self, l=None):
+        self.l = None if l is None else int(l)
+
+    def bind(self, l):
+        return Zero(l)
+
+    def _value(self, t):
+        return np.zeros((t.size, self.l or 1))
+
+    _derivative = _value
+
+
+class Sinusoid(Disturbance):
+    """``w_i(t) = offset_i + amplitude_i sin(frequency_i t + phase_i)``.
+
+    Parameters
+    ----------
+    amplitude : float or array (l,)
+    frequency : float or array (l,)
+        Angular frequency (rad/s).
+    phase : float or array (l,), optional
+        Phase (rad); ``pi/2`` turns a sine into a cosine.
+    offset : float or array (l,), optional
+    """
+
+    def __init__(self, amplitude, frequency, phase=0.0, offset=0.0):
+        self.amplitude = _channels(amplitude, "amplitude")
+        self.frequency = _channels(frequency, "frequency")
+        self.phase = _channels(phase, "phase")
+        self.offset = _channels(offset, "offset")
+        self.l = _common_size("disturbance", self.amplitude, self.frequency, self.phase, self.offset)
+
+    @classmethod
+    def paper(cls):
+        """The paper's disturbance: ``d_chi = 0.1 sin(0.15 t)``, ``d_gamma = 0.1 cos(0.15 t)``.
+
+        For the UAV (``Gamma = -I``) ``w = d``.
+        """
+        return cls(amplitude=[0.1, 0.1], frequency=[0.15, 0.15], phase=[0.0, np.pi / 2])
+
+    def bind(self, l):
+        out = Sinusoid.__new__(Sinusoid)
+        out.amplitude = _channels(self.amplitude, "amplitude", l)
+        out.frequency = _channels(self.frequency, "frequency", l)
+        out.phase = _channels(self.phase, "phase", l)
+        out.offset = _channels(self.offset, "offset", l)
+        out.l = l
+        return out
+
+    def _value(self, t):
+        return self.offset + self.amplitude * np.sin(np.outer(t, self.frequency) + self.phase)
+
+    def _derivative(self, t):
+        return self.amplitude * self.frequency * np.cos(np.outer(t, self.frequency) + self.phase)
+
+    def to_dict(self):
+        return {
+            "kind": "sinusoid",
+            "amplitude": self.amplitude.tolist(),
+            "frequency": self.frequency.tolist(),
+            "phase": self.phase.tolist(),
+            "offset": self.offset.tolist(),
+        }
+
+
+class Step(Disturbance):
+    """A step of height ``amplitude`` at ``time``, optionally with a linear rise.
+
+    With ``rise_time = 0`` (a true step) ``dw/dt`` is a Dirac impulse: the
+    ``int ||dw/dt||^2`` of the dissipation inequality is infinite and the
+    inequality says nothing; give ``rise_time > 0`` for a finite-energy ramp.
+
+    Parameters
+    ----------
+    amplitude : float or array (l,)
+    time : float
+        Start of the step (s), >= 0.
+    rise_time : float
+        Duration of the linear ramp from 0 to ``amplitude`` (s), >= 0.
+    """
+
+    def __init__(self, amplitude, time=0.0, rise_time=0.0):
+        self.amplitude = _channels(amplitude, "amplitude")
+        self.time = _nonnegative(time, "time")
+        self.rise_time = _nonnegative(rise_time, "rise_time")
+        self.l = None if self.amplitude.size == 1 else self.amplitude.size
+        self._set_events()
+
+    def _set_events(self):
+        if self.rise_time > 0:
+            self.breakpoints = (self.time, self.time + self.rise_time)
+            self.jumps = ()
+        else:
+            self.breakpoints = (self.time,)
+            self.jumps = ((self.time, self.amplitude.copy()),)
+
+    def bind(self, l):
+        out = Step.__new__(Step)
+        out.amplitude = _channels(self.amplitude, "amplitude", l)
+        out.time, out.rise_time, out.l = self.time, self.rise_time, l
+        out._set_events()
+        return out
+
+    def _ramp(self, t):
+        if self.rise_time > 0:
+            return np.clip((t - self.time) / self.rise_time, 0.0, 1.0)
+        return (t >= self.time).astype(float)
+
+    def _value(self, t):
+        return np.outer(self._ramp(t), self.amplitude)
+
+    def _derivative(self, t):
+        if self.rise_time == 0:
+            return np.zeros((t.size, self.amplitude.size))
+        rising = ((t >= self.time) & (t < self.time + self.rise_time)).astype(float)
+        return np.outer(rising / self.rise_time, self.amplitude)
+
+    def to_dict(self):
+        return {"kind": "step", "amplitude": self.amplitude.tolist(), "time": self.time, "rise_time": self.rise_time}
+
+
+class Pulse(Disturbance):
+    """A finite-energy raised-cosine pulse of peak ``amplitude`` on ``[start, start + width]``.
+
+    ``w(t) = amplitude (1 - cos(2 pi (t - start) / width)) / 2`` inside the
+    window, 0 outside; w and dw/dt are continuous, ``w(0) = 0`` when
+    ``start >= 0``, and ``int ||dw/dt||^2 = ||amplitude||^2 pi^2 / (2 width)``.
+    """
+
+    def __init__(self, amplitude, start=0.0, width=1.0):
+        self.amplitude = _channels(amplitude, "amplitude")
+        self.start = _nonnegative(start, "start")
+        self.width = _nonnegative(width, "width", strict=True)
+        self.l = None if self.amplitude.size == 1 else self.amplitude.size
+        self.breakpoints = (self.start, self.start + self.width)
+
+    def bind(self, l):
+        out = Pulse.__new__(Pulse)
+        out.amplitude = _channels(self.amplitude, "amplitude", l)
+        out.start, out.width, out.l, out.breakpoints = self.start, self.width, l, self.breakpoints
+        return out
+
+    def _phase(self, t):
+        x = (t - self.start) / self.width
+        inside = (x >= 0) & (x <= 1)
+        return 2 * np.pi * np.clip(x, 0.0, 1.0), inside
+
+    def _value(self, t):
+        ph, inside = self._phase(t)
+        return np.outer(np.where(inside, 0.5 * (1 - np.cos(ph)), 0.0), self.amplitude)
+
+    def _derivative(self, t):
+        ph, inside = self._phase(t)
+        return np.outer(np.where(inside, np.pi / self.width * np.sin(ph), 0.0), self.amplitude)
+
+    @property
+    def derivative_energy(self):
+        """``int ||dw/dt||^2 dt`` over the whole pulse (closed form)."""
+        return float(np.sum(self.amplitude**2) * np.pi**2 / (2 * self.width))
+
+    def to_dict(self):
+        return {"kind": "pulse", "amplitude": self.amplitude.tolist(), "start": self.start, "width": self.width}
+
+
+class BandLimitedNoise(Disturbance):
+    """Reproducible band-limited random signal: a sum of random-phase sinusoids.
+
+    Each channel is ``sum_k a sin(omega_k t + phi_k)`` with ``n_components``
+    frequencies drawn uniformly in ``(0, bandwidth]`` and phases uniform in
+    ``[0, 2 pi)``, all from ``numpy.random.default_rng(seed)``; ``a`` makes the
+    channel's RMS equal to ``std``. The spectrum is exactly zero above
+    ``bandwidth``, the signal is smooth, and ``dw/dt`` is analytic. The same
+    seed gives the same signal.
+
+    Parameters
+    ----------
+    std : float or array (l,)
+        RMS value per channel.
+    bandwidth : float
+        Highest angular frequency (rad/s).
+    seed : int
+    channels : int, optional
+        Number of channels; default the plant's ``l`` (bound on simulation).
+    n_components : int
+        Sinusoids per channel.
+    """
+
+    def __init__(self, std, bandwidth, seed=0, channels=None, n_components=64):
+        self.std = _channels(std, "std")
+        if np.any(self.std < 0):
+            raise ValueError("std: must be >= 0")
+        self.bandwidth = _nonnegative(bandwidth, "bandwidth", strict=True)
+        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+            raise TypeError(f"seed: expected an integer, got {seed!r}")
+        self.seed = int(seed)
+        if isinstance(n_components, bool) or not isinstance(n_components, numbers.Integral) or n_components < 1:
+            raise ValueError(f"n_components: expected a positive integer, got {n_components!r}")
+        self.n_components = int(n_components)
+        if channels is None:
+            self.l = None if self.std.size == 1 else self.std.size
+        else:
+            if isinstance(channels, bool) or not isinstance(channels, numbers.Integral) or channels < 1:
+                raise ValueError(f"channels: expected a positive integer, got {channels!r}")
+            self.l = int(channels)
+            self.std = _channels(self.std, "std", self.l)
+        if self.l is not None:
+            self._draw()
+
+    def _draw(self):
+        rng = np.random.default_rng(self.seed)
+        k = self.n_components
+        self._freq = rng.uniform(0.0, self.bandwidth, size=(self.l, k))
+        self._freq = np.where(self._freq == 0.0, self.bandwidth, self._freq)  # (0, bandwidth]
+        self._phase = rng.uniform(0.0, 2 * np.pi, size=(self.l, k))
+        self._amp = self.std[:, None] * np.sqrt(2.0 / k) * np.ones((1, k))
+
+    def bind(self, l):
+        if self.l is not None:
+            return super().bind(l)
+        return BandLimitedNoise(self.std, self.bandwidth, self.seed, channels=l, n_components=self.n_components)
+
+    def _check_bound(self):
+        if self.l is None:
+            raise ValueError("disturbance: BandLimitedNoise needs its number of channels; pass channels= or bind(l)")
+
+    def _value(self, t):
+        self._check_bound()
+        arg = t[:, None, None] * self._freq[None] + self._phase[None]
+        return np.sum(self._amp[None] * np.sin(arg), axis=-1)
+
+    def _derivative(self, t):
+        self._check_bound()
+        arg = t[:, None, None] * self._freq[None] + self._phase[None]
+        return np.sum((self._amp * self._freq)[None] * np.cos(arg), axis=-1)
+
+    def to_dict(self):
+        return {
+            "kind": "band-limited-noise",
+            "std": self.std.tolist(),
+            "bandwidth": self.bandwidth,
+            "seed": self.seed,
+            "channels": self.l,
+            "n_components": self.n_components,
+        }
+
+
+class FromCallable(Disturbance):
+    """Any function ``w(t) -> array (l,)`` of a scalar time.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t)`` for a float ``t``; returns l numbers (a scalar for l = 1).
+    derivative : callable, optional
+        ``dw/dt``; when absent it is estimated by central differences
+        (step ``cbrt(eps) max(1, |t|)``, relative accuracy about 1e-10 for smooth
+        signals; ``analytic_derivative`` is then False).
+    breakpoints : sequence of float, optional
+        Times where ``fun`` is not smooth.
+    name : str, optional
+    """
+
+    def __init__(self, fun, derivative=None, breakpoints=(), name=None):
+        if not callable(fun):
+            raise TypeError(f"disturbance: expected a callable w(t), got {type(fun).__name__}")
+        if derivative is not None and not callable(derivative):
+            raise TypeError(f"derivative: expected a callable dw/dt(t), got {type(derivative).__name__}")
+        self.fun, self._deriv = fun, derivative
+        self.analytic_derivative = derivative is not None
+        self.breakpoints = tuple(float(b) for b in breakpoints)
+        self.name = name or getattr(fun, "__name__", "callable")
+        self.l = None
+
+    def _call(self, fn, t, label):
+        try:
+            out = np.asarray(fn(float(t)), dtype=float)
+        except Exception as exc:
+            msg = str(exc).splitlines()[0] if str(exc) else ""
+            raise ValueError(f"disturbance: {label}({t:g}) raised {type(exc).__name__}: {msg}") from exc
+        out = np.atleast_1d(out)
+        if out.ndim != 1:
+            raise ValueError(f"disturbance: {label}(t) must return a vector, got shape {out.shape}")
+        if self.l is not None and out.size != self.l:
+            raise ValueError(f"disturbance: {label}(t) returned {out.size} values, expected {self.l}")
+        if not np.isfinite(out).all():
+            raise ValueError(f"disturbance: {label}({t:g}) returned NaN or inf")
+        return out
+
+    def bind(self, l):
+        out = FromCallable(self.fun, self._deriv, self.breakpoints, self.name)
+        probe = out._call(self.fun, 0.0, "w")
+        if probe.size != l:
+            raise ValueError(f"disturbance: w(t) returns {probe.size} values, the plant has {l} disturbance inputs")
+        out.l = l
+        return out
+
+    def _value(self, t):
+        return np.array([self._call(self.fun, ti, "w") for ti in t])
+
+    def _derivative(self, t):
+        if self._deriv is not None:
+            return np.array([self._call(self._deriv, ti, "dw/dt") for ti in t])
+        h = np.cbrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(t))
+        return np.array([(self._call(self.fun, ti + hi, "w") - self._call(self.fun, ti - hi, "w")) / (2 * hi)
+                         for ti, hi in zip(t, h)])
+
+    def to_dict(self):
+        return {"kind": "callable", "name": self.name, "analytic_derivative": self.analytic_derivative}
+
+
+class Sum(Disturbance):
+    """The sum of disturbances (``d1 + d2``)."""
+
+    def __init__(self, *parts):
+        flat = []
+        for p in parts:
+            if not isinstance(p, Disturbance):
+                raise TypeError(f"disturbance: expected Disturbance objects, got {type(p).__name__}")
+            flat.extend(p.parts if isinstance(p, Sum) else [p])
+        self.parts = tuple(flat)
+        sizes = {p.l for p in self.parts if p.l is not None}
+        if len(sizes) > 1:
+            raise ValueError(f"disturbance: parts have different numbers of channels {sorted(sizes)}")
+        self.l = sizes.pop() if sizes else None
+        self.breakpoints = tuple(sorted({b for p in self.parts for b in p.breakpoints}))
+        self.jumps = tuple(j for p in self.parts for j in p.jumps)
+        self.analytic_derivative = all(p.analytic_derivative for p in self.parts)
+
+    def bind(self, l):
+        return Sum(*(p.bind(l) for p in self.parts))
+
+    def _value(self, t):
+        return sum(p._value(t) for p in self.parts)
+
+    def _derivative(self, t):
+        return sum(p._derivative(t) for p in self.parts)
+
+    def to_dict(self):
+        return {"kind": "sum", "parts": [p.to_dict() for p in self.parts]}
+
+
+def _nonnegative(value, name, strict=False):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name}: expected a number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value) or value < 0 or (strict and value == 0):
+        raise ValueError(f"{name}: must be a finite number {'>' if strict else '>='} 0, got {value}")
+    return value
+
+
+def as_disturbance(value, l, plant=None, name="disturbance"):
+    """Normalise what :func:`mimopi.simulate` accepts into a bound :class:`Disturbance`.
+
+    ``"plant"`` takes the plant's ``default_disturbance`` (the paper's sinusoids
+    for the UAV; none for plants without one); ``None`` or ``0`` means no
+    disturbance; a plain callable is wrapped in :class:`FromCallable`.
+    """
+    if isinstance(value, str):
+        if value != "plant":
+            raise ValueError(f"{name}: expected 'plant', None, a Disturbance or a callable w(t), got {value!r}")
+        value = getattr(plant, "default_disturbance", None) if plant is not None else None
+    if value is None or (isinstance(value, numbers.Number) and not isinstance(value, bool) and value == 0):
+        return Zero(l)
+    if isinstance(value, Disturbance):
+        return value.bind(l)
+    if callable(value):
+        return FromCallable(value).bind(l)
+    raise TypeError(f"{name}: expected a Disturbance, a callable w(t), 'plant' or None, got {type(value).__name__}")
+
+
+__all__ = [
+    "Disturbance",
+    "Zero",
+    "Sinusoid",
+    "Step",
+    "Pulse",
+    "BandLimitedNoise",
+    "FromCallable",
+    "Sum",
+    "as_disturbance",
+]
