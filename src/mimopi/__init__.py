@@ -11,6 +11,8 @@ from .limits import Limits
 from .linalg import spectral_abscissa, transient_constant
 from .plant import Plant
 from .region import Box
+from . import disturbances
+from .simulate import DissipationCheck, Metrics, Trajectory, check_dissipation, metrics, simulate
 
 __version__ = "0.1.0"
 
@@ -35,4 +37,11 @@ __all__ = [
     "PaperLevel",
     "LyapunovLevel",
     "__version__",
+    "simulate",
+    "Trajectory",
+    "metrics",
+    "Metrics",
+    "check_dissipation",
+    "DissipationCheck",
+    "disturbances",
 ]

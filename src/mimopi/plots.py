@@ -312,8 +312,14 @@ def plot_phase_portrait(trajectories, ax=None, field=None, dims=(0, 1), conventi
 
         if tr0.plant is None or tr0.gains is None:
             raise ValueError("field: the trajectory carries no plant; pass field=pointwise_index(...)")
-        axes = grid if grid is not None else _portrait_grid(tr0.plant, trs, dims)
+        axes = grid if grid is not None else _portrait_grid(tr0.plant, trs, dims, regions)
         field = pointwise_index(tr0.plant, tr0.gains, axes, convention=convention)
+    # Keep white at L_K = 0 even when the shown field has one sign (blue = dissipative).
+    finite = np.asarray(field.values)[np.isfinite(field.values)]
+    if vmax is None and finite.size and finite.max() < 0:
+        vmax = 1e-9 * abs(float(finite.min()))
+    if vmin is None and finite.size and finite.min() > 0:
+        vmin = -1e-9 * abs(float(finite.max()))
     plot_field(field, ax=ax, dims=dims, vmin=vmin, vmax=vmax, colorbar=colorbar, title="")
     for k, tr in enumerate(trs):
         lab = tr.label or f"run {k + 1}: e(0) = ({tr.e[0, dx]:.3g}, {tr.e[0, dy]:.3g})"
@@ -342,11 +348,15 @@ def plot_phase_portrait(trajectories, ax=None, field=None, dims=(0, 1), conventi
     return ax
 
 
-def _portrait_grid(plant, trs, dims):
+def _portrait_grid(plant, trs, dims, regions=()):
     n = plant.n
-    lo = np.min([tr.e.min(axis=0) for tr in trs], axis=0)
-    hi = np.max([tr.e.max(axis=0) for tr in trs], axis=0)
+    lo = np.min([tr.e.min(axis=0) for tr in trs] + [b.lo for b in regions], axis=0)
+    hi = np.max([tr.e.max(axis=0) for tr in trs] + [b.hi for b in regions], axis=0)
     base = getattr(plant, "heatmap_axes", None)
+    if base is not None and len(base) == n:
+        spans = [np.ptp(np.asarray(base[i], dtype=float)) for i in dims]
+        if all(hi[i] - lo[i] < 0.2 * sp for i, sp in zip(dims, spans)):
+            base = None  # the runs are small against the plant's grid: zoom in on them
     axes = []
     for i in range(n):
         if i not in dims:
@@ -361,7 +371,8 @@ def _portrait_grid(plant, trs, dims):
             above = np.arange(g[-1] + h, b + h, h) if b > g[-1] else np.array([])
             axes.append(np.concatenate([below, g, above]))
         else:
-            a, b = min(a, -pad), max(b, pad)
+            pad = 0.2 * max(hi[i] - lo[i], 1e-3)
+            a, b = min(lo[i] - pad, -pad), max(hi[i] + pad, pad)
             axes.append(np.linspace(a, b, 121))
     return axes
 
@@ -382,7 +393,7 @@ def plot_dissipation(check, ax=None, title=None):
     ax.plot(t, d["rhs_t"], color="C3", ls="--",
             label=rf"$\gamma^2\int_0^t \|\dot\omega\|^2\,d\tau + s(0)^TPs(0)$, $\gamma$={check.gamma:.4g}")
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("energy [(units of s)$^2$ s]")
+    ax.set_ylabel(r"integrated energy, $s = [\dot e;\, Ce]$")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     if title is None:

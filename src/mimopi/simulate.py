@@ -43,12 +43,10 @@ preset, e.g. ``simulate(uav, preset="paper", limits="plant")`` adds the rate lim
 Outputs and accuracy
 --------------------
 The integrals the metrics and :func:`check_dissipation` need (``int ||e||``,
-``int |e_i|``, ``int |de_i/dt|``, ``int ||s||^2``, ``int ||dw/dt||^2`` and the time spent at
-a limit) are extra quadrature states of the same integration, so they are as
-accurate as the trajectory and available as running values at every output time.
-They are excluded from the step-size control (the tolerances of the dynamic states
-are rescaled so the error norm is exactly that of the loop without them): adding a
-quadrature never changes the simulated trajectory.
+``int |e_i|``, ``int |de_i/dt|``, ``int ||s||^2``, ``int ||dw/dt||^2`` and the limit
+activity) are extra quadrature states of the same integration, under the same
+error control as the loop's states, so they are as accurate as the trajectory
+(not sampled sums) and available as running values at every output time.
 """
 
 from __future__ import annotations
@@ -152,16 +150,21 @@ class _Loop:
 
     # Every quantity of the loop, vectorised over N (time, state) pairs.
     def signals(self, t, X, modes):
+        """``modes`` (2, m) or (N, 2, m): row 0 the actuator mode of each channel
+        (TRACKING, SLEW_UP, SLEW_DOWN), row 1 the side of the magnitude limits a
+        rate-limited tracking channel's command is on (0 inside, +1 above, -1 below).
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         X = np.atleast_2d(X)
-        modes = np.broadcast_to(modes, (X.shape[0], self.m))
+        modes = np.broadcast_to(modes, (X.shape[0], 2, self.m))
+        act, side = modes[:, 0], modes[:, 1]
         sl = self.sl
         e, u_int, y = X[:, sl["e"]], X[:, sl["u_int"]], X[:, sl["y"]]
         w = self.dist.value(t)
         w_dot = self.dist.derivative(t)
         u_cmd = e @ self.KP.T + u_int
         r = np.clip(u_cmd, self.u_min, self.u_max)
-        slewing = modes != TRACKING
+        slewing = act != TRACKING
         u = np.where(slewing, np.clip(y, self.u_min, self.u_max), r)
         e_dot = self.plant.f(e, u) + w @ self.Gamma.T
         ce = e @ self.C.T
@@ -169,9 +172,12 @@ class _Loop:
         if self.anti_windup == "back-calculation":
             u_int_dot = u_int_dot + (u - u_cmd) / self.tracking_time
         u_cmd_dot = e_dot @ self.KP.T + u_int_dot
-        inside = (u_cmd > self.u_min) & (u_cmd < self.u_max)
+        # d/dt sat(u_cmd). On rate-limited channels the side of the limits is part of the
+        # hybrid state, switched by events, so dr/dt has no jump inside a segment (a jump
+        # between two step ends could hide a rate-limit crossing from the event detection).
+        inside = np.where(self.rate_channels, side == 0, (u_cmd > self.u_min) & (u_cmd < self.u_max))
         r_dot = np.where(inside, u_cmd_dot, 0.0)
-        slew_rate = np.where(modes > 0, self.du_max, self.du_min)
+        slew_rate = np.where(act > 0, self.du_max, self.du_min)
         u_dot = np.where(slewing, slew_rate, r_dot)
         return {
             "t": t, "e": e, "u_int": u_int, "y": y, "w": w, "w_dot": w_dot, "u_cmd": u_cmd, "r": r, "u": u,
@@ -206,27 +212,37 @@ class _Loop:
     def events(self, modes):
         """Switching surfaces of the current modes: a list of (channel, kind).
 
-        ``kind`` is "hi"/"lo" (a tracking channel's dr/dt reaches a rate limit),
-        "catch" (a slewing channel's output meets the command) or "diverged"
-        (``max |e_i|`` reaches ``e_bound``). Every event fires when its value
-        (:meth:`event_values`) falls through zero.
+        Rate-limited channels: while tracking, "hi"/"lo" (dr/dt reaches a rate
+        limit) and the crossings of the magnitude limits ("leave_hi"/"leave_lo" from
+        inside, "enter_hi"/"enter_lo" from outside); while slewing, "catch" (the
+        output meets the command). "diverged": ``max |e_i|`` reaches ``e_bound``.
+        Every event fires when its value (:meth:`event_values`) falls through zero.
         """
+        act, side = modes
         out = []
         for j in np.nonzero(self.rate_channels)[0]:
-            if modes[j] == TRACKING:
+            j = int(j)
+            if act[j] == TRACKING:
                 if np.isfinite(self.du_max[j]):
-                    out.append((int(j), "hi"))
+                    out.append((j, "hi"))
                 if np.isfinite(self.du_min[j]):
-                    out.append((int(j), "lo"))
+                    out.append((j, "lo"))
+                if side[j] == 0:
+                    if np.isfinite(self.u_max[j]):
+                        out.append((j, "leave_hi"))
+                    if np.isfinite(self.u_min[j]):
+                        out.append((j, "leave_lo"))
+                else:
+                    out.append((j, "enter_hi" if side[j] > 0 else "enter_lo"))
             else:
-                out.append((int(j), "catch"))
+                out.append((j, "catch"))
         if np.isfinite(self.e_bound):
             out.append((-1, "diverged"))
         return out
 
     def event_values(self, t, x, modes, specs):
         sig = self.signals_at(t, x, modes)
-        r, r_dot = sig["r"][0], sig["r_dot"][0]
+        r, r_dot, u_cmd = sig["r"][0], sig["r_dot"][0], sig["u_cmd"][0]
         y = x[self.sl["y"]]
         vals = np.empty(len(specs))
         for i, (j, kind) in enumerate(specs):
@@ -234,11 +250,22 @@ class _Loop:
                 vals[i] = self.du_max[j] - r_dot[j]
             elif kind == "lo":
                 vals[i] = r_dot[j] - self.du_min[j]
+            elif kind == "leave_hi":
+                vals[i] = self.u_max[j] - u_cmd[j]
+            elif kind == "leave_lo":
+                vals[i] = u_cmd[j] - self.u_min[j]
+            elif kind == "enter_hi":
+                vals[i] = u_cmd[j] - self.u_max[j]
+            elif kind == "enter_lo":
+                vals[i] = self.u_min[j] - u_cmd[j]
             elif kind == "catch":
-                vals[i] = modes[j] * (r[j] - y[j])
+                vals[i] = modes[0, j] * (r[j] - y[j])
             else:
                 vals[i] = self.e_bound - np.max(np.abs(x[self.sl["e"]]))
         return vals
+
+    def side_of(self, u_cmd):
+        return np.where(u_cmd > self.u_max, 1, np.where(u_cmd < self.u_min, -1, 0))
 
     def settle_modes(self, t, x, modes):
         """Make tracking channels consistent: slew where dr/dt is outside the rate limits.
@@ -251,9 +278,10 @@ class _Loop:
             sig = self.signals(t, x[None, :], modes)
             r, r_dot = sig["r"][0], sig["r_dot"][0]
             changed = False
-            for j in np.nonzero(self.rate_channels & (modes == TRACKING))[0]:
+            for j in np.nonzero(self.rate_channels & (modes[0] == TRACKING))[0]:
                 if r_dot[j] > self.du_max[j] or r_dot[j] < self.du_min[j]:
-                    modes[j] = SLEW_UP if r_dot[j] > self.du_max[j] else SLEW_DOWN
+                    modes[0, j] = SLEW_UP if r_dot[j] > self.du_max[j] else SLEW_DOWN
+                    modes[1, j] = 0
                     x[self.sl["y"].start + j] = r[j]
                     changed = True
             if not changed:
@@ -266,21 +294,18 @@ class _Loop:
         x = x.copy()
         iy = self.sl["y"].start + j
         sig = self.signals(t, x[None, :], modes)
-        x[iy] = sig["r"][0, j]  # the switching point: u = r
-        if kind == "hi":
-            modes[j] = SLEW_UP
-        elif kind == "lo":
-            modes[j] = SLEW_DOWN
-        else:
-            trial = modes.copy()
-            trial[j] = TRACKING
-            r_dot = self.signals(t, x[None, :], trial)["r_dot"][0, j]
-            if r_dot > self.du_max[j]:
-                modes[j] = SLEW_UP
-            elif r_dot < self.du_min[j]:
-                modes[j] = SLEW_DOWN
-            else:
-                modes[j] = TRACKING
+        if kind in ("hi", "lo"):
+            x[iy] = sig["r"][0, j]  # the switching point: u = r
+            modes[0, j] = SLEW_UP if kind == "hi" else SLEW_DOWN
+            modes[1, j] = 0
+        elif kind in ("leave_hi", "leave_lo"):
+            modes[1, j] = 1 if kind == "leave_hi" else -1
+        elif kind in ("enter_hi", "enter_lo"):
+            modes[1, j] = 0
+        else:  # catch: track, unless the command moves faster than the limit (then slew on)
+            x[iy] = sig["r"][0, j]
+            modes[0, j] = TRACKING
+            modes[1, j] = self.side_of(sig["u_cmd"][0])[j]
         return self.settle_modes(t, x, modes)
 
 
@@ -303,15 +328,17 @@ def _segment_solve_ivp(loop, modes, t0, t1, x0, t_out, method, rtol, atol, max_s
     if sol.status == -1:
         where = sol.t[-1] if sol.t.size else t0
         raise RuntimeError(f"simulate: the {method} integration failed near t = {where:.6g} s: {sol.message}")
-    keep = np.isin(sol.t, t_out)
-    ts, xs = sol.t[keep], sol.y.T[keep]
+    t_sol = np.asarray(sol.t, dtype=float).reshape(-1)
+    y_sol = np.asarray(sol.y, dtype=float).reshape(x0.size, t_sol.size).T  # (0, nx) when no output was reached
+    keep = np.isin(t_sol, t_out)
+    ts, xs = t_sol[keep], y_sol[keep]
     if sol.status == 1:
         hits = [(float(te[0]), i) for i, te in enumerate(sol.t_events) if te.size]
         t_e, i = min(hits)
         x_e = sol.y_events[i][0]
         before = ts <= t_e
         return ts[before], xs[before], (specs[i][0], specs[i][1], t_e, x_e), None
-    return ts, xs, None, sol.y[:, -1]
+    return ts, xs, None, y_sol[-1]
 
 
 def _rk4_step(loop, modes, t, x, h):
@@ -421,7 +448,8 @@ def simulate(plant, K=None, e0=None, t_end=_UNSET, disturbance="plant", limits=_
     max_step : float
         solve_ivp's ``max_step``.
     max_events : int
-        Bound on rate-limiter switches (guards against chattering).
+        Bound on actuator events (rate-limiter switches, magnitude-limit crossings
+        of rate-limited channels); guards against chattering.
     e_bound : float, optional
         The run stops early (``metadata["status"] = "diverged"``) when some
         ``|e_i|`` reaches this bound; default ``100 max(1, ||e(0)||_inf)``. A
@@ -510,8 +538,10 @@ def simulate(plant, K=None, e0=None, t_end=_UNSET, disturbance="plant", limits=_
     x0 = np.zeros(loop.nx)
     x0[loop.sl["e"]] = e0
     x0[loop.sl["u_int"]] = u_int0_arr
-    modes = np.zeros(plant.m, dtype=int)
-    r0 = loop.signals(0.0, x0[None], modes)["r"][0]
+    modes = np.zeros((2, plant.m), dtype=int)
+    sig0 = loop.signals(0.0, x0[None], modes)
+    r0 = sig0["r"][0]
+    modes[1] = np.where(loop.rate_channels, loop.side_of(sig0["u_cmd"][0]), 0)
     if u0 is None:
         y0 = r0
     else:
@@ -523,12 +553,17 @@ def simulate(plant, K=None, e0=None, t_end=_UNSET, disturbance="plant", limits=_
     x0[loop.sl["y"]] = y0
     for j in np.nonzero(loop.rate_channels)[0]:
         if y0[j] != r0[j]:
-            modes[j] = SLEW_UP if r0[j] > y0[j] else SLEW_DOWN
+            modes[0, j] = SLEW_UP if r0[j] > y0[j] else SLEW_DOWN
+            modes[1, j] = 0
     modes, x0 = loop.settle_modes(0.0, x0, modes)
 
-    tol_scale = math.sqrt((plant.n + plant.m) / loop.nx)
-    atol_vec = np.full(loop.nx, _HUGE_ATOL)
-    atol_vec[: plant.n + plant.m] = atol * tol_scale
+    # The actuator state y only matters while slewing, where dy/dt is constant (integrated
+    # exactly): it is taken out of the step-size control, and the other tolerances rescaled so
+    # the solver's RMS error norm is that of the controlled components alone.
+    controlled = np.ones(loop.nx, dtype=bool)
+    controlled[loop.sl["y"]] = False
+    tol_scale = math.sqrt(controlled.sum() / loop.nx)
+    atol_vec = np.where(controlled, atol * tol_scale, _HUGE_ATOL)
     rtol_vec = np.full(loop.nx, rtol * tol_scale)
 
     breaks = sorted({float(b) for b in dist.breakpoints if 0.0 < b < t_end})
@@ -564,11 +599,12 @@ def simulate(plant, K=None, e0=None, t_end=_UNSET, disturbance="plant", limits=_
             break
         n_events += 1
         if n_events > max_events:
-            raise RuntimeError(f"simulate: more than {max_events} rate-limiter switches by t = {t_e:.6g} s (chattering); "
+            raise RuntimeError(f"simulate: more than {max_events} actuator events by t = {t_e:.6g} s (chattering); "
                                "raise max_events or check the gains")
-        old = int(modes[j])
+        old = int(modes[0, j])
         modes, x = loop.switch(t_e, np.array(x_e), modes, j, kind)
-        switch_log.append({"t": float(t_e), "channel": int(j), "event": kind, "from": old, "to": int(modes[j])})
+        if kind in ("hi", "lo", "catch") or modes[0, j] != old:
+            switch_log.append({"t": float(t_e), "channel": int(j), "event": kind, "from": old, "to": int(modes[0, j])})
         t = float(t_e)
 
     T = np.array(out_t)
@@ -621,7 +657,7 @@ def simulate(plant, K=None, e0=None, t_end=_UNSET, disturbance="plant", limits=_
     return Trajectory(
         t=T, e=sig["e"], e_dot=sig["e_dot"], u=sig["u"], u_dot=sig["u_dot"], u_cmd=sig["u_cmd"],
         u_int=sig["u_int"], integral_e=X[:, sl["ie"]], omega=sig["w"], omega_dot=sig["w_dot"],
-        saturated=sig["saturated"], rate_limited=sig["slewing"] & loop.rate_channels,
+        saturated=sig["saturated"], rate_limited=sig["slewing"],
         integrals=integrals, metadata=meta, gains=gains, plant=plant,
     )
 
@@ -997,7 +1033,7 @@ class DissipationCheck:
     margin_time : float or None
         Where that minimum is attained.
     relative_margin : float or None
-        ``min_t (rhs - lhs) / rhs`` over t > 0.
+        ``min_t (rhs - lhs) / rhs`` over the times t > 0 where the bound ``rhs`` is positive.
     lhs, rhs : float or None
         ``int_0^T ||s||^2`` and ``gamma^2 int_0^T ||dw/dt||^2 + s(0)^T P s(0)`` at the end.
     storage_margin : float or None
@@ -1039,7 +1075,7 @@ class DissipationCheck:
         if not self.applies:
             return f"dissipation check does not apply: {self.reason}"
         return (f"dissipation inequality {'holds' if self.holds else 'FAILS'}: worst margin {self.margin:.6g} at "
-                f"t = {self.margin_time:.4g} s (relative {self.relative_margin:.3g}); "
+                f"t = {self.margin_time:.4g} s (relative {_fmt_opt(self.relative_margin)}); "
                 f"int ||s||^2 = {self.lhs:.6g} <= {self.rhs:.6g} = gamma^2 int ||dw/dt||^2 + s0'Ps0 "
                 f"(gamma = {self.gamma:.6g})")
 
@@ -1048,6 +1084,10 @@ class DissipationCheck:
         from .plots import plot_dissipation
 
         return plot_dissipation(self, ax=ax)
+
+
+def _fmt_opt(x):
+    return "-" if x is None else f"{x:.3g}"
 
 
 def check_dissipation(trajectory, certificate, rtol=1e-9):
@@ -1133,11 +1173,13 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
         later = np.ones_like(later)
     idx = np.nonzero(later)[0]
     k = int(idx[np.argmin(gap[later])])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rel = np.where(rhs > 0, gap / rhs, np.where(gap >= 0, 0.0, -np.inf))[later]
+    # relative margin where the bound is positive (while both sides are still 0, e.g. before a
+    # pulse starts, there is nothing to compare); a positive lhs against a zero bound is -inf
+    pos = later & (rhs > 0)
+    rel = list(gap[pos] / rhs[pos]) + ([-np.inf] if np.any(later & (rhs <= 0) & (lhs > 0)) else [])
     details.update({"t": tr.t, "lhs_t": lhs, "rhs_t": rhs, "storage_t": storage})
     return DissipationCheck(
-        applies=True, holds=ok, margin=float(gap[k]), margin_time=float(tr.t[k]), relative_margin=float(rel.min()),
+        applies=True, holds=ok, margin=float(gap[k]), margin_time=float(tr.t[k]), relative_margin=float(min(rel)) if rel else None,
         lhs=float(lhs[-1]), rhs=float(rhs[-1]), storage_margin=float(np.min((gap - storage)[later])), gamma=gamma,
         storage0=storage0, inside_region=inside, limit_active=limit_active,
         reason=("the inequality holds at every output time" if ok else
