@@ -122,17 +122,46 @@ def save(fig, path, dpi=150):
 
 
 # ------------------------------------------------------------ simulation plots
+_GREEK = {"alpha", "beta", "gamma", "delta", "epsilon", "zeta", "eta", "theta", "kappa", "lambda", "mu", "nu", "xi",
+          "pi", "rho", "sigma", "tau", "phi", "chi", "psi", "omega", "Gamma", "Delta", "Theta", "Phi", "Psi", "Omega"}
+
+
+def _tex_part(word):
+    if word in _GREEK:
+        return "\\" + word
+    if len(word) == 1 or word.isdigit():
+        return word
+    return rf"\mathrm{{{word}}}"
+
+
+def _split_name(name):
+    """``"e_chi"`` -> (``"e"``, ``"\\chi"``); ``"e1"`` -> (``"e"``, ``"1"``); ``"theta"`` -> (``"\\theta"``, "")."""
+    import re
+
+    if "_" in name:
+        base, sub = name.split("_", 1)
+        return _tex_part(base), _tex_part(sub.replace("_", ""))
+    m = re.fullmatch(r"([A-Za-z]+?)(\d+)", name)
+    if m:
+        return _tex_part(m.group(1)), m.group(2)
+    return _tex_part(name), ""
+
+
+def _rate_unit(unit):
+    if not unit or unit == "-":
+        return "1/s"
+    if unit.endswith("/s"):
+        return unit + "\u00b2"  # rad/s -> rad/s^2
+    return f"{unit}/s"
+
+
 def _signal_label(name, unit, derivative=False, absolute=False):
-    """Mathtext label of a signal, e.g. ``$\\dot{e}_\\chi$ [rad/s]``; no unit bracket when ``unit`` is None."""
-    pretty = {"e_chi": ("e", r"\chi"), "e_gamma": ("e", r"\gamma"), "phi": (r"\phi", ""), "n_z": ("n", "z")}.get(name)
-    if pretty is None:
-        base, sub = rf"\mathrm{{{name.replace('_', chr(92) + '_')}}}", ""
-    else:
-        base, sub = pretty
+    """Mathtext label of a signal, e.g. ``$\\dot{e}_{\\chi}$ [rad/s]``; no unit bracket when ``unit`` is None."""
+    base, sub = _split_name(name)
     if derivative:
         base = rf"\dot{{{base}}}"
         if unit is not None:
-            unit = f"{unit}/s" if unit and unit != "-" else "1/s"
+            unit = _rate_unit(unit)
     core = f"{base}_{{{sub}}}" if sub else base
     sym = rf"$|{core}|$" if absolute else rf"${core}$"
     return f"{sym} [{unit}]" if unit and unit != "-" else sym
@@ -251,17 +280,21 @@ def plot_time_response(trajectories, axes=None, components=None, log=False, titl
     styles = ["-", "--", ":", "-."]
     sn, su, _, _ = _names(trs[0])
     comps = list(range(trs[0].n)) if components is None else list(components)
+    shared = len({su[i] for i in comps}) == 1  # one unit on the axis, else units in the legend
     for k, tr in enumerate(trs):
         lab = tr.label or f"run {k + 1}"
         for c_i, i in enumerate(comps):
-            ls = styles[c_i % len(styles)]
-            axes[0].plot(tr.t, np.abs(tr.e[:, i]), color=f"C{k}", ls=ls, lw=1.2,
-                         label=f"{lab}: {_signal_label(sn[i], None, absolute=True)}")
-            axes[1].plot(tr.t, np.abs(tr.e_dot[:, i]), color=f"C{k}", ls=ls, lw=1.2,
-                         label=f"{lab}: {_signal_label(sn[i], None, derivative=True, absolute=True)}")
-    unit = su[comps[0]] if comps else ""
+            # several runs: a colour per run, a line style per component; one run: a colour per component
+            color, ls = (f"C{k}", styles[c_i % len(styles)]) if len(trs) > 1 else (f"C{c_i}", "-")
+            prefix = f"{lab}: " if len(trs) > 1 or tr.label else ""
+            unit = None if shared else su[i]
+            axes[0].plot(tr.t, np.abs(tr.e[:, i]), color=color, ls=ls, lw=1.2,
+                         label=f"{prefix}{_signal_label(sn[i], unit, absolute=True)}")
+            axes[1].plot(tr.t, np.abs(tr.e_dot[:, i]), color=color, ls=ls, lw=1.2,
+                         label=f"{prefix}{_signal_label(sn[i], unit, derivative=True, absolute=True)}")
+    unit = su[comps[0]] if comps and shared else ""
     axes[0].set_ylabel(f"$|e_i(t)|$ [{unit}]" if unit and unit != "-" else "$|e_i(t)|$")
-    axes[1].set_ylabel(f"$|\\dot e_i(t)|$ [{unit}/s]" if unit and unit != "-" else "$|\\dot e_i(t)|$ [1/s]")
+    axes[1].set_ylabel(f"$|\\dot e_i(t)|$ [{_rate_unit(unit)}]" if unit or shared else "$|\\dot e_i(t)|$")
     axes[1].set_xlabel("t [s]")
     for ax in axes:
         if log:

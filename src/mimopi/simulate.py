@@ -564,7 +564,7 @@ def simulate(plant, K=None, e0=None, t_end=_UNSET, disturbance="plant", limits=_
     controlled[loop.sl["y"]] = False
     tol_scale = math.sqrt(controlled.sum() / loop.nx)
     atol_vec = np.where(controlled, atol * tol_scale, _HUGE_ATOL)
-    rtol_vec = np.full(loop.nx, rtol * tol_scale)
+    rtol_vec = rtol * tol_scale  # a scalar: Radau needs one
 
     breaks = sorted({float(b) for b in dist.breakpoints if 0.0 < b < t_end})
     out_t, out_x, out_modes = [0.0], [x0.copy()], [modes.copy()]
@@ -1068,16 +1068,16 @@ class DissipationCheck:
         from ._io import to_jsonable
 
         d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "details"}
-        d["details"] = {k: v for k, v in self.details.items() if k not in ("t", "lhs_t", "rhs_t")}
+        d["details"] = {k: v for k, v in self.details.items() if k not in ("t", "lhs_t", "rhs_t", "storage_t")}
         return to_jsonable(d)
 
     def summary(self):
         if not self.applies:
             return f"dissipation check does not apply: {self.reason}"
-        return (f"dissipation inequality {'holds' if self.holds else 'FAILS'}: worst margin {self.margin:.6g} at "
-                f"t = {self.margin_time:.4g} s (relative {_fmt_opt(self.relative_margin)}); "
-                f"int ||s||^2 = {self.lhs:.6g} <= {self.rhs:.6g} = gamma^2 int ||dw/dt||^2 + s0'Ps0 "
-                f"(gamma = {self.gamma:.6g})")
+        return (f"dissipation inequality {'holds' if self.holds else 'FAILS'} (gamma = {self.gamma:.6g}): at t_end "
+                f"int ||s||^2 = {self.lhs:.6g} vs gamma^2 int ||dw/dt||^2 + s0'Ps0 = {self.rhs:.6g}; "
+                f"worst relative margin {_fmt_opt(self.relative_margin)}, worst margin {self.margin:.4g} "
+                f"at t = {self.margin_time:.4g} s")
 
     def plot(self, ax=None):
         """Running lhs(t) and rhs(t) of the inequality."""
