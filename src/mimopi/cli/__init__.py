@@ -13,7 +13,7 @@ import re
 import sys
 
 #: Subcommand modules; each defines ``register(subparsers)`` which sets ``func``.
-COMMANDS = ["certify", "field"]
+COMMANDS = ["certify", "field", "reproduce"]
 
 
 class UsageError(Exception):

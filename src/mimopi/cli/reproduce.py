@@ -1,0 +1,20 @@
+"""``mimopi reproduce``: the paper's experiments in one command, published numbers beside ours."""
+
+from __future__ import annotations
+
+
+def register(sub):
+    p = sub.add_parser("reproduce", help="reproduce the paper's tables and figures into a directory", description=__doc__)
+    p.add_argument("--out", default="mimopi-reproduce", metavar="DIR", help="output directory [mimopi-reproduce]")
+    p.add_argument("--quick", action="store_true", help="coarse grids and short runs (a smoke test)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from ..reproduce import check_writable, run as reproduce
+
+    check_writable(args.out)
+    result = reproduce(args.out, quick=args.quick, progress=not args.quiet)
+    print(f"wrote {len(result.files)} files to {result.out_dir} in {result.timings['total']:.1f} s; open report.html")
+    return 0

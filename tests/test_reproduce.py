@@ -1,0 +1,91 @@
+import csv
+import json
+import os
+
+import pytest
+
+from mimopi.cli import main
+from mimopi.reproduce import REGION_NAMES, table3
+
+
+@pytest.fixture(scope="module")
+def rows():
+    return table3()
+
+
+def test_reproduced_table3_equals_published(rows, table3):
+    by_eps = {f"{r['eps']:g}": r for r in rows}
+    for key, published in table3["gamma_K"].items():
+        for name, value in zip(REGION_NAMES, published):
+            assert round(by_eps[key]["regions"][name]["paper_code_value"], 2) == value, (key, name)
+    for key, value in table3["W_K"].items():
+        assert round(by_eps[key]["W_K_paper_code"], 2) == value
+    for key, value in table3["R_K"].items():
+        assert abs(by_eps[key]["R_K"] - value) <= 1e-4
+
+
+def test_sound_column_never_has_gamma_without_certificate(rows):
+    for r in rows:
+        for name in REGION_NAMES:
+            g = r["regions"][name]
+            if g["theorem_L"] >= 0:
+                assert g["theorem_gamma"] is None
+            else:
+                assert g["theorem_gamma"] > 0
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    code = main(["reproduce", "--out", str(out), "--quick", "--quiet"])
+    assert code == 0
+    return out
+
+
+def test_quick_run_writes_every_file_and_they_parse(quick_run):
+    names = set(os.listdir(quick_run))
+    expected = {"report.md", "report.html", "table3.json", "table3.csv", "fig1_gamma_maps.png", "fig1_gamma_maps.json",
+                "fig1_gamma_maps_theorem.png", "fig2_field.png", "fig2_field.csv", "fig5_rk.png", "fig5_rk.csv", "run.json"}
+    assert expected <= names
+    assert not [n for n in names if n.startswith(".mimopi-")]  # no temporary files left
+    for name in names:
+        path = quick_run / name
+        if name.endswith(".png"):
+            assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        elif name.endswith(".json"):
+            json.loads(path.read_text())
+        elif name.endswith(".csv"):
+            rows = list(csv.reader(path.open()))
+            assert len(rows) > 1 and all(len(r) == len(rows[0]) for r in rows)
+    html = (quick_run / "report.html").read_text()
+    for name in names:
+        if name.endswith(".png"):
+            assert f'src="{name}"' in html
+
+
+def test_report_mentions_every_published_value(quick_run, table3):
+    text = (quick_run / "report.md").read_text()
+    html = (quick_run / "report.html").read_text()
+    for doc in (text, html):
+        for values in table3["gamma_K"].values():
+            for v in values:
+                assert f"{v:.2f}" in doc
+        for v in table3["W_K"].values():
+            assert f"{v:.2f}" in doc
+        for v in table3["R_K"].values():
+            assert f"{v:.4f}" in doc
+        assert "not certified" in doc and "not a certificate" in doc
+
+
+def test_unwritable_out_dir_is_exit_2(tmp_path, capsys):
+    target = tmp_path / "file"
+    target.write_text("x")
+    assert main(["reproduce", "--out", str(target), "--quick", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--out:" in err and "not a directory" in err and len(err.strip().splitlines()) == 1
+    if os.geteuid() != 0:  # root can write anywhere
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o500)
+        assert main(["reproduce", "--out", str(ro), "--quick", "--quiet"]) == 2
+        assert "not writable" in capsys.readouterr().err
