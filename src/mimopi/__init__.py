@@ -12,6 +12,10 @@ from .linalg import spectral_abscissa, transient_constant
 from .plant import Plant
 from .region import Box
 
+from .batch import BatchCertifier, CertificateBatch, certify_many
+from .pareto import ParetoSweep, pareto_sweep
+from .tune import TuneResult, tune
+
 __version__ = "0.1.0"
 
 __all__ = [
@@ -36,3 +40,4 @@ __all__ = [
     "LyapunovLevel",
     "__version__",
 ]
+__all__ += ["certify_many", "BatchCertifier", "CertificateBatch", "tune", "TuneResult", "pareto_sweep", "ParetoSweep"]

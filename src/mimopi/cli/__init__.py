@@ -14,6 +14,7 @@ import sys
 
 #: Subcommand modules; each defines ``register(subparsers)`` which sets ``func``.
 COMMANDS = ["certify", "field", "reproduce"]
+COMMANDS.append("tune")
 
 
 class UsageError(Exception):

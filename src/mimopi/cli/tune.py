@@ -1,0 +1,111 @@
+"""``mimopi tune``: gains with the smallest certified γ (the paper's search, or LMI synthesis).
+
+The JSON written by ``--out`` holds the gains under "K"; ``mimopi certify --gains FILE``
+reads it.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from ._common import add_plant_args, check_output_path, load_plant, parse_intervals, parse_region, parse_samples
+
+
+def register(sub):
+    p = sub.add_parser("tune", help="tune K for the smallest certified gamma (search or LMI synthesis)", description=__doc__)
+    add_plant_args(p, gains=False)
+    p.add_argument("--region", help='box "lo:hi,lo:hi,..." (one interval per state) [plant default]')
+    p.add_argument("--samples", help="points per axis of the region sample, e.g. 40,20 [region default]")
+    p.add_argument("--method", default="search", help="search | lmi [search]")
+    p.add_argument("--level", default="paper", help="certificate level the search optimises and reports [paper]")
+    p.add_argument("--convention", default="theorem", help="theorem | paper-code (level paper) [theorem]")
+    p.add_argument("--objective", default="gamma", help="search: gamma | R | I [gamma]")
+    p.add_argument("--structure", default="full", help="search: full | diagonal | coupled [full]")
+    p.add_argument("--strategy", default="de", help="search: de | multistart | grid [de]")
+    p.add_argument("--bounds", help='search box per parameter "lo:hi,lo:hi,..." [around the reference gains]')
+    p.add_argument("--seed", type=int, default=None, help="random seed (deterministic search)")
+    p.add_argument("--maxiter", type=int, default=60, help="search: differential-evolution generations [60]")
+    p.add_argument("--popsize", type=int, default=15, help="search: population per parameter [15]")
+    p.add_argument("--grid-points", type=int, default=5, help="search, strategy grid: points per parameter [5]")
+    p.add_argument("--no-local", action="store_true", help="search: skip the Nelder-Mead refinement")
+    p.add_argument("--no-limits", action="store_true", help="ignore the plant's actuator limits")
+    p.add_argument("--gain-bound", type=float, default=None, help="lmi: bound on ||K||_2")
+    p.add_argument("--executor", default=None, help="search: 'process' to spread certification over local cores")
+    p.add_argument("--workers", type=int, default=None, help="process pool size [all cores]")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--out", metavar="FILE", help="write the result JSON (gains under 'K') to FILE")
+    p.add_argument("--plot", metavar="PNG", help="search: write the convergence plot")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=run)
+
+
+def _check_int(value, name, minimum=1):
+    if value is not None and value < minimum:
+        raise ValueError(f"{name}: must be >= {minimum}, got {value}")
+
+
+def run(args):
+    import numpy as np
+
+    from ..certify import LEVELS
+    from ..indices import CONVENTIONS
+    from ..structures import STRUCTURES
+    from ..tune import METHODS, OBJECTIVES, STRATEGIES, tune
+
+    for value, name, choices in (
+        (args.method, "--method", METHODS),
+        (args.level, "--level", tuple(LEVELS)),
+        (args.convention, "--convention", CONVENTIONS),
+        (args.objective, "--objective", OBJECTIVES),
+        (args.structure, "--structure", tuple(STRUCTURES)),
+        (args.strategy, "--strategy", STRATEGIES),
+    ):
+        if value not in choices:
+            raise ValueError(f"{name}: must be one of {', '.join(choices)}; got {value!r}")
+    if args.executor not in (None, "process"):
+        raise ValueError(f"--executor: must be 'process' (or absent for in-process); got {args.executor!r}")
+    _check_int(args.seed, "--seed", 0)
+    _check_int(args.maxiter, "--maxiter")
+    _check_int(args.popsize, "--popsize")
+    _check_int(args.grid_points, "--grid-points", 2)
+    _check_int(args.workers, "--workers")
+    if args.gain_bound is not None and not (np.isfinite(args.gain_bound) and args.gain_bound > 0):
+        raise ValueError(f"--gain-bound: must be a positive number, got {args.gain_bound}")
+    if args.method == "lmi":
+        for flag, given in (("--structure", args.structure != "full"), ("--bounds", args.bounds is not None),
+                            ("--objective", args.objective != "gamma")):
+            if given:
+                raise ValueError(f"{flag}: not used by --method lmi (it synthesises a full K minimising gamma)")
+    out = check_output_path(args.out, "--out")
+    png = check_output_path(args.plot, "--plot")
+    plant = load_plant(args.plant)
+    region = parse_region(args.region, plant, parse_samples(args.samples))
+    bounds = None
+    if args.bounds is not None:
+        lo, hi = parse_intervals(args.bounds, "--bounds")
+        bounds = np.stack([lo, hi], axis=1)
+    try:
+        result = tune(
+            plant, region, method=args.method, level=args.level, objective=args.objective,
+            structure=args.structure, bounds=bounds, limits=None if args.no_limits else "plant", seed=args.seed,
+            convention=args.convention, strategy=args.strategy, maxiter=args.maxiter, popsize=args.popsize,
+            grid_points=args.grid_points, local=not args.no_local, executor=args.executor,
+            max_workers=args.workers, progress=False if args.no_progress else None, gain_bound=args.gain_bound,
+        )
+    except ValueError as exc:
+        msg = str(exc)
+        if msg.startswith("bounds:"):
+            raise ValueError("--bounds:" + msg[len("bounds:"):]) from None
+        raise
+    text = result.to_json()
+    if out:
+        result.to_json(out)
+    if png:
+        from ..plots import _pyplot, save
+
+        plt = _pyplot()
+        fig, ax = plt.subplots(figsize=(6.5, 4))
+        result.plot(ax=ax)
+        save(fig, png)
+    print(text if args.json else result.summary(), file=sys.stdout)
+    return 0

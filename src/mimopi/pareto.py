@@ -1,0 +1,303 @@
+"""Trade-offs between R_K, W_K and γ over a family of gains (the paper's Fig. 5).
+
+:func:`pareto_sweep` evaluates, for each candidate gain, the convergence-rate
+index ``R_K``, the dissipativity-domain width ``W_K`` (from
+:func:`mimopi.dissipativity_width` of the pointwise field along one axis) and the
+certified ``gamma_K(Omega)``, and marks the candidates that no other candidate
+beats on all three (larger R, larger W, smaller gamma).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._validation import as_positive_int, check_choice
+from .batch import BatchCertifier, CertificateBatch, _by_eigen_type, as_gain_stack
+from .certify import resolve_region
+from .closedloop import compose, velocity_form
+from .indices import CONVENTIONS, Field, dissipativity_width, transient_method
+from .linalg import spectral_abscissa, spectral_norm, transient_constant
+
+
+@dataclass(frozen=True, eq=False)
+class ParetoSweep:
+    """Indices of a family of gains and its Pareto front.
+
+    Attributes
+    ----------
+    K : ndarray (N, m, n + p)
+    R, W, gamma : ndarray (N,)
+        ``R_K``, ``W_K`` and the certified gamma (inf where not certified).
+    feasible : ndarray of bool
+    front : ndarray of bool
+        Certified candidates not dominated by another certified one
+        (R at least as large, W at least as large, gamma at most as large, one strictly).
+    labels : ndarray or None
+        A parameter per candidate (e.g. the perturbation eps of ``K* - eps [I, I]``).
+    label_name : str
+    level, convention : str
+    width_axis : int
+    width_rule : str
+    width_coords : ndarray
+        Coordinates of the line along which W_K is measured.
+    region : Box
+    plant : str
+    state_name, state_unit : str
+        Name and unit of the width axis.
+    """
+
+    K: np.ndarray
+    R: np.ndarray
+    W: np.ndarray
+    gamma: np.ndarray
+    feasible: np.ndarray
+    front: np.ndarray
+    labels: np.ndarray | None
+    label_name: str
+    level: str
+    convention: str
+    width_axis: int
+    width_rule: str
+    width_coords: np.ndarray
+    region: object
+    plant: str
+    state_name: str = ""
+    state_unit: str = ""
+
+    def __len__(self):
+        return self.K.shape[0]
+
+    def to_dict(self):
+        from ._io import to_jsonable
+
+        return to_jsonable({
+            "K": self.K, "R": self.R, "W": self.W, "gamma": self.gamma, "feasible": self.feasible,
+            "front": self.front, "labels": self.labels, "label_name": self.label_name, "level": self.level,
+            "convention": self.convention, "width_axis": self.width_axis, "width_rule": self.width_rule,
+            "region": None if self.region is None else self.region.to_dict(), "plant": self.plant,
+        })
+
+    def plot(self, axes=None, highlight=None):
+        """Two panels like the paper's Fig. 5: (a) gamma against R_K, (b) W_K against R_K.
+
+        Parameters
+        ----------
+        axes : pair of matplotlib Axes, optional
+        highlight : int, optional
+            Index of a candidate to mark (e.g. the reference gains).
+        """
+        from matplotlib.colors import LogNorm, Normalize
+
+        from .plots import _pyplot, axis_label
+
+        plt = _pyplot()
+        if axes is None:
+            fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+        ax_a, ax_b = axes
+        fig = ax_a.figure
+        ok = self.feasible
+        wlab = axis_label(self.state_name or f"e{self.width_axis + 1}", self.state_unit)
+        wname = rf"$W_K$ along {wlab}"
+        g_ok = self.gamma[ok]
+        gnorm = LogNorm(vmin=g_ok.min(), vmax=g_ok.max()) if ok.sum() > 1 and g_ok.max() > g_ok.min() else None
+        wf = self.W[ok]
+        wnorm = Normalize(vmin=np.nanmin(wf), vmax=np.nanmax(wf)) if ok.any() else None
+        sc_a = ax_a.scatter(self.R[ok], self.gamma[ok], c=self.W[ok], cmap="viridis", norm=wnorm, s=18, label="certified")
+        sc_b = ax_b.scatter(self.R[ok], self.W[ok], c=self.gamma[ok], cmap="magma_r", norm=gnorm, s=18, label="certified")
+        if self.front.any():
+            ax_a.scatter(self.R[self.front], self.gamma[self.front], facecolors="none", edgecolors="r", s=60, lw=1.2, label="Pareto front")
+            ax_b.scatter(self.R[self.front], self.W[self.front], facecolors="none", edgecolors="r", s=60, lw=1.2, label="Pareto front")
+        if (~ok).any():
+            ax_b.scatter(self.R[~ok], self.W[~ok], marker="x", color="0.6", s=14, label="not certified")
+        if self.labels is not None and ok.any():
+            order = np.argsort(self.labels)
+            sel = order[ok[order]]
+            ax_a.plot(self.R[sel], self.gamma[sel], color="0.5", lw=0.6, zorder=0)
+            ax_b.plot(self.R[order], self.W[order], color="0.5", lw=0.6, zorder=0)
+        if highlight is not None:
+            i = int(highlight)
+            if ok[i]:
+                ax_a.plot(self.R[i], self.gamma[i], "*", color="gold", mec="k", ms=14, label="reference K", ls="none")
+            ax_b.plot(self.R[i], self.W[i], "*", color="gold", mec="k", ms=14, label="reference K", ls="none")
+        ax_a.set_yscale("log")
+        ax_a.set_xlabel(r"$R_K$ [1/s]")
+        ax_a.set_ylabel(rf"certified $\gamma_K$ ({self.level}) [-]")
+        ax_a.set_title(r"(a) $\gamma_K$ against $R_K$", fontsize=10)
+        ax_b.set_xlabel(r"$R_K$ [1/s]")
+        ax_b.set_ylabel(wname)
+        ax_b.set_title(r"(b) $W_K$ against $R_K$", fontsize=10)
+        cb_a = fig.colorbar(sc_a, ax=ax_a)
+        cb_a.set_label(wname)
+        cb_b = fig.colorbar(sc_b, ax=ax_b)
+        cb_b.set_label(r"certified $\gamma_K$ [-]")
+        for ax in (ax_a, ax_b):
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8, loc="best")
+        region = getattr(self.region, "name", None) or "region"
+        fig.suptitle(f"{self.plant}: trade-offs on {region} ({len(self)} gains, {int(self.front.sum())} on the front)", fontsize=11)
+        return fig
+
+
+def pareto_front(R, W, gamma, feasible):
+    """Boolean mask of the certified candidates no other certified candidate dominates."""
+    R, W, gamma = (np.asarray(a, dtype=float) for a in (R, W, gamma))
+    ok = np.asarray(feasible, dtype=bool) & np.isfinite(R) & np.isfinite(W) & np.isfinite(gamma)
+    idx = np.nonzero(ok)[0]
+    front = np.zeros(R.shape, dtype=bool)
+    if idx.size == 0:
+        return front
+    r, w, g = R[idx], W[idx], gamma[idx]
+    keep = np.ones(idx.size, dtype=bool)
+    block = 1024
+    for s in range(0, idx.size, block):  # blocks of rows bound the (k, k) comparison
+        sl = slice(s, s + block)
+        ge = (r[None, :] >= r[sl, None]) & (w[None, :] >= w[sl, None]) & (g[None, :] <= g[sl, None])
+        gt = (r[None, :] > r[sl, None]) | (w[None, :] > w[sl, None]) | (g[None, :] < g[sl, None])
+        keep[sl] = ~(ge & gt).any(axis=1)
+    front[idx[keep]] = True
+    return front
+
+
+def _width_axes(plant, region, width_axis, width_axes, rule):
+    if width_axes is None:
+        hm = getattr(plant, "heatmap_axes", None)
+        if hm is not None:
+            width_axes = [np.asarray(a, dtype=float) for a in hm]
+        else:
+            width_axes = [np.linspace(a, b, 201) for a, b in zip(region.lo, region.hi)]
+    axes = [np.atleast_1d(np.asarray(a, dtype=float)) for a in width_axes]
+    if len(axes) != plant.n:
+        raise ValueError(f"width_axes: expected {plant.n} coordinate arrays, got {len(axes)}")
+    if rule == "theorem":
+        # The theorem rule only reads the axis-parallel line through the grid point nearest the origin.
+        axes = [a if i == width_axis else a[[int(np.argmin(np.abs(a)))]] for i, a in enumerate(axes)]
+    return axes
+
+
+def widths(plant, K, axes, width_axis, convention="theorem", rule="theorem", chunk=512):
+    """``W_K`` for a stack of gains (N, m, n + p) on ``axes``; equal to
+    ``dissipativity_width(pointwise_index(plant, K_i, axes, convention), width_axis, rule)``.
+    """
+    K = as_gain_stack(K, plant, "K")
+    mesh = np.meshgrid(*axes, indexing="ij")
+    pts = np.stack([m.reshape(-1) for m in mesh], axis=-1)
+    shape = tuple(a.size for a in axes)
+    D1, D2 = velocity_form(plant, pts)
+    D10, D20 = velocity_form(plant, np.zeros((1, plant.n)))
+    method = transient_method(convention)
+    out = np.empty(K.shape[0])
+    for s in range(0, K.shape[0], chunk):
+        Kc = K[s:s + chunk]
+        A = compose(D1, D2, Kc)
+        A0 = compose(D10, D20, Kc)[:, 0]
+        M, methods = _by_eigen_type(transient_constant, A0, method)
+        # M**2 as Python floats, as pointwise_index does (pow and x*x can differ in the last bit).
+        M2 = np.array([float(m) ** 2 for m in np.asarray(M).tolist()])
+        alpha = spectral_abscissa(A)
+        with np.errstate(invalid="ignore"):
+            excess = spectral_norm(A - A0[:, None]) * M2[:, None]
+        values = alpha + excess
+        for j in range(Kc.shape[0]):  # scalar work per candidate: the width of one field
+            f = Field(values=values[j].reshape(shape), axes=tuple(axes), alpha=alpha[j].reshape(shape),
+                      excess=excess[j].reshape(shape), M=float(M[j]), M_method=str(methods[j]),
+                      alpha0=float("nan"), convention=convention)
+            out[s + j] = dissipativity_width(f, width_axis, rule=rule)
+    return out
+
+
+def _candidates(plant, candidates, eps, max_candidates):
+    if candidates is None:
+        if plant.reference_gains is None:
+            raise ValueError(f"candidates: plant '{plant.name}' has no reference gains to perturb; pass candidates")
+        eps = np.linspace(-4.0, 1.0, 26) if eps is None else np.asarray(eps, dtype=float).reshape(-1)
+        if eps.size == 0 or not np.isfinite(eps).all():
+            raise ValueError("eps: expected finite perturbations")
+        K = np.stack([plant.reference_gains.perturbed(e).K for e in eps])
+        return K, eps, "eps (K = K_ref - eps [I, I])"
+    from .tune import TuneResult
+
+    if isinstance(candidates, TuneResult):
+        if candidates.evaluated is None:
+            raise ValueError("candidates: this TuneResult has no evaluated candidates (method 'lmi' or loaded from JSON)")
+        candidates = candidates.evaluated
+    if isinstance(candidates, CertificateBatch):
+        ok = np.nonzero(candidates.feasible)[0]
+        if ok.size == 0:
+            raise ValueError("candidates: none of the evaluated candidates is certified")
+        if ok.size > max_candidates:
+            # Spread the selection over the whole range of gamma.
+            ok = ok[np.argsort(candidates.gamma[ok], kind="stable")]
+            ok = ok[np.linspace(0, ok.size - 1, max_candidates).round().astype(int)]
+        return candidates.K[ok], None, ""
+    return as_gain_stack(candidates, plant, "candidates"), None, ""
+
+
+def pareto_sweep(
+    plant,
+    region=None,
+    candidates=None,
+    *,
+    eps=None,
+    level="paper",
+    convention="theorem",
+    width_axis=-1,
+    width_axes=None,
+    width_rule="theorem",
+    max_candidates=2000,
+    executor=None,
+    progress=False,
+):
+    """``(R_K, W_K, gamma_K(Omega))`` over a family of gains, and its Pareto front.
+
+    Parameters
+    ----------
+    plant : Plant
+    region : Box, optional
+        Region of gamma (default the plant's).
+    candidates : array (N, m, n + p), list of PIGains, CertificateBatch or TuneResult, optional
+        Default: the paper's family ``K_ref - eps [I, I]`` over ``eps``. A
+        TuneResult contributes the certified candidates of its search
+        (at most ``max_candidates``, spread over their gamma).
+    eps : array, optional
+        Perturbations of the default family (default 26 values from -4 to 1).
+    level, convention : str
+        Certificate of gamma.
+    width_axis : int
+        Axis along which W_K is measured (default the last: e_gamma for the UAV).
+    width_axes : sequence of arrays, optional
+        Grid of the field; default the plant's ``heatmap_axes`` (the paper's
+        Fig. 2 grid for the UAV) or the region with 201 points per axis.
+    width_rule : {"theorem", "paper-code"}
+        Passed to :func:`mimopi.dissipativity_width`.
+
+    Returns
+    -------
+    ParetoSweep
+    """
+    from .plant import Plant
+
+    if not isinstance(plant, Plant):
+        raise TypeError(f"plant: expected a mimopi.Plant, got {type(plant).__name__}")
+    region = resolve_region(plant, region)
+    check_choice(convention, "convention", CONVENTIONS)
+    check_choice(width_rule, "width_rule", ("theorem", "paper-code"))
+    max_candidates = as_positive_int(max_candidates, "max_candidates")
+    if isinstance(width_axis, bool) or not isinstance(width_axis, (int, np.integer)) or not -plant.n <= width_axis < plant.n:
+        raise ValueError(f"width_axis: must be an integer in -{plant.n}..{plant.n - 1}, got {width_axis!r}")
+    width_axis = int(width_axis) % plant.n
+    K, labels, label_name = _candidates(plant, candidates, eps, max_candidates)
+    batch = BatchCertifier(plant, region, level, convention, executor=executor).certify(K, progress=progress)
+    axes = _width_axes(plant, region, width_axis, width_axes, width_rule)
+    W = widths(plant, K, axes, width_axis, convention, width_rule)
+    front = pareto_front(batch.R, W, batch.gamma, batch.feasible)
+    return ParetoSweep(
+        K=K, R=np.asarray(batch.R), W=W, gamma=np.asarray(batch.gamma), feasible=np.asarray(batch.feasible),
+        front=front, labels=labels, label_name=label_name, level=batch.level, convention=batch.convention,
+        width_axis=width_axis, width_rule=width_rule, width_coords=axes[width_axis], region=region,
+        plant=plant.name, state_name=plant.state_names[width_axis], state_unit=plant.state_units[width_axis],
+    )
+
+
+__all__ = ["pareto_sweep", "ParetoSweep", "pareto_front", "widths"]
