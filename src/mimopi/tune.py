@@ -71,6 +71,8 @@ _PENALTY_SPAN = 100.0
 #: returned K miss them.
 LMI_MARGIN = 1e-7
 RATE_MARGIN = 1e-6
+#: Relative slack of the reported synthesis bound over the exact vertex minimum.
+BOUND_SLACK = 1e-9
 #: Relative margin of "ellipsoid inside the region" (smaller than RATE_MARGIN, so the
 #: rate limits still hold on the largest level set inside the region).
 BOX_MARGIN = 1e-7
@@ -912,6 +914,9 @@ def _lmi(plant, region, *, limits, gain_bound, initial_states, refine, refine_to
     K[np.abs(K) < 1e-12 * max(1.0, float(np.abs(K).max()))] = 0.0  # solver round-off, not gains
     P = np.linalg.inv(Xv)
     gamma_v, per_vertex = vertex_gamma(V.D1, V.D2, K, P, G)
+    # At the exact minimum the bounded-real matrix is singular; the reported bound sits
+    # BOUND_SLACK above it so that the inequality holds strictly in floating point.
+    gamma_v *= 1 + BOUND_SLACK
     rate_on_E = np.sqrt(np.einsum("jq,qr,jr->j", K, Xv, K))
     return dict(
         K=K,

@@ -96,6 +96,8 @@ def run(args):
         msg = str(exc)
         if msg.startswith("bounds:"):
             raise ValueError("--bounds:" + msg[len("bounds:"):]) from None
+        if msg.startswith("limits: the LMI synthesis needs"):
+            raise ValueError("--no-limits: the LMI synthesis needs the plant's rate limits or --gain-bound") from None
         raise
     text = result.to_json()
     if out:

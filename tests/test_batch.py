@@ -1,0 +1,210 @@
+"""certify_many: the batched kernel equals certify, whatever the chunking or executor."""
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import mimopi
+from mimopi.batch import BatchCertifier, CertificateBatch, certify_many, chunk_size_for
+from mimopi.certify import LEVELS, LyapunovLevel, register_level
+from mimopi.examples import K_STAR, REGIONS, rigid_body_attitude, uav_guidance
+from mimopi.indices import attractor_index, robust_rate
+
+FIELDS = ("L", "S", "M", "R", "alpha0", "alpha_sup", "closed_form_gamma")
+ROUTES = [("paper", "theorem"), ("paper", "paper-code"), ("lyapunov", "theorem")]
+
+
+@pytest.fixture(scope="module")
+def uav():
+    return uav_guidance()
+
+
+def _num(x):
+    return np.nan if x is None else float(x)
+
+
+def assert_same_as_certify(plant, K, region, level, convention):
+    batch = certify_many(plant, K, region, level=level, convention=convention)
+    assert len(batch) == K.shape[0]
+    for i, k in enumerate(K):
+        c = mimopi.certify(plant, k, region, level=level, convention=convention)
+        assert batch.feasible[i] == c.feasible, i
+        assert batch.gamma[i] == (c.gamma if c.feasible else np.inf), i
+        for name in FIELDS:
+            # Bit for bit: the batch runs the same kernels on the same matrices.
+            np.testing.assert_array_equal(getattr(batch, name)[i], _num(getattr(c, name)), err_msg=f"{name} of candidate {i}")
+        assert batch.n_points == c.n_points
+    return batch
+
+
+def random_gains(seed, n, scale, base=K_STAR.K):
+    rng = np.random.default_rng(seed)
+    return base[None] + scale * rng.standard_normal((n,) + base.shape)
+
+
+def test_sample_has_every_outcome(uav):
+    """The candidates of the agreement tests cover certified, uncertified and unstable A_K(0)."""
+    K = np.concatenate([random_gains(1, 30, 0.3), random_gains(2, 10, 3.0), -K_STAR.K[None]])
+    b = certify_many(uav, K, REGIONS["Omega1"])
+    hurwitz = b.alpha0 < 0
+    assert b.feasible.any() and (hurwitz & ~b.feasible).any() and (~hurwitz).any()
+    assert np.all(np.isinf(b.gamma[~b.feasible]))
+    assert np.all(np.isnan(b.L[~hurwitz])) and np.all(np.isnan(b.R[~hurwitz]))
+
+
+@pytest.mark.parametrize("level,convention", ROUTES)
+def test_agrees_with_certify_uav(uav, level, convention):
+    K = np.concatenate([random_gains(1, 25, 0.3), random_gains(2, 8, 3.0), -K_STAR.K[None], K_STAR.K[None]])
+    b = assert_same_as_certify(uav, K, REGIONS["Omega1"], level, convention)
+    assert b.route == "batched"
+    # K* itself: the published-convention value is the one certify gives.
+    assert b.gamma[-1] == mimopi.certify(uav, K_STAR, REGIONS["Omega1"], level=level, convention=convention).gamma
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), scale=st.floats(0.05, 4.0), region=st.sampled_from(list(REGIONS)),
+       route=st.sampled_from(ROUTES))
+def test_agrees_with_certify_random(seed, scale, region, route):
+    plant = uav_guidance()
+    K = random_gains(seed, 6, scale)
+    assert_same_as_certify(plant, K, REGIONS[region], *route)
+
+
+@pytest.mark.parametrize("level", ["paper", "lyapunov"])
+def test_agrees_with_certify_attitude(level):
+    """n = 6, m = 3, integral outputs C = [I, 0]; eigenvalues real for some candidates, complex for others."""
+    plant = rigid_body_attitude()
+    K0 = plant.reference_gains.K
+    K = K0[None] * (1 + 0.3 * np.random.default_rng(0).standard_normal((16,) + K0.shape))
+    A0 = np.stack([mimopi.closedloop.closed_loop_at_origin(plant, k) for k in K])
+    real = np.all(np.linalg.eigvals(A0).imag == 0, axis=-1)
+    assert real.any() and not real.all()  # both LAPACK routes are exercised
+    b = assert_same_as_certify(plant, K, plant.default_region, level, "theorem")
+    assert b.n_distinct < b.n_points
+
+
+def test_indices_match(uav):
+    K = random_gains(3, 20, 0.5)
+    b = certify_many(uav, K)
+    for i, k in enumerate(K):
+        assert b.I[i] == pytest.approx(attractor_index(uav, k), rel=0, abs=0, nan_ok=True)
+        assert b.R[i] == pytest.approx(robust_rate(uav, k), rel=0, abs=0, nan_ok=True)
+
+
+def test_distinct_samples_uav(uav):
+    # J_e depends on e_gamma only: 20 distinct rows of the 40 x 20 grid plus the origin.
+    b = certify_many(uav, K_STAR, REGIONS["Omega1"])
+    assert (b.n_points, b.n_distinct) == (801, 21)
+    b = certify_many(uav, K_STAR, REGIONS["Omega1"], convention="paper-code")
+    assert (b.n_points, b.n_distinct) == (800, 20)
+
+
+def test_chunking_invariance(uav):
+    K = random_gains(4, 37, 0.8)
+    ref = certify_many(uav, K)
+    for size in (1, 5, 36, 1000):
+        b = certify_many(uav, K, chunk_size=size)
+        assert b.chunk_size == size
+        for name in ("feasible", "gamma") + FIELDS:
+            np.testing.assert_array_equal(getattr(b, name), getattr(ref, name))
+
+
+def test_memory_budget_sets_chunk(uav):
+    assert chunk_size_for(21, 4, memory_budget=1) == 1
+    assert chunk_size_for(21, 4, memory_budget=21 * 16 * 8 * 12 * 10) == 10
+    b = certify_many(uav, random_gains(5, 9, 0.3), memory_budget=21 * 16 * 8 * 12 * 4)
+    assert b.chunk_size == 4
+
+
+def _same(a, b):
+    for name in ("feasible", "gamma", "I") + FIELDS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def test_process_executor_equals_in_process(uav):
+    K = random_gains(6, 40, 0.5)
+    ref = certify_many(uav, K)
+    b = certify_many(uav, K, executor="process", max_workers=2)
+    assert b.executor == "process" and b.chunk_size == 20
+    _same(ref, b)
+
+
+def test_thread_executor_equals_in_process(uav):
+    K = random_gains(7, 30, 0.5)
+    with ThreadPoolExecutor(2) as ex:
+        b = certify_many(uav, K, executor=ex, chunk_size=7)
+    _same(certify_many(uav, K), b)
+
+
+def test_dask_local_cluster_equals_in_process(uav):
+    distributed = pytest.importorskip("distributed")
+    K = random_gains(8, 30, 0.5)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            b = certify_many(uav, K, executor=client)
+    assert b.executor == "Client"
+    _same(certify_many(uav, K), b)
+
+
+class _CopyOfLyapunov(LyapunovLevel):
+    name = "lyapunov-copy"
+
+
+@pytest.fixture
+def extra_level():
+    register_level("lyapunov-copy", _CopyOfLyapunov)
+    yield "lyapunov-copy"
+    LEVELS.pop("lyapunov-copy", None)
+
+
+def test_unbatched_level_loops_over_certify(uav, extra_level):
+    K = random_gains(9, 8, 0.5)
+    loop = certify_many(uav, K, level=extra_level)
+    assert loop.route == "loop" and "no batched kernel" in loop.notes[0]
+    _same(certify_many(uav, K, level="lyapunov"), loop)
+
+
+def test_batch_result(uav):
+    K = np.stack([K_STAR.K, -K_STAR.K, K_STAR.perturbed(-1.0).K])
+    b = certify_many(uav, [K_STAR, PIGains_neg(), K_STAR.perturbed(-1.0)])
+    np.testing.assert_array_equal(b.K, K)
+    assert isinstance(b, CertificateBatch) and b.n_feasible == 2
+    assert b.best() == 2 and b.gamma[2] < b.gamma[0]
+    assert b.gains(2) == K_STAR.perturbed(-1.0)
+    sub = b.select(b.feasible)
+    assert len(sub) == 2 and sub.feasible.all()
+    d = b.to_dict()
+    assert d["gamma"][1] is None and d["feasible"] == [True, False, True]
+    with pytest.raises(ValueError):
+        b.gamma[0] = 1.0  # read-only arrays
+
+
+def PIGains_neg():
+    return mimopi.PIGains(-K_STAR.KP, -K_STAR.KI)
+
+
+def test_certifier_reuse(uav):
+    c = BatchCertifier(uav, REGIONS["Omega2"], level="lyapunov")
+    K = random_gains(10, 5, 0.4)
+    _same(c(K), certify_many(uav, K, REGIONS["Omega2"], level="lyapunov"))
+    assert "lyapunov" in repr(c)
+
+
+def test_bad_input(uav):
+    with pytest.raises(ValueError, match="^gains: expected shape"):
+        certify_many(uav, np.zeros((3, 2, 3)))
+    with pytest.raises(ValueError, match="^gains: candidate 1 contains NaN"):
+        certify_many(uav, np.stack([K_STAR.K, np.full((2, 4), np.nan)]))
+    with pytest.raises(TypeError, match="^executor:"):
+        certify_many(uav, K_STAR, executor=3)
+    with pytest.raises(ValueError, match="^executor:"):
+        certify_many(uav, K_STAR, executor="threads")
+    with pytest.raises(ValueError, match="^chunk_size:"):
+        certify_many(uav, K_STAR, chunk_size=0)
+    with pytest.raises(ValueError, match="^level:"):
+        certify_many(uav, K_STAR, level="nope")
+    with pytest.raises(TypeError, match="^plant:"):
+        certify_many("uav", K_STAR)

@@ -1,0 +1,347 @@
+"""tune: the paper's search and the LMI synthesis, re-certified independently."""
+
+import json
+
+import numpy as np
+import pytest
+
+import mimopi
+from mimopi import PIGains
+from mimopi.batch import certify_many
+from mimopi.certify import LEVELS
+from mimopi.closedloop import disturbance_matrix, velocity_form
+from mimopi.examples import K_STAR, REGIONS, linear_plant, uav_guidance
+from mimopi.indices import attractor_index
+from mimopi.limits import Limits
+from mimopi.tune import (
+    PENALTY_UNCERTIFIED,
+    PENALTY_UNSTABLE,
+    TuneResult,
+    default_bounds,
+    jacobian_vertices,
+    penalized_objective,
+    rate_limit_check,
+    tune,
+    vertex_gamma,
+)
+from mimopi.structures import make_structure
+
+SMALL = dict(maxiter=5, popsize=6, local_maxfev=150)
+
+
+@pytest.fixture(scope="module")
+def uav():
+    return uav_guidance()
+
+
+@pytest.fixture(scope="module")
+def searched(uav):
+    return tune(uav, REGIONS["Omega1"], structure="coupled", seed=0, **SMALL)
+
+
+@pytest.fixture(scope="module")
+def synthesised(uav):
+    return tune(uav, REGIONS["Omega1"], method="lmi")
+
+
+# ------------------------------------------------------------------ search
+def test_search_beats_k_star_on_omega1(uav, searched):
+    star = mimopi.certify(uav, K_STAR, REGIONS["Omega1"])
+    print(f"\ngamma_paper(Omega1): K* {star.gamma:.6g}, search {searched.gamma:.6g}")
+    assert star.feasible and searched.certificate.feasible
+    assert searched.gamma < star.gamma
+    # Independent of the search's own bookkeeping: certify the returned gains afresh.
+    again = mimopi.certify(uav, searched.K, REGIONS["Omega1"])
+    assert again.feasible and again.gamma == searched.gamma
+    assert make_structure("coupled", uav).contains(searched.K)
+    assert searched.objective_value == searched.gamma
+    # The global stage's candidates are kept; the local stage's are counted on top.
+    assert searched.n_evaluations > len(searched.evaluated) == 5 * 6 * 6 + 6 * 6
+
+
+def test_search_is_seeded(uav, searched):
+    again = tune(uav, REGIONS["Omega1"], structure="coupled", seed=0, **SMALL)
+    assert again.K == searched.K and again.n_evaluations == searched.n_evaluations
+    np.testing.assert_array_equal(again.evaluated.gamma, searched.evaluated.gamma)
+
+
+def test_search_certificates_at_every_level(searched):
+    assert set(LEVELS) <= set(searched.certificates) and "paper-code" in searched.certificates
+    assert searched.certificates["paper"] is searched.certificate
+    for name, c in searched.certificates.items():
+        assert c.K == searched.K, name
+
+
+def test_search_history_and_result(searched):
+    h = searched.history
+    assert h[0]["stage"] == "global" and h[-1]["stage"] == "local"
+    best = [r["best_value"] for r in h]
+    assert all(b2 <= b1 for b1, b2 in zip(best, best[1:]))  # the best never gets worse
+    assert h[-1]["best_objective"] == pytest.approx(searched.gamma, rel=1e-12)
+    assert not searched.interrupted
+    assert searched.bounds.shape == (6, 2) and searched.theta.shape == (6,)
+    assert set(searched.timings) == {"global", "local", "certify"}
+    assert "gamma" in searched.summary()
+
+
+def test_default_bounds(uav):
+    s = make_structure("coupled", uav)
+    b, theta0 = default_bounds(uav, s)
+    np.testing.assert_allclose(theta0, s.from_K(K_STAR))
+    # Diagonal gains (> 1) range over [0, 2 theta0]; the couplings (< 1) over theta0 -+ 1.
+    np.testing.assert_allclose(b[[0, 1, 3, 4]], [[0, 3.3936], [0, 3.9112], [0, 6.9738], [0, 6.9738]], atol=1e-12)
+    np.testing.assert_allclose(b[[2, 5]], [[-0.4094, 1.5906], [-0.8216, 1.1784]], atol=1e-12)
+
+
+def test_objectives_r_and_i(uav):
+    star = mimopi.certify(uav, K_STAR, REGIONS["Omega1"])
+    r = tune(uav, REGIONS["Omega1"], objective="R", structure="coupled", seed=1, **SMALL)
+    assert r.certificate.feasible and r.objective_value == r.certificate.R
+    assert r.objective_value > star.R  # K* is in the first population; the search only improves
+    i = tune(uav, REGIONS["Omega1"], objective="I", structure="coupled", seed=1, **SMALL)
+    assert i.certificate.feasible
+    assert i.objective_value == pytest.approx(attractor_index(uav, i.K), rel=1e-12)
+    assert i.objective_value <= attractor_index(uav, K_STAR)
+
+
+def test_search_level_lyapunov(uav):
+    r = tune(uav, REGIONS["Omega2"], level="lyapunov", structure="diagonal", seed=2, **SMALL)
+    assert r.certificate.level == "lyapunov" and r.certificate.feasible
+    assert r.gamma < mimopi.certify(uav, K_STAR, REGIONS["Omega2"], level="lyapunov").gamma
+
+
+def test_grid_strategy_finds_the_grid_minimum(uav):
+    mask = np.zeros((2, 4), dtype=bool)
+    mask[0, 0] = mask[1, 1] = True  # K_P diagonal entries; the rest fixed at K*
+    s = make_structure(mask, uav, base=K_STAR)
+    bounds = np.array([[1.0, 3.0], [1.0, 3.0]])
+    r = tune(uav, REGIONS["Omega1"], structure=s, bounds=bounds, strategy="grid", grid_points=7, local=False)
+    axes = [np.linspace(1.0, 3.0, 7)] * 2
+    theta = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 2)
+    b = certify_many(uav, s.to_K(theta), REGIONS["Omega1"])
+    assert r.n_evaluations == 49
+    assert r.gamma == b.gamma.min()
+    np.testing.assert_array_equal(r.theta, theta[np.argmin(b.gamma)])
+    with pytest.raises(ValueError, match="^grid_points:"):
+        tune(uav, structure="full", strategy="grid", grid_points=10)  # 10**8 candidates
+
+
+def test_multistart(uav):
+    r = tune(uav, REGIONS["Omega3"], structure="diagonal", strategy="multistart", n_starts=2, seed=3, popsize=5,
+             local_maxfev=80)
+    assert r.certificate.feasible
+    assert sum(1 for h in r.history if h["stage"] == "global") == 1
+
+
+def test_callback_stops_with_best_so_far(uav):
+    seen = []
+
+    def stop_after_two(record):
+        seen.append(record)
+        return len(seen) >= 2
+
+    r = tune(uav, structure="coupled", seed=0, callback=stop_after_two, **SMALL)
+    assert r.interrupted and "callback" in r.message
+    assert len(r.history) == 2 and "local" not in r.timings
+    assert r.gamma == pytest.approx(seen[-1]["best_objective"], rel=1e-12)
+
+
+def test_ctrl_c_returns_best_so_far(uav):
+    calls = []
+
+    def interrupt(record):
+        calls.append(record)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+
+    r = tune(uav, structure="coupled", seed=0, callback=interrupt, **SMALL)
+    assert r.interrupted and "Ctrl-C" in r.message
+    assert r.certificate.feasible and r.gamma == pytest.approx(calls[-1]["best_objective"], rel=1e-12)
+
+
+def test_penalty_ordering(uav):
+    K = np.stack([K_STAR.K, K_STAR.perturbed(1.2).K, K_STAR.perturbed(1.0).K, -K_STAR.K, -2 * K_STAR.K])
+    b = certify_many(uav, K, REGIONS["Omega1"])
+    assert b.feasible.tolist() == [True, False, False, False, False]
+    v = penalized_objective(b, "gamma")
+    assert v[0] == pytest.approx(np.log(b.gamma[0]))
+    assert PENALTY_UNCERTIFIED <= v[1] < PENALTY_UNSTABLE and PENALTY_UNCERTIFIED <= v[2] < PENALTY_UNSTABLE
+    assert v[2] < v[1]  # closer to L < 0
+    assert PENALTY_UNSTABLE <= v[3] < v[4]  # less unstable is better
+
+
+def test_bad_arguments(uav):
+    with pytest.raises(ValueError, match="^method:"):
+        tune(uav, method="bayes")
+    with pytest.raises(ValueError, match="^objective:"):
+        tune(uav, objective="W")
+    with pytest.raises(ValueError, match="^level:"):
+        tune(uav, level="nope")
+    with pytest.raises(ValueError, match="^bounds:"):
+        tune(uav, structure="coupled", bounds=np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="^limits:"):
+        tune(uav, limits="table1")
+    with pytest.raises(ValueError, match="^structure:"):
+        tune(uav, method="lmi", structure="coupled")
+
+
+# --------------------------------------------------------------------- LMI
+def test_lmi_bound_verified_at_every_sample(uav, synthesised):
+    """The synthesis storage P = X^-1 satisfies the bounded-real inequality at every region sample."""
+    syn = synthesised.synthesis
+    print(f"\nLMI synthesis on Omega1: gamma bound {syn['gamma_bound']:.6g} (solver {syn['gamma_solver']:.6g})")
+    assert syn["status"] == "optimal"
+    assert syn["gamma_bound"] == pytest.approx(syn["gamma_solver"], rel=1e-4)
+    P, K, gamma = np.asarray(syn["P"]), synthesised.K.K, syn["gamma_bound"]
+    region = REGIONS["Omega1"]
+    D1, D2 = velocity_form(uav, np.vstack([region.grid(), np.zeros((1, 2))]))
+    A = D1 + D2 @ K
+    G = disturbance_matrix(uav)
+    q, l = G.shape
+    top = np.swapaxes(A, -1, -2) @ P + P @ A + np.eye(q)
+    PG = np.broadcast_to(P @ G, (A.shape[0], q, l))
+    M = np.block([[top, PG], [np.swapaxes(PG, -1, -2), np.broadcast_to(-(gamma**2) * np.eye(l), (A.shape[0], l, l))]])
+    assert np.linalg.eigvalsh(M)[:, -1].max() <= 0.0
+    # ... and gamma cannot be lowered by 1 % with this storage.
+    M[:, q:, q:] = -((0.99 * gamma) ** 2) * np.eye(l)
+    assert np.linalg.eigvalsh(M)[:, -1].max() > 0.0
+
+
+def test_lmi_independent_analysis_is_at_most_the_bound(uav, synthesised):
+    """For the returned K alone, the best quadratic storage (a separate SDP) gives gamma <= the synthesis bound."""
+    import cvxpy as cp
+
+    K = synthesised.K.K
+    V = jacobian_vertices(uav, REGIONS["Omega1"])
+    G = disturbance_matrix(uav)
+    q, l = G.shape
+    P = cp.Variable((q, q), symmetric=True)
+    t = cp.Variable()
+    cons = [P >> 1e-9 * np.eye(q)]
+    for D1, D2 in zip(V.D1, V.D2):
+        A = D1 + D2 @ K
+        blk = cp.bmat([[A.T @ P + P @ A + np.eye(q), P @ G], [G.T @ P, -t * np.eye(l)]])
+        cons.append(0.5 * (blk + blk.T) << 0)
+    cp.Problem(cp.Minimize(t), cons).solve(solver="CLARABEL")
+    gamma_analysis = float(np.sqrt(t.value))
+    bound = synthesised.synthesis["gamma_bound"]
+    print(f"\nfixed-K analysis {gamma_analysis:.6g} <= synthesis bound {bound:.6g}")
+    assert gamma_analysis <= bound * (1 + 1e-6)
+    # Exact check of the analysis storage too (no solver tolerance in the claim).
+    g, _ = vertex_gamma(V.D1, V.D2, K, P.value, G)
+    assert g == pytest.approx(gamma_analysis, rel=1e-3)
+
+
+def test_lmi_level_respects_synthesis_bound(synthesised):
+    if "lmi" not in LEVELS:
+        pytest.skip("certificate level 'lmi' is not registered on this branch")
+    c = synthesised.certificates["lmi"]
+    print(f"\ngamma_lmi {c.gamma} vs synthesis bound {synthesised.synthesis['gamma_bound']}")
+    assert c.feasible and c.gamma <= synthesised.synthesis["gamma_bound"] * (1 + 1e-6)
+    assert synthesised.synthesis["bound_respected"] is True
+
+
+def test_lmi_constraints_hold(uav, synthesised):
+    syn = synthesised.synthesis
+    X, K = np.asarray(syn["X"]), synthesised.K.K
+    r = np.minimum(-uav.limits.du_min, uav.limits.du_max)
+    # Rate limits on the invariant ellipsoid s^T X^-1 s <= 1 ...
+    assert np.all(np.sqrt(np.einsum("jq,qr,jr->j", K, X, K)) <= r)
+    # ... which lies in the region.
+    assert np.all(np.sqrt(np.diag(X)[2:]) <= np.minimum(-REGIONS["Omega1"].lo, REGIONS["Omega1"].hi))
+    assert synthesised.rate_check["holds"] and syn["rate_check_on_ellipsoid"]["holds"]
+    np.testing.assert_allclose(synthesised.K.K, np.linalg.solve(X, np.asarray(syn["Y"]).T).T, atol=1e-9)
+    assert set(LEVELS) <= set(synthesised.certificates)
+
+
+def test_lmi_gain_bound(uav):
+    r = tune(uav, REGIONS["Omega2"], method="lmi", limits=None, gain_bound=5.0)
+    assert np.linalg.norm(r.K.K, 2) <= 5.0 * (1 + 1e-6)
+    assert r.synthesis["rate_limit"] is None
+    with pytest.raises(ValueError, match="^limits: the LMI synthesis needs rate limits or a gain_bound"):
+        tune(uav, method="lmi", limits=None)
+
+
+def test_lmi_tighter_rate_limits_cost_gamma(uav, synthesised):
+    slow = Limits(du_min=[-np.pi / 12, -0.5], du_max=[np.pi / 12, 0.5])
+    r = tune(uav, REGIONS["Omega1"], method="lmi", limits=slow)
+    assert r.synthesis["gamma_bound"] > synthesised.synthesis["gamma_bound"]
+    assert np.all(np.asarray(r.synthesis["ellipsoid_max_rate"]) <= [np.pi / 12, 0.5])
+
+
+def test_jacobian_vertices(uav):
+    region = REGIONS["Omega1"]
+    V = jacobian_vertices(uav, region)
+    assert V.D1.shape == (2, 4, 4) and not V.sound
+    (entry,) = V.entries
+    assert (entry["matrix"], entry["row"], entry["col"]) == ("D1", 1, 1)
+    g = uav.params["g"] / uav.params["V"]
+    gc = uav.params["gamma_c"]
+    # J_e[1, 1] = (g/V) sin(gamma_c - e_gamma) is monotone on the box: its range is at the edges.
+    assert entry["lo"] == pytest.approx(g * np.sin(gc - 0.3)) and entry["hi"] == pytest.approx(g * np.sin(gc + 0.3))
+    # Every sample lies in the box of the entry ranges.
+    D1, D2 = velocity_form(uav, region.grid())
+    assert np.all((D1[:, 1, 1] >= entry["lo"]) & (D1[:, 1, 1] <= entry["hi"]))
+    wide = region.with_u_box(([-0.3, 0.8], [0.3, 1.2]))
+    Vu = jacobian_vertices(uav, wide, u_samples=3)
+    assert {(e["matrix"], e["row"], e["col"]) for e in Vu.entries} >= {("D1", 1, 1), ("D2", 0, 0), ("D2", 1, 0), ("D2", 1, 1)}
+
+
+def test_vertex_gamma_closed_form():
+    # Scalar loop s' = -a s + w: P = p, gamma^2 = p^2 / (2 a p - 1), minimal at p = 1/a: gamma = 1/a.
+    a = 2.0
+    D1 = np.array([[[-a]]])
+    D2 = np.zeros((1, 1, 1))
+    g, per = vertex_gamma(D1, D2, np.zeros((1, 1)), np.array([[1 / a]]), np.eye(1))
+    assert g == pytest.approx(1 / a, rel=1e-12)
+    g2, _ = vertex_gamma(D1, D2, np.zeros((1, 1)), np.array([[1.0]]), np.eye(1))
+    assert g2 == pytest.approx(np.sqrt(1.0 / (2 * a - 1)), rel=1e-12)
+    g3, _ = vertex_gamma(D1, D2, np.zeros((1, 1)), np.array([[0.1]]), np.eye(1))  # 2 a p < 1: no gamma
+    assert g3 == np.inf
+
+
+# ------------------------------------------------------------- rate check
+def test_rate_limit_check_closed_form():
+    plant = linear_plant(np.array([[-1.0]]), np.array([[1.0]]), limits=Limits(du_min=[-2.0], du_max=[3.0]))
+    region = mimopi.Box([-0.5], [0.4])
+    K = PIGains([[1.0]], [[2.0]])
+    out = rate_limit_check(plant, K, region, np.eye(2))
+    # P = I: rho = h^2 = 0.4^2; max |K s| on |s| <= 0.4 is 0.4 ||K|| = 0.4 sqrt(5) < r = 2.
+    assert out["rho"] == pytest.approx(0.16)
+    assert out["max_rate"][0] == pytest.approx(0.4 * np.sqrt(5.0))
+    assert out["holds"] and out["rate_limit"] == [2.0]
+    big = rate_limit_check(plant, PIGains([[4.0]], [[4.0]]), region, np.eye(2))
+    assert not big["holds"]
+    assert not rate_limit_check(plant, K, region, np.eye(2), limits=None)["available"]
+
+
+def test_k_star_rate_limits_on_its_validity_region(uav, searched):
+    c = mimopi.certify(uav, K_STAR, REGIONS["Omega1"], level="lyapunov")
+    out = rate_limit_check(uav, K_STAR, REGIONS["Omega1"], c.P)
+    assert out["available"] and not out["holds"]
+    assert searched.rate_check["storage"] in ("lyapunov", "lmi")
+
+
+# ------------------------------------------------------------------- I/O
+def test_json_roundtrip(tmp_path, searched, synthesised):
+    for res in (searched, synthesised):
+        path = tmp_path / f"{res.method}.json"
+        res.to_json(path)
+        data = json.loads(path.read_text())
+        assert data["K"] == res.K.to_dict() and data["method"] == res.method
+        assert PIGains.from_json(path) == res.K
+        back = TuneResult.from_json(path)
+        assert back.K == res.K and back.gamma == res.gamma
+        assert back.certificates.keys() == res.certificates.keys()
+        assert back.interrupted == res.interrupted
+    assert "evaluated" in searched.to_dict(include_evaluated=True)
+
+
+def test_convergence_plot(searched, tmp_path):
+    from mimopi.plots import save
+
+    fig = searched.plot()
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "candidates certified" and "gamma" in ax.get_ylabel()
+    save(fig, tmp_path / "conv.png")
+    assert (tmp_path / "conv.png").stat().st_size > 0
