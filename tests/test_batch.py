@@ -208,3 +208,10 @@ def test_bad_input(uav):
         certify_many(uav, K_STAR, level="nope")
     with pytest.raises(TypeError, match="^plant:"):
         certify_many("uav", K_STAR)
+
+
+def test_region_with_input_box_loops_over_certify(uav):
+    region = REGIONS["Omega3"].with_u_box(([-0.2, 0.9], [0.2, 1.1]))
+    K = random_gains(11, 4, 0.3)
+    b = assert_same_as_certify(uav, K, region, "paper", "theorem")
+    assert b.route == "loop" and "u_box" in b.notes[0]

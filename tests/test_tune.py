@@ -345,3 +345,15 @@ def test_convergence_plot(searched, tmp_path):
     assert ax.get_xlabel() == "candidates certified" and "gamma" in ax.get_ylabel()
     save(fig, tmp_path / "conv.png")
     assert (tmp_path / "conv.png").stat().st_size > 0
+
+
+def test_search_without_certified_candidate_says_so(uav):
+    r = tune(uav, structure="diagonal", bounds=np.array([[-0.1, 0.1]] * 4), seed=0, maxiter=3, popsize=5, local_maxfev=50)
+    assert not r.certificate.feasible and r.gamma is None and np.isnan(r.objective_value)
+    assert "no certified candidate" in r.message
+    assert r.history[-1]["best_objective"] is None
+
+
+def test_search_with_process_pool_equals_in_process(uav, searched):
+    r = tune(uav, REGIONS["Omega1"], structure="coupled", seed=0, executor="process", max_workers=2, **SMALL)
+    assert r.K == searched.K and r.n_evaluations == searched.n_evaluations

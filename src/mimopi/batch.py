@@ -16,9 +16,10 @@ loop per candidate or per region sample:
   only arrays (the K-independent matrices and a chunk of K), never the plant,
   so plants built from closures work with every executor.
 
-Levels "paper" (both conventions) and "lyapunov" are batched. Any other level
-(e.g. one added with :func:`mimopi.certify.register_level`) falls back to a
-loop over :func:`mimopi.certify`, in process, and says so in ``notes``.
+Levels "paper" (both conventions) and "lyapunov" are batched on regions without
+an input box (``u_box``). Any other level (e.g. one added with
+:func:`mimopi.certify.register_level`), or a region with a ``u_box``, falls back
+to a loop over :func:`mimopi.certify`, in process, and says so in ``notes``.
 """
 
 from __future__ import annotations
@@ -316,6 +317,9 @@ def _run_chunk(static, K):
 
 def _static_for(plant, region, level):
     """K-independent matrices for a batched level; None when the level has no batched kernel."""
+    if region.u_box is not None:
+        # The kernels take J_u at u_ref; how a level covers an input box is the level's business.
+        return None, 0
     if type(level) is PaperLevel:
         kind, convention, m_method = "paper", level.convention, level.m_method
     elif type(level) is LyapunovLevel:
@@ -486,7 +490,7 @@ class BatchCertifier:
         if self.batched:
             self.n_distinct = self._static.D1.shape[0]
         else:
-            self._origin_static, _ = _static_for(plant, self.region, PaperLevel())
+            self._origin_static, _ = _static_for(plant, self.region.with_u_box(None), PaperLevel())
             self.n_distinct = 0
 
     def __repr__(self):
@@ -518,7 +522,8 @@ class BatchCertifier:
                 cols, n_points = _loop(self.plant, K, self.region, self.level, bar)
                 # I_K does not depend on the level: the batched origin kernel gives it.
                 cols["I"] = _origin(self._origin_static, K)[-1]
-                note = f"level {self.level_name!r} has no batched kernel: one certify per candidate, in process"
+                why = "the region has a u_box" if self.region.u_box is not None else "it has no batched kernel"
+                note = f"level {self.level_name!r}: one certify per candidate, in process ({why})"
                 return CertificateBatch(
                     n_points=n_points, n_distinct=n_points, route="loop", chunk_size=1, executor="in-process",
                     notes=(note,), **common, **cols,

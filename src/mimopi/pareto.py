@@ -104,8 +104,10 @@ class ParetoSweep:
         gnorm = LogNorm(vmin=g_ok.min(), vmax=g_ok.max()) if ok.sum() > 1 and g_ok.max() > g_ok.min() else None
         wf = self.W[ok]
         wnorm = Normalize(vmin=np.nanmin(wf), vmax=np.nanmax(wf)) if ok.any() else None
-        sc_a = ax_a.scatter(self.R[ok], self.gamma[ok], c=self.W[ok], cmap="viridis", norm=wnorm, s=18, label="certified")
-        sc_b = ax_b.scatter(self.R[ok], self.W[ok], c=self.gamma[ok], cmap="magma_r", norm=gnorm, s=18, label="certified")
+        sc_a = ax_a.scatter(self.R[ok], self.gamma[ok], c=self.W[ok], cmap="viridis", norm=wnorm, s=18,
+                            edgecolors="0.3", linewidths=0.3, label="certified")
+        sc_b = ax_b.scatter(self.R[ok], self.W[ok], c=self.gamma[ok], cmap="magma_r", norm=gnorm, s=18,
+                            edgecolors="0.3", linewidths=0.3, label="certified")
         if self.front.any():
             ax_a.scatter(self.R[self.front], self.gamma[self.front], facecolors="none", edgecolors="r", s=60, lw=1.2, label="Pareto front")
             ax_b.scatter(self.R[self.front], self.W[self.front], facecolors="none", edgecolors="r", s=60, lw=1.2, label="Pareto front")
@@ -136,7 +138,9 @@ class ParetoSweep:
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8, loc="best")
         region = getattr(self.region, "name", None) or "region"
-        fig.suptitle(f"{self.plant}: trade-offs on {region} ({len(self)} gains, {int(self.front.sum())} on the front)", fontsize=11)
+        family = f", {self.label_name}" if self.label_name else ""
+        fig.suptitle(f"{self.plant}: trade-offs on {region} ({len(self)} gains{family}, {int(self.front.sum())} on the front)",
+                     fontsize=11)
         return fig
 
 

@@ -53,7 +53,7 @@ from .closedloop import disturbance_matrix, velocity_form
 from .gains import PIGains, as_gains
 from .limits import Limits
 from .region import Box
-from .structures import GainStructure, make_structure
+from .structures import make_structure
 
 METHODS = ("search", "lmi")
 OBJECTIVES = ("gamma", "R", "I")
@@ -117,7 +117,8 @@ class TuneResult:
         Whether the rate limits hold on the validity region (see
         :func:`rate_limit_check`).
     evaluated : CertificateBatch or None
-        Every candidate of the global stage (not written by :meth:`to_dict`).
+        Every candidate of the global stage (for the grid strategy, the certified ones
+        only); not written by :meth:`to_dict` unless asked.
     """
 
     K: PIGains
@@ -527,6 +528,8 @@ class _Tracker:
         if values[i] < self.best_value:
             self.best_value = float(values[i])
             self.best_theta = theta[i].copy()
+        if record == "feasible":
+            batch = batch.select(batch.feasible)
         if record:
             self.batches.append(batch)
         return values
@@ -608,7 +611,7 @@ def _global_grid(tracker, bounds, grid_points, bar):
         idx = np.arange(start, min(start + block, total))
         sub = np.stack(np.unravel_index(idx, counts), axis=1)
         theta = np.stack([axes[j][sub[:, j]] for j in range(d)], axis=1)
-        tracker(theta, record=True)
+        tracker(theta, record="feasible")  # a grid can be large: keep the certified candidates only
         bar.update(1)
         tracker.log("global", it + 1)
     return counts
