@@ -1003,7 +1003,8 @@ def tune(
         twice its value, zero entries in [-1, 1]).
     limits : "plant", None or Limits
         Actuator limits. The LMI synthesis imposes the rate limits on its
-        invariant ellipsoid; both methods report whether the rate limits hold
+        invariant ellipsoid (an asymmetric limit as the symmetric
+        ``min(-du_min, du_max)``); both methods report whether the rate limits hold
         on the validity region (:func:`rate_limit_check`). Magnitude limits
         act on ``u = K_P e + K_I int e``, which the velocity-form state does not
         determine; they are not imposed.
