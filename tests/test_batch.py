@@ -215,3 +215,24 @@ def test_region_with_input_box_loops_over_certify(uav):
     K = random_gains(11, 4, 0.3)
     b = assert_same_as_certify(uav, K, region, "paper", "theorem")
     assert b.route == "loop" and "u_box" in b.notes[0]
+
+
+def test_progress_goes_to_stderr(uav, capsys):
+    certify_many(uav, random_gains(12, 5, 0.3), progress=True)
+    out, err = capsys.readouterr()
+    assert out == "" and "certify_many" in err
+
+
+def test_builtin_progress_bar():
+    import io
+
+    from mimopi._progress import _SimpleBar, progress_bar
+
+    stream = io.StringIO()
+    bar = _SimpleBar(4, "work", stream=stream, min_interval=0.0)
+    bar.update(2)
+    bar.set_postfix_str("best 1.5")
+    bar.close()
+    text = stream.getvalue()
+    assert "\rwork: 2/4 ( 50%)" in text and "best 1.5" in text and text.endswith("\n")
+    assert type(progress_bar(3, "x", enable=False)).__name__ == "_NullBar"
