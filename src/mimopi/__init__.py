@@ -14,6 +14,10 @@ from .region import Box
 from . import disturbances
 from .simulate import DissipationCheck, Metrics, Trajectory, check_dissipation, metrics, simulate
 
+from .batch import BatchCertifier, CertificateBatch, certify_many
+from .pareto import ParetoSweep, pareto_sweep
+from .tune import TuneResult, tune
+
 __version__ = "0.1.0"
 
 __all__ = [
@@ -45,3 +49,4 @@ __all__ = [
     "DissipationCheck",
     "disturbances",
 ]
+__all__ += ["certify_many", "BatchCertifier", "CertificateBatch", "tune", "TuneResult", "pareto_sweep", "ParetoSweep"]

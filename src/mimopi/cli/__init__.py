@@ -13,7 +13,9 @@ import re
 import sys
 
 #: Subcommand modules; each defines ``register(subparsers)`` which sets ``func``.
-COMMANDS = ["certify", "field", "simulate"]
+COMMANDS = ["certify", "field", "reproduce"]
+COMMANDS.append("tune")
+COMMANDS.append("simulate")
 
 
 class UsageError(Exception):
