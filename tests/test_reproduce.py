@@ -45,7 +45,9 @@ def quick_run(tmp_path_factory):
 def test_quick_run_writes_every_file_and_they_parse(quick_run):
     names = set(os.listdir(quick_run))
     expected = {"report.md", "report.html", "table3.json", "table3.csv", "fig1_gamma_maps.png", "fig1_gamma_maps.json",
-                "fig1_gamma_maps_theorem.png", "fig2_field.png", "fig2_field.csv", "fig5_rk.png", "fig5_rk.csv", "run.json"}
+                "fig1_gamma_maps_theorem.png", "fig2_field.png", "fig2_field.csv", "fig2_trajectories.csv", "fig3_metrics.csv",
+                "fig3_width_vs_performance.png", "fig4_time_curves.png", "fig4_time_curves.csv", "fig5_rk.png",
+                "fig5_rk.csv", "run.json"}
     assert expected <= names
     assert not [n for n in names if n.startswith(".mimopi-")]  # no temporary files left
     for name in names:

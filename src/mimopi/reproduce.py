@@ -28,6 +28,7 @@ from .closedloop import disturbance_matrix
 from .examples import uav as uav_module
 from .indices import attractor_index, dissipativity_width, pointwise_index, robust_rate
 from .linalg import lambda_max_sym, lyapunov_paper_code, solve_lyapunov, spectral_norm
+from .simulate import metrics
 
 REGION_NAMES = ("Omega1", "Omega2", "Omega3", "Omega4")
 REGION_COLORS = {"Omega1": "magenta", "Omega2": "blue", "Omega3": "green", "Omega4": "red"}
@@ -254,18 +255,73 @@ def figure5(rows, path):
     _save(fig, path)
 
 
-def figure2(plant, field, trajectories, path):
-    """L_K*(e) on the paper's grid with the zero line, the origin and the trajectories."""
+def figure2(plant, trajectories, path, quick=False):
+    """L_K*(e) on the paper's grid (extended to the starting points) with the zero line, origin and runs."""
+    from .plots import plot_phase_portrait
+
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(9, 5.6))
-    field.plot(ax=ax, title=r"Fig. 2: $\mathcal{L}_{K^*}(e)$ with its zero line and four error trajectories (paper set-up)")
-    for i, (label, traj) in enumerate(trajectories):
-        ax.plot(traj.e[:, 0], traj.e[:, 1], color=f"C{i + 2}", lw=1.3, label=label)
-        ax.plot(traj.e[0, 0], traj.e[0, 1], "o", color=f"C{i + 2}", ms=5)
-    if trajectories:
-        ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
-    ax.set_xlim(field.axes[0][0], field.axes[0][-1])
-    ax.set_ylim(field.axes[1][0], field.axes[1][-1])
+    fig, ax = plt.subplots(figsize=(9.5, 6))
+    grid = None
+    if quick:
+        grid = (np.arange(-1.1, 1.1 + 1e-9, 0.1), np.arange(-0.6, 0.6 + 1e-9, 0.04))
+    plot_phase_portrait(
+        [t for _, t in trajectories], ax=ax, convention="paper-code", grid=grid,
+        title=r"Fig. 2: $\mathcal{L}_{K^*}(e)$ with its zero line and four error trajectories (paper set-up)",
+    )
+    _save(fig, path)
+
+
+def figure4(runs, path):
+    """||e(t)|| and ||de/dt(t)|| for the six K (the paper's Fig. 4: one curve per gain)."""
+    plt = _plt()
+    fig, (a, b) = plt.subplots(2, 1, figsize=(9, 6.6), sharex=True)
+    for i, (eps, tr) in enumerate(runs.items()):
+        lab = rf"$\varepsilon$ = {eps:g} ({_printed_row(eps)})"
+        a.plot(tr.t, np.linalg.norm(tr.e, axis=1), color=f"C{i}", lw=1.3, label=lab)
+        b.plot(tr.t, np.linalg.norm(tr.e_dot, axis=1), color=f"C{i}", lw=1.3, label=lab)
+    a.set_ylabel(r"$\|e(t)\|$ [rad]")
+    b.set_ylabel(r"$\|\dot e(t)\|$ [rad/s]")
+    b.set_xlabel("t [s]")
+    for ax in (a, b):
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3, which="both")
+    a.legend(fontsize=8, ncol=2)
+    a.set_title(r"Fig. 4: error and error-rate amplitudes, K = K$_0$ $-\ \varepsilon$[I, I], paper set-up "
+                r"(e(0) = ($-\pi/3$, $-\pi/6$), magnitude limits, no anti-windup)", fontsize=9)
+    _save(fig, path)
+
+
+def figure3(rows, run_metrics, path):
+    """W_K (paper-code rule) against ITAE and standard deviation of e and de/dt (the paper's Fig. 3)."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.6))
+    W = {r["eps"]: r["W_K_paper_code"] for r in rows}
+    eps_list = sorted(run_metrics, key=lambda e: W[e])
+    x = [W[e] for e in eps_list]
+    panels = [
+        (axes[0, 0], "itae_e", r"ITAE of $e_i$ [rad]", ("e_\chi", "e_\gamma"), "(a) $W_K$ vs ITAE of $e$"),
+        (axes[0, 1], "itae_e_dot", r"ITAE of $\dot e_i$ [rad/s]", ("\dot e_\chi", "\dot e_\gamma"),
+         r"(b) $W_K$ vs ITAE of $\dot e$"),
+        (axes[1, 0], "std_e", r"std of $e_i$, last 25 % [rad]", ("e_\chi", "e_\gamma"), "(c) $W_K$ vs std of $e$"),
+        (axes[1, 1], "std_e_dot", r"std of $\dot e_i$, last 25 % [rad/s]", ("\dot e_\chi", "\dot e_\gamma"),
+         r"(d) $W_K$ vs std of $\dot e$"),
+    ]
+    for ax, attr, ylabel, comps, title in panels:
+        for c, name in enumerate(comps):
+            y = [getattr(run_metrics[e], attr)[c] for e in eps_list]
+            ax.plot(x, y, "o-" if c == 0 else "s--", color=f"C{c}", label=f"${name}$")
+        for xi, e in zip(x, eps_list):
+            ax.annotate(rf"$\varepsilon$={e:g}", (xi, getattr(run_metrics[e], attr)[0]), textcoords="offset points",
+                        xytext=(3, 4), fontsize=7)
+        ax.set_xlabel(r"$W_K$ [rad] (paper-code rule)")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        if attr.startswith("std"):
+            ax.set_yscale("log")
+    fig.suptitle("Fig. 3: dissipativity-domain width against tracking performance (paper set-up)", fontsize=11)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
     _save(fig, path)
 
 
@@ -379,9 +435,19 @@ def run(out_dir, quick=False, progress=True, stream=None):
         fld = pointwise_index(plant, uav_module.K_STAR, axes, convention="paper-code")
         fld.to_csv(out("fig2_field.csv"))
         trajectories = _fig2_trajectories(plant, quick)
-        if trajectories:
-            _trajectories_csv(out("fig2_trajectories.csv"), trajectories)
-        figure2(plant, fld, trajectories, out("fig2_field.png"))
+        _trajectories_csv(out("fig2_trajectories.csv"), trajectories)
+        figure2(plant, trajectories, out("fig2_field.png"), quick)
+
+    with prog.step("Fig. 4 and Fig. 3 (time responses and metrics of the six K)"):
+        t_end = 10.0 if quick else 40.0
+        runs = {}
+        for eps in TABLE_EPSILONS:
+            runs[eps] = _paper_run(plant, uav_module.K0.perturbed(eps), uav_module.paper_initial_error(), t_end)
+        run_metrics = {eps: metrics(tr) for eps, tr in runs.items()}
+        figure4(runs, out("fig4_time_curves.png"))
+        atomic_write_text(out("fig4_time_curves.csv"), _fig4_csv(runs))
+        figure3(rows, run_metrics, out("fig3_width_vs_performance.png"))
+        atomic_write_text(out("fig3_metrics.csv"), _fig3_csv(rows, run_metrics))
 
     with prog.step("Fig. 5 (R_K against gamma and W_K)"):
         figure5(rows, out("fig5_rk.png"))
@@ -392,25 +458,65 @@ def run(out_dir, quick=False, progress=True, stream=None):
     vers = versions()
     atomic_write_json(out("run.json"), {"timings_s": timings, "versions": vers, "quick": quick})
     with prog.step("report"):
-        doc = _report(rows, timings, vers, quick, trajectories)
+        doc = _report(rows, timings, vers, quick, trajectories, run_metrics)
         files += ["report.md", "report.html"]
         atomic_write_text(os.path.join(out_dir, "report.md"), doc.markdown() + "\n")
         atomic_write_text(os.path.join(out_dir, "report.html"), doc.html() + "\n")
     return ReproduceResult(out_dir=out_dir, files=files, timings=timings, rows=rows)
 
 
+def _paper_run(plant, K, e0, t_end, label=None):
+    from .simulate import simulate
+
+    return simulate(plant, K, e0, t_end, preset="paper", dt=0.05, label=label)
+
+
 def _fig2_trajectories(plant, quick):
-    """The four runs of Fig. 2 (needs mimopi.simulate; empty without it)."""
-    try:
-        from .simulate import simulate
-    except ImportError:
-        return []
+    """The four runs of Fig. 2 under K* (paper set-up)."""
     runs = []
     for chi0, gam0 in uav_module.PAPER_INITIAL_ATTITUDES:
         e0 = uav_module.paper_initial_error(chi0, gam0)
-        traj = simulate(plant, uav_module.K_STAR, e0, 10.0 if quick else 40.0, preset="paper")
-        runs.append((rf"$\chi(0)$={chi0:.3g}, $\gamma(0)$={gam0:.3g}", traj))
+        label = rf"$\chi(0)$ = {_pi_fraction(chi0)}, $\gamma(0)$ = {_pi_fraction(gam0)}"
+        runs.append((label, _paper_run(plant, uav_module.K_STAR, e0, 10.0 if quick else 40.0, label=label)))
     return runs
+
+
+def _pi_fraction(x):
+    for den in (1, 2, 3, 4, 6, 12):
+        num = x * den / np.pi
+        if abs(num - round(num)) < 1e-9:
+            num = int(round(num))
+            sign = "-" if num < 0 else ""
+            num = abs(num)
+            top = r"\pi" if num == 1 else rf"{num}\pi"
+            return f"${sign}{top}$" if den == 1 else f"${sign}{top}/{den}$"
+    return f"{x:.3g}"
+
+
+def _spearman(x, y):
+    rx = np.argsort(np.argsort(x)).astype(float)
+    ry = np.argsort(np.argsort(y)).astype(float)
+    return float(np.corrcoef(rx, ry)[0, 1])
+
+
+def _fig4_csv(runs):
+    eps_list = list(runs)
+    t = runs[eps_list[0]].t
+    head = ["t"] + [f"norm_e_eps{e:g}" for e in eps_list] + [f"norm_e_dot_eps{e:g}" for e in eps_list]
+    cols = [t] + [np.linalg.norm(runs[e].e, axis=1) for e in eps_list] + [np.linalg.norm(runs[e].e_dot, axis=1) for e in eps_list]
+    data = np.column_stack(cols)
+    return "\n".join([",".join(head)] + [",".join(f"{v:.8g}" for v in row) for row in data]) + "\n"
+
+
+def _fig3_csv(rows, run_metrics):
+    W = {r["eps"]: r["W_K_paper_code"] for r in rows}
+    head = ["eps", "W_K_paper_code", "itae", "itae_e_chi", "itae_e_gamma", "itae_e_dot_chi", "itae_e_dot_gamma",
+            "std_e_chi", "std_e_gamma", "std_e_dot_chi", "std_e_dot_gamma", "final_error"]
+    lines = [",".join(head)]
+    for eps, m in run_metrics.items():
+        vals = [eps, W[eps], m.itae, *m.itae_e, *m.itae_e_dot, *m.std_e, *m.std_e_dot, m.final_error]
+        lines.append(",".join(f"{v:.10g}" for v in vals))
+    return "\n".join(lines) + "\n"
 
 
 def _trajectories_csv(path, trajectories):
@@ -445,7 +551,7 @@ def _fig5_csv(rows):
     return "\n".join(lines) + "\n"
 
 
-def _report(rows, timings, vers, quick, trajectories):
+def _report(rows, timings, vers, quick, trajectories, run_metrics):
     from ._report import Document
 
     doc = Document("mimopi reproduce: Sheng, Robustness Quantification of MIMO-PI Controller (γ-dissipativity)")
@@ -497,9 +603,24 @@ def _report(rows, timings, vers, quick, trajectories):
     doc.image("fig1_gamma_maps.png", "Fig. 1: γ_K over the nested boxes through each point (paper-code), the four "
                                      "regions Ω1–Ω4 drawn, one shared colour scale; grey = not certified.")
     doc.image("fig1_gamma_maps_theorem.png", "Fig. 1 (sound): the same under the theorem convention, same scale rule.")
-    doc.image("fig2_field.png", "Fig. 2: L_K*(e) over the paper's grid with the zero line, the origin"
-              + (" and the four trajectories of the paper set-up." if trajectories else " (trajectories need mimopi.simulate)."))
+    doc.image("fig2_field.png", "Fig. 2: L_K*(e) (paper-code M_K) over the paper's grid, extended to the starting points, "
+                                "with the zero line, the origin and the four trajectories of the paper set-up.")
+    doc.image("fig4_time_curves.png", "Fig. 4: ‖e(t)‖ and ‖ė(t)‖ for the six K of Table 3 (paper set-up).")
+    doc.image("fig3_width_vs_performance.png", "Fig. 3: W_K against the ITAE and the standard deviation (last 25 %) of "
+                                               "e and ė for the six K.")
     doc.image("fig5_rk.png", "Fig. 5: R_K against γ_K(Ω_i) (certified values only) and against W_K.")
+    header = ["ε", "W_K (paper-code)", "ITAE (1/T)∫‖e‖", "ITAE e_χ", "ITAE e_γ", "std e_χ", "std e_γ", "‖e(T)‖"]
+    W = {r["eps"]: r["W_K_paper_code"] for r in rows}
+    body = [[f"{eps:g}", _fmt(W[eps], 2), f"{m.itae:.4f}", f"{m.itae_e[0]:.4f}", f"{m.itae_e[1]:.4f}",
+             f"{m.std_e[0]:.2e}", f"{m.std_e[1]:.2e}", f"{m.final_error:.4f}"] for eps, m in run_metrics.items()]
+    doc.table(header, body, caption="Simulation metrics behind Figs. 3 and 4 (paper set-up: magnitude saturation only, "
+                                    "no anti-windup, RK45 rtol 1e-3, integrator starting at 0).")
+    rho = _spearman([W[e] for e in run_metrics], [m.itae for m in run_metrics.values()])
+    doc.p(
+        f"Rank correlation (Spearman) between W_K and the ITAE over these six runs: {rho:+.2f}. The paper reports a "
+        "strong negative correlation; here it holds for ε ≥ −2, while ε = −4 (W_K = 0.80) has the smallest ITAE of all."
+        if quick is False else f"Rank correlation (Spearman) between W_K and the ITAE over these six runs: {rho:+.2f}."
+    )
     doc.h(2, "Run")
     doc.table(["stage", "time [s]"], [[k, f"{v:.2f}"] for k, v in timings.items()])
     doc.table(["library", "version"], [[k, str(v)] for k, v in vers.items()])
