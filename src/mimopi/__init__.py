@@ -11,6 +11,9 @@ from .limits import Limits
 from .linalg import spectral_abscissa, transient_constant
 from .plant import Plant
 from .region import Box
+from .certify import LMILevel
+from .bounds import JacobianBounds, jacobian_bounds
+from .validity import ValidityRegion, validity_region
 
 __version__ = "0.1.0"
 
@@ -35,4 +38,9 @@ __all__ = [
     "PaperLevel",
     "LyapunovLevel",
     "__version__",
+    "LMILevel",
+    "JacobianBounds",
+    "jacobian_bounds",
+    "ValidityRegion",
+    "validity_region",
 ]

@@ -15,12 +15,23 @@ Levels are strategy objects (:class:`PaperLevel`, :class:`LyapunovLevel`);
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ._validation import check_choice
-from .closedloop import compose, disturbance_matrix, velocity_form
+from ._validation import as_positive_int, check_choice
+from .bounds import (
+    BOUND_METHODS,
+    DEFAULT_INTERVAL_BUDGET,
+    DEFAULT_MAX_VERTICES,
+    DEFAULT_U_SAMPLES,
+    JacobianBounds,
+    Polytope,
+    _compose,
+    jacobian_bounds,
+)
+from .closedloop import closed_loop_at_origin, compose, disturbance_matrix, velocity_form
 from .gains import PIGains, as_gains
 from .indices import CONVENTIONS, transient_method
 from .linalg import (
@@ -31,7 +42,10 @@ from .linalg import (
     spectral_norm,
     transient_constant,
 )
+from .lmi import ACCEPTED_STATUSES, DEFAULT_SOLVER
 from .region import Box
+from .sdp import min_gain_storage, verified_gamma
+from .validity import ValidityRegion, validity_region
 
 
 def _finite_or_none(x):
@@ -85,7 +99,15 @@ class Certificate:
     assumptions : tuple of str
         What the guarantee relies on beyond the computation.
     details : dict
-        Level-specific extras.
+        Level-specific extras (for the sound levels: the entry bounds, the
+        polytope, the storage check, timings).
+    validity : ValidityRegion or None
+        Sound levels, when feasible: initial states and disturbance energies
+        for which the trajectory provably stays in the region.
+    vertices : ndarray (nv, q, q) or None
+        Vertices of the polytope of ``A_K`` the sound levels checked.
+    solver : dict or None
+        Level lmi: solver name, status, solve time, verification.
     """
 
     feasible: bool
@@ -111,6 +133,9 @@ class Certificate:
     n_points: int = 0
     assumptions: tuple = ()
     details: dict = field(default_factory=dict)
+    validity: ValidityRegion | None = None
+    vertices: np.ndarray | None = None
+    solver: dict | None = None
 
     def __post_init__(self):
         # The one rule every level obeys: no gamma, no storage without feasibility.
@@ -153,6 +178,9 @@ class Certificate:
             "n_points": int(self.n_points),
             "assumptions": list(self.assumptions),
             "details": _jsonable(self.details),
+            "validity": None if self.validity is None else self.validity.to_dict(),
+            "vertices": arr(self.vertices),
+            "solver": _jsonable(self.solver),
         }
 
     def to_json(self, path=None):
@@ -204,6 +232,9 @@ class Certificate:
             n_points=int(d.get("n_points", 0)),
             assumptions=tuple(d.get("assumptions", ())),
             details=d.get("details", {}) or {},
+            validity=_validity_from(d),
+            vertices=mat(d.get("vertices")),
+            solver=d.get("solver"),
         )
 
     @classmethod
@@ -234,8 +265,25 @@ class Certificate:
             ("samples", str(self.n_points)),
             ("reason", self.reason),
         ]
+        if self.vertices is not None:
+            rows.insert(-1, ("vertices", str(len(self.vertices))))
+        bounds = self.details.get("bounds") if isinstance(self.details, dict) else None
+        if bounds:
+            rows.insert(3, ("covers", bounds.get("covers", "")))
+            methods = ", ".join(f"{e['entry']} {e['method']}" for e in bounds.get("entries", []))
+            rows.insert(-1, ("entry bounds", methods or "no entry varies"))
+        if self.solver:
+            rows.insert(-1, ("solver", f"{self.solver.get('solver')} status {self.solver.get('status')}, "
+                                       f"{self.solver.get('solve_time', float('nan')):.3g} s"))
+        if self.level == "lmi":
+            rows = [r for r in rows if r[0] not in ("L_K(Omega)", "S_K(Omega)", "M_K")]
+        elif self.level == "lyapunov":
+            rows = [(("-mu(Omega)", v) if k == "L_K(Omega)" else (k, v)) for k, v in rows if k not in ("S_K(Omega)", "M_K")]
         width = max(len(k) for k, _ in rows)
         lines = [f"{k.ljust(width)}  {v}" for k, v in rows]
+        if self.validity is not None:
+            lines.append("validity region:")
+            lines.extend(f"  {x}" for x in self.validity.summary_lines())
         if self.assumptions:
             lines.append("assumes:")
             lines.extend(f"  - {a}" for a in self.assumptions)
@@ -254,6 +302,13 @@ def _fmt(x):
 
 def _fmt_region(box):
     return " x ".join(f"[{a:g}, {b:g}]" for a, b in zip(box.lo, box.hi)) + (f" ({box.name})" if box.name else "")
+
+
+def _validity_from(d):
+    v = d.get("validity")
+    if not v or d.get("P") is None or d.get("gamma") is None:
+        return None
+    return ValidityRegion.from_dict(v, np.asarray(d["P"], dtype=float), float(d["gamma"]))
 
 
 def _jsonable(obj):
@@ -324,32 +379,258 @@ def _not_hurwitz(plant, gains, region, level, convention, A0, alpha0, n_points, 
     )
 
 
-class PaperLevel(CertificateLevel):
+class _SoundLevel(CertificateLevel):
+    """Shared machinery of the sound levels: bounds, polytope, storage check, validity.
+
+    Parameters
+    ----------
+    bounds : {"auto", "interval", "sampled", "grid"} or JacobianBounds
+        How the varying Jacobian entries are bounded (:func:`mimopi.bounds.jacobian_bounds`);
+        ``"grid"`` is the paper's sampled sup (NOT a guarantee). A precomputed
+        :class:`~mimopi.bounds.JacobianBounds` for the same region is reused as is.
+    max_vertices : int
+        Cap on the polytope's vertices; entries beyond it are bounded in norm.
+    include_rates : bool
+        Shrink the validity region so the plant's rate limits cannot be active.
+    partition, u_samples, safety, interval_budget
+        Passed to :func:`~mimopi.bounds.jacobian_bounds` (``partition`` splits the
+        (e, u) box into cells with their own ranges: a tighter polytope).
+    """
+
+    convention = "theorem"
+
+    def __init__(self, bounds="auto", max_vertices=DEFAULT_MAX_VERTICES, include_rates=True, partition=1,
+                 u_samples=DEFAULT_U_SAMPLES, safety=2.0, interval_budget=DEFAULT_INTERVAL_BUDGET):
+        if not isinstance(bounds, JacobianBounds):
+            check_choice(bounds, "bounds", BOUND_METHODS)
+        self.bounds = bounds
+        self.max_vertices = as_positive_int(max_vertices, "max_vertices")
+        self.include_rates = bool(include_rates)
+        self.bound_options = {"partition": partition, "u_samples": u_samples, "safety": safety,
+                              "interval_budget": interval_budget}
+
+    def __repr__(self):
+        b = self.bounds if isinstance(self.bounds, str) else "JacobianBounds(...)"
+        return f"{type(self).__name__}(bounds={b!r}, max_vertices={self.max_vertices})"
+
+    @property
+    def bound_method(self):
+        return self.bounds if isinstance(self.bounds, str) else self.bounds.method
+
+    def _bounds(self, plant, region):
+        if isinstance(self.bounds, JacobianBounds):
+            jb = self.bounds
+            same = (
+                np.array_equal(jb.region.lo, region.lo) and np.array_equal(jb.region.hi, region.hi)
+                and (jb.u_box is None) == (region.u_box is None)
+                and (jb.u_box is None or all(np.array_equal(a, b) for a, b in zip(jb.u_box, region.u_box)))
+                and np.array_equal(jb.u_ref, plant.u_ref)
+            )
+            if not same:
+                raise ValueError("bounds: the JacobianBounds were computed for another region, input box or u_ref")
+            return jb
+        return jacobian_bounds(plant, region, method=self.bounds, **self.bound_options)
+
+    def _prepare(self, plant, gains, region):
+        t0 = time.perf_counter()
+        jb = self._bounds(plant, region)
+        n, m = plant.n, plant.m
+        X, vals = jb.samples["X"], jb.samples["values"]
+        N = X.shape[0]
+        Je = vals[:, : n * n].reshape(N, n, n)
+        Ju = vals[:, n * n:].reshape(N, n, m)
+        A_grid = _compose(Je, Ju, plant.integral_outputs, gains.K)
+        A0 = closed_loop_at_origin(plant, gains.K)
+        # The origin (e = 0, u = u_ref) is always a sample: sup alpha >= alpha(A_K(0)).
+        A_grid = np.concatenate([A_grid, A0[None]], axis=0)
+        if self.bound_method == "grid":
+            poly = Polytope(vertices=A_grid, residual=0.0, vertex_entries=("grid samples",), absorbed=(),
+                            center=A_grid.mean(axis=0))
+        else:
+            poly = jb.polytope(gains.K, self.max_vertices)
+        ctx = {
+            "jb": jb, "poly": poly, "A_grid": A_grid, "A0": A0, "G": disturbance_matrix(plant),
+            "alpha0": float(spectral_abscissa(A0)), "n_points": int(A_grid.shape[0]), "t0": t0,
+        }
+        return ctx
+
+    def _assumptions(self, plant, ctx, validity):
+        jb = ctx["jb"]
+        out = []
+        lim = plant.limits
+        if jb.u_box is None:
+            out.append(f"J_u is frozen at u_ref = {np.round(plant.u_ref, 6).tolist()} while u moves (no input box: region.u_box is None)")
+        else:
+            ub = " x ".join(f"[{a:.6g}, {b:.6g}]" for a, b in zip(*jb.u_box))
+            inside = lim is not None and np.all(jb.u_box[0] >= lim.u_min) and np.all(jb.u_box[1] <= lim.u_max)
+            out.append(
+                f"u(t) stays in the input box {ub} over which J_u is covered (not implied by the certificate: u is the "
+                "integral of K s)" + ("; the box lies inside the magnitude limits, so no magnitude limit is active" if inside else "")
+            )
+        out.extend(jb.assumptions)
+        if self.bound_method != "grid" and ctx["poly"].absorbed:
+            capped = [a for a, _, why in ctx["poly"].absorbed if why != "negligible"]
+            if capped:
+                out.append(f"(conservative, not an assumption) entries {', '.join(capped)} bounded in norm, not as vertices")
+        if validity is None:
+            out.append("the trajectory stays in the region")
+        else:
+            out.append(
+                "the trajectory stays in the region: guaranteed while s(0)^T P s(0) + gamma^2 int||dw/dt||^2 < "
+                f"rho = {validity.rho:.6g} (validity region)"
+            )
+            if validity.uncovered_axes:
+                out.append(f"the error axes {', '.join(validity.uncovered_axes)} (not determined by s) stay in the region")
+        if jb.u_box is None or not (lim is not None and np.all(jb.u_box[0] >= lim.u_min) and np.all(jb.u_box[1] <= lim.u_max)):
+            out.append("no actuator magnitude limit is active")
+        if validity is None or not validity.rates_covered:
+            out.append("no actuator rate limit is active")
+        return tuple(out)
+
+    def _result(self, plant, gains, region, ctx, *, feasible, reason, P=None, gamma=None, validity=None, **fields):
+        details = dict(fields.pop("details", {}))
+        details["bounds"] = ctx["jb"].to_dict()
+        details["polytope"] = ctx["poly"].to_dict() if self.bound_method != "grid" else {"n_vertices": ctx["poly"].n_vertices, "grid": True}
+        details["seconds"] = time.perf_counter() - ctx["t0"]
+        if validity is not None:
+            details["validity"] = validity.to_dict()
+        poly = ctx["poly"]
+        base = dict(
+            L=np.nan, S=np.nan, M=np.nan, R=np.nan, level=self.name, convention="theorem",
+            alpha0=ctx["alpha0"], alpha_sup=float(spectral_abscissa(ctx["A_grid"]).max()), M_method="",
+            K=gains, region=region, plant=plant.name, u_ref=tuple(plant.u_ref.tolist()), n_points=ctx["n_points"],
+            vertices=poly.vertices if self.bound_method != "grid" else None,
+        )
+        base.update(fields)
+        eps = base.pop("eps", None)
+        return Certificate(
+            feasible=feasible, gamma=gamma if feasible else None, P=P if feasible else None,
+            eps=eps if feasible else None, reason=reason,
+            assumptions=self._assumptions(plant, ctx, validity), validity=validity, details=details, **base,
+        )
+
+    def _storage(self, plant, gains, region, ctx, P, gamma):
+        """Verify (P, gamma) on the polytope and compute the validity region."""
+        poly = ctx["poly"]
+        g, chk = verified_gamma(P, gamma, poly.vertices, ctx["G"], poly.residual)
+        check = {"ok": bool(chk.ok), "worst_eig": chk.worst_eig, "tolerance": chk.tolerance, "p_min_eig": chk.p_min_eig}
+        if g is None:
+            return None, None, check
+        check["gamma_bump"] = g / gamma - 1.0
+        validity = validity_region(plant, gains, region, P, g, include_rates=self.include_rates)
+        return g, validity, check
+
+
+def _grid_failed_reason(jb):
+    return (
+        f"the sampled bound of {', '.join(jb.failed)} failed its midpoint check (the curvature assumption is false there): "
+        "refine the region samples or use interval bounds"
+    )
+
+
+class PaperLevel(_SoundLevel):
     """The paper's Theorem 1 with the closed form of eq. (EVPs).
 
     ``L_K(Omega) = sup alpha(A_K(e)) + S_K(Omega)``; if negative,
     ``gamma = 2 (1 - S/L) ||P~ G||`` with storage ``P = 2 (1 - S/L) P~``.
 
+    With ``convention="theorem"`` (default) ``S_K`` is a sound bound: the
+    maximum of ``||A - A_K(0)|| M_K^2`` over the vertices of the polytope that
+    contains every ``A_K(e, u)`` (the norm is convex in A). ``sup alpha`` is
+    taken on samples (it is not convex) -- which is enough: the proof needs
+    only ``k = |a| / (|a| - S)`` with ``a = alpha(A_K(0))``, and the paper's
+    ``1 - S/L`` is at least that whenever the origin is a sample. Finally the
+    storage ``(P, gamma)`` is checked directly on the polytope.
+
     Parameters
     ----------
     convention : {"theorem", "paper-code"}
         ``"paper-code"`` follows SPEC section 3 exactly (last-entry kappa, max of
-        pointwise L, ``|2(1 - S/L)| lambda_max(P_c)``).
+        pointwise L, ``|2(1 - S/L)| lambda_max(P_c)``, grid sup, J_u at u_ref).
     m_method : str, optional
         Override how M_K is computed.
+    bounds, max_vertices, include_rates, u_samples, safety, interval_budget
+        See :class:`_SoundLevel` (convention "theorem" only).
     """
 
     name = "paper"
 
-    def __init__(self, convention="theorem", m_method=None):
+    def __init__(self, convention="theorem", m_method=None, bounds=None, **options):
         self.convention = check_choice(convention, "convention", CONVENTIONS)
         self.m_method = transient_method(convention, m_method)
+        if convention == "paper-code":
+            if bounds not in (None, "grid") or options:
+                raise ValueError("bounds: convention 'paper-code' reproduces the paper's grid sup; it takes no bound options")
+            bounds = "grid"
+        super().__init__(bounds="auto" if bounds is None else bounds, **options)
+        self.convention = convention
 
     def __repr__(self):
-        return f"PaperLevel(convention={self.convention!r}, m_method={self.m_method!r})"
+        return f"PaperLevel(convention={self.convention!r}, m_method={self.m_method!r}, bounds={self.bound_method!r})"
 
     def certify(self, plant, K, region):
         gains = as_gains(K, plant)
+        if self.convention == "paper-code":
+            return self._certify_paper_code(plant, gains, region)
+        ctx = self._prepare(plant, gains, region)
+        A, A0, G, poly = ctx["A_grid"], ctx["A0"], ctx["G"], ctx["poly"]
+        n_points, alpha0 = ctx["n_points"], ctx["alpha0"]
+        M, M_method = transient_constant(A0, self.m_method)
+        M, M_method = float(M), str(M_method)
+        if not alpha0 < 0:
+            return self._result(plant, gains, region, ctx, feasible=False, M=M, M_method=M_method,
+                                reason=_not_hurwitz_reason(alpha0))
+        P_tilde = solve_lyapunov(A0)
+        R = float(1.0 / lambda_max_sym(P_tilde))
+        alpha = spectral_abscissa(A)
+        alpha_sup = float(alpha.max())
+        fields = dict(M=M, R=R, M_method=M_method, P_tilde=P_tilde, alpha_sup=alpha_sup)
+        if not np.isfinite(M):
+            return self._result(plant, gains, region, ctx, feasible=False, L=np.nan, S=np.nan,
+                                reason="no finite transient constant M_K: the rightmost eigenvalue of A_K(0) is defective", **fields)
+        excess = spectral_norm(A - A0) * M**2
+        S_grid = float(excess.max())
+        if self.bound_method == "grid":
+            S = S_grid
+        else:
+            S = float(np.nextafter((float(spectral_norm(poly.vertices - A0).max()) + poly.residual) * M**2, np.inf))
+        L = alpha_sup + S
+        factor = 1.0 - S / L if L != 0 else np.inf
+        closed = 2.0 * factor * float(spectral_norm(P_tilde @ G))
+        details = {
+            "pointwise_L_max": float((alpha + excess).max()),
+            "factor_1_minus_S_over_L": float(factor),
+            "S_sampled": S_grid,
+            "S_bound": S,
+        }
+        if abs(alpha0) > S:
+            # The proof's own factor |a| / (|a| - S) (a = alpha(A_K(0))): also valid, never larger.
+            details["gamma_alpha0_factor"] = 2.0 * abs(alpha0) / (abs(alpha0) - S) * float(spectral_norm(P_tilde @ G))
+        fields.update(L=L, S=S, closed_form_gamma=closed if np.isfinite(closed) else None, details=details)
+        if ctx["jb"].failed:
+            return self._result(plant, gains, region, ctx, feasible=False, reason=_grid_failed_reason(ctx["jb"]), **fields)
+        if not L < 0:
+            return self._result(
+                plant, gains, region, ctx, feasible=False,
+                reason=(f"L_K(Omega) = {L:.4g} >= 0: Theorem 1's condition fails on the region "
+                        f"(sup alpha = {alpha_sup:.4g}, S_K = {S:.4g})"),
+                **fields,
+            )
+        P = 2.0 * factor * P_tilde
+        gamma, validity, check = self._storage(plant, gains, region, ctx, P, closed)
+        details["storage_check"] = check
+        if gamma is None:
+            return self._result(plant, gains, region, ctx, feasible=False,
+                                reason="the storage P = 2 (1 - S/L) P~ fails the direct check on the polytope", **fields)
+        return self._result(
+            plant, gains, region, ctx, feasible=True, P=P, gamma=gamma, validity=validity, eps=2.0,
+            reason=f"L_K(Omega) = {L:.4g} < 0 (sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}, {_bound_word(self)})",
+            **fields,
+        )
+
+    def _certify_paper_code(self, plant, gains, region):
+        if region.u_box is not None:
+            raise ValueError("region: convention 'paper-code' freezes J_u at u_ref as the paper does; drop the u_box")
         pts, A, A0 = _common(plant, gains, region, self.convention)
         n_points = pts.shape[0]
         alpha0 = float(spectral_abscissa(A0))
@@ -362,31 +643,12 @@ class PaperLevel(CertificateLevel):
         alpha = spectral_abscissa(A)
         excess = spectral_norm(A - A0) * M**2 if np.isfinite(M) else np.full(alpha.shape, np.inf)
         alpha_sup = float(alpha.max())
-        if self.convention == "paper-code":
-            L = float((alpha + excess).max())
-            S = float(excess.max())
-        else:
-            S = float(excess.max())
-            L = alpha_sup + S
-        G = disturbance_matrix(plant)
-        assumptions = _base_assumptions(plant, region, n_points)
+        L = float((alpha + excess).max())
+        S = float(excess.max())
         common = dict(
-            L=L,
-            S=S,
-            M=M,
-            R=R,
-            level=self.name,
-            convention=self.convention,
-            alpha0=alpha0,
-            alpha_sup=alpha_sup,
-            M_method=M_method,
-            P_tilde=P_tilde,
-            K=gains,
-            region=region,
-            plant=plant.name,
-            u_ref=tuple(plant.u_ref.tolist()),
-            n_points=n_points,
-            assumptions=assumptions,
+            L=L, S=S, M=M, R=R, level=self.name, convention=self.convention, alpha0=alpha0, alpha_sup=alpha_sup,
+            M_method=M_method, P_tilde=P_tilde, K=gains, region=region, plant=plant.name,
+            u_ref=tuple(plant.u_ref.tolist()), n_points=n_points, assumptions=_base_assumptions(plant, region, n_points),
         )
         if not np.isfinite(M):
             return Certificate(
@@ -395,10 +657,7 @@ class PaperLevel(CertificateLevel):
                 **common,
             )
         factor = 1.0 - S / L if L != 0 else np.inf
-        if self.convention == "paper-code":
-            closed = abs(2.0 * factor) * float(lambda_max_sym(lyapunov_paper_code(A0)))
-        else:
-            closed = 2.0 * factor * float(spectral_norm(P_tilde @ G))
+        closed = abs(2.0 * factor) * float(lambda_max_sym(lyapunov_paper_code(A0)))
         details = {"pointwise_L_max": float((alpha + excess).max()), "factor_1_minus_S_over_L": float(factor)}
         if not L < 0:
             return Certificate(
@@ -421,51 +680,154 @@ class PaperLevel(CertificateLevel):
         )
 
 
-class LyapunovLevel(CertificateLevel):
+def _not_hurwitz_reason(alpha0):
+    return f"A_K(0) is not Hurwitz: spectral abscissa {alpha0:.6g} >= 0, no gain K stabilises the origin this way"
+
+
+def _bound_word(level):
+    return "sampled sup, not a bound" if level.bound_method == "grid" else "sound bound over the polytope"
+
+
+class LyapunovLevel(_SoundLevel):
     """Test ``P~`` directly over the region (SPEC section 4).
 
-    ``mu(Omega) = min_e -lambda_max(A_K(e)^T P~ + P~ A_K(e))``; if ``mu > 0``,
-    ``P = (2 / mu) P~`` and ``gamma = 2 ||P~ G|| / mu``. No M_K is needed.
-    ``L`` reports ``-mu``.
+    ``mu(Omega) = min -lambda_max(A^T P~ + P~ A)`` over the polytope that
+    contains every ``A_K(e, u)``: ``lambda_max`` is convex in A, so the
+    minimum is at a vertex (minus ``2 ||P~|| r`` for the norm-bounded
+    residual r). If ``mu > 0``, ``P = (2 / mu) P~`` and
+    ``gamma = 2 ||P~ G|| / mu``. No M_K is needed. ``L`` reports ``-mu``.
+    Options: see :class:`_SoundLevel`.
     """
 
     name = "lyapunov"
-    convention = "theorem"
 
     def certify(self, plant, K, region):
         gains = as_gains(K, plant)
-        pts, A, A0 = _common(plant, gains, region, "theorem")
-        n_points = pts.shape[0]
-        alpha0 = float(spectral_abscissa(A0))
+        ctx = self._prepare(plant, gains, region)
+        A, A0, G, poly, alpha0 = ctx["A_grid"], ctx["A0"], ctx["G"], ctx["poly"], ctx["alpha0"]
         if not alpha0 < 0:
-            return _not_hurwitz(plant, gains, region, self.name, self.convention, A0, alpha0, n_points)
+            return self._result(plant, gains, region, ctx, feasible=False, reason=_not_hurwitz_reason(alpha0))
         P_tilde = solve_lyapunov(A0)
         R = float(1.0 / lambda_max_sym(P_tilde))
-        lyap = np.swapaxes(A, -1, -2) @ P_tilde + P_tilde @ A
-        mu = float(-lambda_max_sym(lyap).max())
-        G = disturbance_matrix(plant)
+        mu_grid = float(-lambda_max_sym(np.swapaxes(A, -1, -2) @ P_tilde + P_tilde @ A).max())
+        if self.bound_method == "grid":
+            mu = mu_grid
+        else:
+            V = poly.vertices
+            mu = float(-lambda_max_sym(np.swapaxes(V, -1, -2) @ P_tilde + P_tilde @ V).max())
+            mu -= 2.0 * float(lambda_max_sym(P_tilde)) * poly.residual
         closed = 2.0 * float(spectral_norm(P_tilde @ G)) / mu if mu > 0 else None
-        common = dict(
-            L=-mu, S=np.nan, M=np.nan, R=R, level=self.name, convention=self.convention,
-            alpha0=alpha0, alpha_sup=float(spectral_abscissa(A).max()), M_method="",
-            P_tilde=P_tilde, K=gains, region=region, plant=plant.name,
-            u_ref=tuple(plant.u_ref.tolist()), n_points=n_points,
-            assumptions=_base_assumptions(plant, region, n_points), details={"mu": mu},
-        )
+        details = {"mu": mu, "mu_sampled": mu_grid}
+        fields = dict(L=-mu, R=R, P_tilde=P_tilde, closed_form_gamma=closed, details=details)
+        if ctx["jb"].failed:
+            return self._result(plant, gains, region, ctx, feasible=False, reason=_grid_failed_reason(ctx["jb"]), **fields)
         if not mu > 0:
-            return Certificate(
-                feasible=False, gamma=None, P=None, eps=None,
-                reason=f"mu(Omega) = {mu:.4g} <= 0: P~ is not a common Lyapunov matrix on the region",
-                **common,
-            )
-        return Certificate(
-            feasible=True, gamma=closed, P=(2.0 / mu) * P_tilde, eps=2.0,
-            reason=f"mu(Omega) = {mu:.4g} > 0: P~ decreases along every A_K(e) on the region",
-            closed_form_gamma=closed, **common,
+            return self._result(plant, gains, region, ctx, feasible=False,
+                                reason=f"mu(Omega) = {mu:.4g} <= 0: P~ is not a common Lyapunov matrix on the region "
+                                       f"({_bound_word(self)})", **fields)
+        P = (2.0 / mu) * P_tilde
+        gamma, validity, check = self._storage(plant, gains, region, ctx, P, closed)
+        details["storage_check"] = check
+        if gamma is None:
+            return self._result(plant, gains, region, ctx, feasible=False,
+                                reason="the storage (2/mu) P~ fails the direct check on the polytope (rounding)", **fields)
+        return self._result(
+            plant, gains, region, ctx, feasible=True, P=P, gamma=gamma, validity=validity, eps=2.0,
+            reason=f"mu(Omega) = {mu:.4g} > 0: P~ decreases along every A_K on the region ({_bound_word(self)})",
+            **fields,
         )
 
 
-LEVELS = {"paper": PaperLevel, "lyapunov": LyapunovLevel}
+class LMILevel(_SoundLevel):
+    """The best quadratic storage over the polytope (SPEC section 4, Boyd et al. 1994).
+
+    Minimise ``gamma^2`` over ``P > 0`` with
+    ``[[A_i^T P + P A_i + I, P G], [G^T P, -gamma^2 I]] <= 0`` at every vertex
+    ``A_i`` (plus an S-procedure block for the norm-bounded residual), solved
+    with cvxpy. Only an ``"optimal"`` solve is accepted, and its ``(P, gamma)``
+    is re-verified in numpy; the certificate keeps P, the vertices and the
+    solver status (:attr:`Certificate.solver`).
+
+    Parameters
+    ----------
+    solver : str, optional
+        cvxpy solver name (default CLARABEL).
+    solver_params : dict, optional
+        Passed straight to ``problem.solve`` (e.g. ``{"max_iter": 50}``); extra
+        keyword arguments not known to the level are added to it.
+    bounds, max_vertices, include_rates, partition, u_samples, safety, interval_budget
+        See :class:`_SoundLevel`.
+    """
+
+    name = "lmi"
+
+    def __init__(self, solver=None, solver_params=None, bounds="auto", max_vertices=DEFAULT_MAX_VERTICES,
+                 include_rates=True, partition=1, u_samples=DEFAULT_U_SAMPLES, safety=2.0,
+                 interval_budget=DEFAULT_INTERVAL_BUDGET, **extra_solver_params):
+        super().__init__(bounds=bounds, max_vertices=max_vertices, include_rates=include_rates, partition=partition,
+                         u_samples=u_samples, safety=safety, interval_budget=interval_budget)
+        if solver is not None and not isinstance(solver, str):
+            raise TypeError(f"solver: expected a cvxpy solver name, got {type(solver).__name__}")
+        if solver_params is not None and not isinstance(solver_params, dict):
+            raise TypeError(f"solver_params: expected a dict, got {type(solver_params).__name__}")
+        self.solver = solver
+        self.solver_params = {**(solver_params or {}), **extra_solver_params}
+
+    def __repr__(self):
+        return f"LMILevel(solver={self.solver or DEFAULT_SOLVER!r}, bounds={self.bound_method!r}, max_vertices={self.max_vertices})"
+
+    def certify(self, plant, K, region):
+        gains = as_gains(K, plant)
+        ctx = self._prepare(plant, gains, region)
+        A0, G, poly, alpha0 = ctx["A0"], ctx["G"], ctx["poly"], ctx["alpha0"]
+        if not alpha0 < 0:
+            return self._result(plant, gains, region, ctx, feasible=False, reason=_not_hurwitz_reason(alpha0))
+        P_tilde = solve_lyapunov(A0)
+        R = float(1.0 / lambda_max_sym(P_tilde))
+        fields = dict(R=R, P_tilde=P_tilde)
+        if ctx["jb"].failed:
+            return self._result(plant, gains, region, ctx, feasible=False, reason=_grid_failed_reason(ctx["jb"]), **fields)
+        V = poly.vertices
+        if self.bound_method == "grid" and V.shape[0] > self.max_vertices:
+            raise ValueError(
+                f"bounds: 'grid' uses every sample as a vertex ({V.shape[0]} > max_vertices={self.max_vertices}); "
+                "use sound bounds or fewer samples"
+            )
+        alpha_v = spectral_abscissa(V)
+        if not float(alpha_v.max()) < 0:
+            i = int(np.argmax(alpha_v))
+            return self._result(
+                plant, gains, region, ctx, feasible=False, details={"vertex_alpha_max": float(alpha_v.max())},
+                reason=(f"vertex {i} of the polytope is not Hurwitz (spectral abscissa {alpha_v[i]:.4g}): no common "
+                        "quadratic storage exists over it"),
+                **fields,
+            )
+        # The lyapunov level's storage is a feasible point: verified alongside the solver's answer.
+        mu = float(-lambda_max_sym(np.swapaxes(V, -1, -2) @ P_tilde + P_tilde @ V).max())
+        mu -= 2.0 * float(lambda_max_sym(P_tilde)) * poly.residual
+        candidates = [(2.0 / mu) * P_tilde] if mu > 0 else []
+        res = min_gain_storage(V, G, poly.residual, solver=self.solver, P_guess=2.0 * P_tilde,
+                               candidates=candidates, **self.solver_params)
+        solver_info = res.to_dict()
+        details = {"lmi": solver_info}
+        if not res.ok:
+            if res.status not in ACCEPTED_STATUSES:
+                reason = (f"solver {res.solver} returned status '{res.status}': not certified "
+                          "(an inaccurate or failed solve is never reported as certified)")
+            else:
+                reason = f"the solver's storage fails the floating-point check ({res.details.get('verification', '')})"
+            return self._result(plant, gains, region, ctx, feasible=False, reason=reason, solver=solver_info,
+                                details=details, **fields)
+        validity = validity_region(plant, gains, region, res.P, res.gamma, include_rates=self.include_rates)
+        return self._result(
+            plant, gains, region, ctx, feasible=True, P=res.P, gamma=res.gamma, validity=validity,
+            reason=(f"LMI feasible at all {poly.n_vertices} vertices ({res.solver}: {res.status}, verified in numpy; "
+                    f"{_bound_word(self)})"),
+            closed_form_gamma=res.gamma, solver=solver_info, details=details, **fields,
+        )
+
+
+LEVELS = {"paper": PaperLevel, "lyapunov": LyapunovLevel, "lmi": LMILevel}
 
 
 def register_level(name, cls):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 #: Subcommand modules; each defines ``register(subparsers)`` which sets ``func``.
@@ -35,8 +36,23 @@ def build_parser():
     return parser
 
 
+def _join_negative_values(argv):
+    """``--region -0.7:0.7,...`` -> ``--region=-0.7:0.7,...`` (argparse would read the value as an option)."""
+    out, i = [], 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok.startswith("--") and "=" not in tok and i + 1 < len(argv) and re.match(r"^-\.?\d", argv[i + 1]):
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
+    argv = _join_negative_values(argv)
     try:
         parser = build_parser()
         args = parser.parse_args(argv)

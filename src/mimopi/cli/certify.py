@@ -1,10 +1,17 @@
-"""``mimopi certify``: is the loop γ-dissipative on a region, and with what γ?"""
+"""``mimopi certify``: is the loop γ-dissipative on a region, and with what γ?
+
+Levels: ``paper`` (Theorem 1; sound S_K bound), ``lyapunov`` (P~ tested on the
+polytope of A_K), ``lmi`` (the best quadratic storage, an SDP). ``--u-box``
+covers J_u over a box of inputs instead of freezing it at u_ref.
+"""
 
 from __future__ import annotations
 
 import sys
 
-from ._common import add_plant_args, check_output_path, load_plant, parse_gains, parse_region, parse_samples
+import numpy as np
+
+from ._common import add_plant_args, check_output_path, load_plant, parse_gains, parse_intervals, parse_region, parse_samples
 
 
 def register(sub):
@@ -12,27 +19,89 @@ def register(sub):
     add_plant_args(p)
     p.add_argument("--region", help='box "lo:hi,lo:hi,..." (one interval per state) [plant default]')
     p.add_argument("--samples", help="points per axis of the region sample, e.g. 40,20 [region default]")
-    p.add_argument("--level", default="paper", help="paper | lyapunov [paper]")
+    p.add_argument("--level", default="paper", help="paper | lyapunov | lmi [paper]")
     p.add_argument("--convention", default="theorem", help="theorem | paper-code (level paper) [theorem]")
+    p.add_argument("--u-box", dest="u_box", metavar="BOX",
+                   help='inputs covered by J_u: "lo:hi,lo:hi" (one per input) or "limits" (the plant\'s magnitude limits) '
+                        "[J_u at u_ref]")
+    p.add_argument("--bounds", default="auto", help="auto | interval | sampled | grid (grid is NOT a bound) [auto]")
+    p.add_argument("--partition", default="1", help="cells per axis of the (e, u) box, an int or one per axis [1]")
+    p.add_argument("--max-vertices", dest="max_vertices", type=int, default=None, help="cap on polytope vertices [1024]")
+    p.add_argument("--solver", help="cvxpy solver of level lmi [CLARABEL]")
     p.add_argument("--json", action="store_true", help="print the certificate as JSON")
     p.add_argument("--out", metavar="FILE", help="also write the certificate JSON to FILE")
     p.add_argument("--strict", action="store_true", help="exit 1 when not certified")
     p.set_defaults(func=run)
 
 
+def parse_u_box(text, plant, name="--u-box"):
+    """``"lo:hi,..."`` or ``"limits"`` -> (u_lo, u_hi), or None."""
+    if text is None:
+        return None
+    if text.strip() == "limits":
+        lim = plant.limits
+        if lim is None or not (np.all(np.isfinite(lim.u_min)) and np.all(np.isfinite(lim.u_max))):
+            raise ValueError(f"{name}: plant '{plant.name}' has no finite magnitude limits; give the box as lo:hi,...")
+        return np.asarray(lim.u_min, dtype=float), np.asarray(lim.u_max, dtype=float)
+    lo, hi = parse_intervals(text, name)
+    if lo.size != plant.m:
+        raise ValueError(f"{name}: has {lo.size} intervals, plant '{plant.name}' has {plant.m} inputs")
+    if np.any(lo > hi):
+        i = int(np.nonzero(lo > hi)[0][0])
+        raise ValueError(f"{name}: interval {i} is inverted ({lo[i]:g} > {hi[i]:g})")
+    return lo, hi
+
+
+def _parse_partition(text):
+    parts = [p for p in str(text).replace(",", " ").split() if p]
+    try:
+        vals = [int(p) for p in parts]
+    except ValueError:
+        raise ValueError(f"--partition: expected integers (cells per axis), got {text!r}") from None
+    if not vals or any(v < 1 for v in vals):
+        raise ValueError(f"--partition: expected positive integers, got {text!r}")
+    return vals[0] if len(vals) == 1 else tuple(vals)
+
+
 def run(args):
-    from ..certify import certify, LEVELS
+    from ..bounds import BOUND_METHODS
+    from ..certify import LEVELS, certify
     from ..indices import CONVENTIONS
 
     if args.level not in LEVELS:
         raise ValueError(f"--level: must be one of {', '.join(LEVELS)}; got {args.level!r}")
     if args.convention not in CONVENTIONS:
         raise ValueError(f"--convention: must be one of {', '.join(CONVENTIONS)}; got {args.convention!r}")
+    if args.bounds not in BOUND_METHODS:
+        raise ValueError(f"--bounds: must be one of {', '.join(BOUND_METHODS)}; got {args.bounds!r}")
+    if args.max_vertices is not None and args.max_vertices < 1:
+        raise ValueError(f"--max-vertices: must be >= 1, got {args.max_vertices}")
+    partition = _parse_partition(args.partition)
+    sound_opts = args.level != "paper" or args.convention == "theorem"
+    if not sound_opts and (args.u_box or args.bounds != "auto" or partition != 1 or args.max_vertices):
+        raise ValueError("--convention: paper-code reproduces the paper's grid sup with J_u at u_ref; it takes no "
+                         "--u-box/--bounds/--partition/--max-vertices")
+    if args.solver is not None and args.level != "lmi":
+        raise ValueError(f"--solver: only level lmi solves an SDP (got --level {args.level})")
     out = check_output_path(args.out, "--out")
     plant = load_plant(args.plant)
     gains = parse_gains(args, plant)
     region = parse_region(args.region, plant, parse_samples(args.samples))
-    cert = certify(plant, gains, region, level=args.level, convention=args.convention)
+    u_box = parse_u_box(args.u_box, plant)
+    if u_box is not None:
+        region = region.with_u_box(u_box)
+    options = {}
+    if sound_opts:
+        options = {"bounds": args.bounds, "partition": partition}
+        if args.max_vertices:
+            options["max_vertices"] = args.max_vertices
+    if args.solver:
+        import cvxpy as cp
+
+        if args.solver.upper() not in cp.installed_solvers():
+            raise ValueError(f"--solver: {args.solver!r} is not installed; available: {', '.join(cp.installed_solvers())}")
+        options["solver"] = args.solver.upper()
+    cert = certify(plant, gains, region, level=args.level, convention=args.convention, **options)
     text = cert.to_json()
     if out:
         cert.to_json(out)

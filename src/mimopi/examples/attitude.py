@@ -26,7 +26,7 @@ DEFAULT_INERTIA = (2.0, 2.5, 3.0)
 
 def _cross_matrix(v):
     """[v]x for a batch (N, 3) -> (N, 3, 3)."""
-    z = np.zeros(v.shape[0])
+    z = np.zeros(v.shape[0], dtype=v.dtype)
     return np.stack(
         [np.stack([z, -v[:, 2], v[:, 1]], -1), np.stack([v[:, 2], z, -v[:, 0]], -1), np.stack([-v[:, 1], v[:, 0], z], -1)],
         axis=1,
@@ -79,7 +79,7 @@ def rigid_body_attitude(inertia=DEFAULT_INERTIA, torque_limit=5.0, torque_rate_l
         p_, q_, r_ = omega[:, 0], omega[:, 1], omega[:, 2]
         sf, cf, tt, ct = np.sin(phi), np.cos(phi), np.tan(theta), np.cos(theta)
         sec2 = 1.0 / ct**2
-        Jac = np.zeros((N, 6, 6))
+        Jac = np.zeros((N, 6, 6), dtype=np.result_type(e, u))  # runs on intervals too
         # d(eta_dot)/d(phi), d(eta_dot)/d(theta)
         Jac[:, 0, 0] = (cf * q_ - sf * r_) * tt
         Jac[:, 0, 1] = (sf * q_ + cf * r_) * sec2
@@ -93,7 +93,7 @@ def rigid_body_attitude(inertia=DEFAULT_INERTIA, torque_limit=5.0, torque_rate_l
         return Jac
 
     def jac_u(e, u):
-        Jac = np.zeros((e.shape[0], 6, 3))
+        Jac = np.zeros((e.shape[0], 6, 3), dtype=np.result_type(e, u))
         Jac[:, 3:, :] = Jinv
         return Jac
 

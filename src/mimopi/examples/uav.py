@@ -86,14 +86,15 @@ def uav_guidance(V=25.0, g=9.81, chi_c=0.0, gamma_c=np.pi / 12, u_ref=None):
         phi, nz = u[:, 0], u[:, 1]
         return np.stack([-k * np.tan(phi), -k * (nz * np.cos(phi) - np.cos(gamma_c - e[:, 1]))], axis=-1)
 
+    # dtype=result_type(e, u): the same code then runs on interval arrays (mimopi.bounds).
     def jac_e(e, u):
-        J = np.zeros((e.shape[0], 2, 2))
+        J = np.zeros((e.shape[0], 2, 2), dtype=np.result_type(e, u))
         J[:, 1, 1] = k * np.sin(gamma_c - e[:, 1])
         return J
 
     def jac_u(e, u):
         phi, nz = u[:, 0], u[:, 1]
-        J = np.zeros((e.shape[0], 2, 2))
+        J = np.zeros((e.shape[0], 2, 2), dtype=np.result_type(e, u))
         J[:, 0, 0] = -k / np.cos(phi) ** 2
         J[:, 1, 0] = k * nz * np.sin(phi)
         J[:, 1, 1] = -k * np.cos(phi)

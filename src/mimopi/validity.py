@@ -1,0 +1,278 @@
+"""Region of validity of a certificate: where its assumptions are guaranteed.
+
+A certificate with storage ``V(s) = 1/2 s^T P s`` and gain ``gamma`` gives,
+while ``(e, u)`` stays in the covered box,
+
+    dV/dt <= 1/2 (gamma^2 ||dw/dt||^2 - ||s||^2)   =>   s(t)^T P s(t) <= s(0)^T P s(0) + gamma^2 E,
+
+with ``E = int_0^t ||dw/dt||^2``. Let ``rho`` be the largest level with
+``{s : s^T P s <= rho}`` inside the region, i.e. every face ``c^T s <= b`` of
+the box (``c`` picks ``e_i`` out of the lower block ``C e`` of
+``s = [de/dt; C e]``) satisfies ``rho c^T P^-1 c <= b^2``. Then
+
+    s(0)^T P s(0) + gamma^2 E < rho   =>   e(t) stays in the region for all t
+
+(the first exit would need ``s^T P s >= rho``), so the dissipation inequality
+holds along the whole run. The same level set bounds the input rates,
+``|du_j/dt| = |K_j s| <= sqrt(rho K_j P^-1 K_j^T)``; ``rho`` is also capped so
+the rate limits cannot be active (``include_rates``). Input magnitudes are not
+bounded: ``u`` is the integral of ``K s``, not a function of ``s``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+_EPS = np.finfo(float).eps
+
+
+@dataclass(frozen=True, eq=False)
+class ValidityRegion:
+    """Initial states and disturbance energies for which a certificate holds.
+
+    The guarantee: if ``s(0)^T P s(0) + gamma^2 E < rho`` with
+    ``E = int ||dw/dt||^2 dt`` and the inputs stay in the covered input box,
+    then ``e(t)`` stays in the region (and, if ``rates_covered``, every rate
+    limit stays inactive) for all t, so the dissipation inequality holds.
+
+    Attributes
+    ----------
+    P : ndarray (q, q)
+    gamma : float
+    rho : float
+        The guaranteed level.
+    rho_region : float
+        Largest level whose e-projection lies in the region.
+    rho_rate : float
+        Largest level on which ``|K_j s|`` stays within the rate limits (inf if none).
+    binding : str
+        What fixes ``rho`` (a face of the box or a rate limit).
+    rates_covered : bool
+        Rate limits are inactive on the whole level set ``rho``.
+    rates_could_be_active : bool
+        Some rate limit could be active on the ``rho_region`` level set.
+    uncovered_axes : tuple of str
+        Error axes not determined by ``s`` (``C`` has no row for them): their
+        staying in the region is still an assumption.
+    e_extent, edot_extent : ndarray (n,)
+        ``max |e_i|`` and ``max |de_i/dt|`` on the level set ``rho`` (NaN when not determined).
+    rate_extent : ndarray (m,)
+        ``max |du_j/dt|`` on the level set ``rho``.
+    rate_limit : ndarray (m,)
+        The symmetric rate limit used per input (inf if none).
+    """
+
+    P: np.ndarray
+    gamma: float
+    rho: float
+    rho_region: float
+    rho_rate: float
+    binding: str
+    rates_covered: bool
+    rates_could_be_active: bool
+    uncovered_axes: tuple
+    e_extent: np.ndarray
+    edot_extent: np.ndarray
+    rate_extent: np.ndarray
+    rate_limit: np.ndarray
+    state_names: tuple = ()
+    input_names: tuple = ()
+    details: dict = field(default_factory=dict)
+
+    @property
+    def max_energy(self):
+        """Largest ``int ||dw/dt||^2`` covered from ``s(0) = 0`` (strictly less than this)."""
+        return self.rho / self.gamma**2
+
+    def level(self, s0):
+        """``s0^T P s0`` for one state (q,) or a batch (N, q)."""
+        s0 = np.asarray(s0, dtype=float)
+        return np.einsum("...i,ij,...j->...", s0, self.P, s0)
+
+    def energy_budget(self, s0):
+        """Disturbance energy ``E`` still covered from ``s0``: ``(rho - s0^T P s0) / gamma^2`` (negative: none)."""
+        return (self.rho - self.level(s0)) / self.gamma**2
+
+    def contains(self, s0, energy=0.0):
+        """True where ``s0^T P s0 + gamma^2 energy < rho``."""
+        return self.level(s0) + self.gamma**2 * np.asarray(energy, dtype=float) < self.rho
+
+    def to_dict(self):
+        def arr(a):
+            return [None if not np.isfinite(x) else float(x) for x in np.asarray(a, dtype=float)]
+
+        return {
+            "rho": float(self.rho),
+            "rho_region": float(self.rho_region),
+            "rho_rate": None if not np.isfinite(self.rho_rate) else float(self.rho_rate),
+            "binding": self.binding,
+            "max_energy": float(self.max_energy),
+            "rates_covered": bool(self.rates_covered),
+            "rates_could_be_active": bool(self.rates_could_be_active),
+            "uncovered_axes": list(self.uncovered_axes),
+            "e_extent": arr(self.e_extent),
+            "edot_extent": arr(self.edot_extent),
+            "rate_extent": arr(self.rate_extent),
+            "rate_limit": arr(self.rate_limit),
+            "statement": self.statement(),
+            **self.details,
+        }
+
+    @classmethod
+    def from_dict(cls, d, P, gamma):
+        """Rebuild from :meth:`to_dict` output and the certificate's ``P`` and ``gamma``."""
+
+        def arr(a):
+            return np.array([np.nan if x is None else float(x) for x in (a or [])], dtype=float)
+
+        def num(x, default=np.inf):
+            return default if x is None else float(x)
+
+        rl = arr(d.get("rate_limit"))
+        rl[np.isnan(rl)] = np.inf
+        return cls(
+            P=np.asarray(P, dtype=float),
+            gamma=float(gamma),
+            rho=float(d["rho"]),
+            rho_region=num(d.get("rho_region")),
+            rho_rate=num(d.get("rho_rate")),
+            binding=d.get("binding", ""),
+            rates_covered=bool(d.get("rates_covered", False)),
+            rates_could_be_active=bool(d.get("rates_could_be_active", True)),
+            uncovered_axes=tuple(d.get("uncovered_axes", ())),
+            e_extent=arr(d.get("e_extent")),
+            edot_extent=arr(d.get("edot_extent")),
+            rate_extent=arr(d.get("rate_extent")),
+            rate_limit=rl,
+            details={"include_rates": d.get("include_rates", True)},
+        )
+
+    def statement(self):
+        """The guarantee in one sentence."""
+        s = (
+            f"if s(0)^T P s(0) + {self.gamma:.6g}^2 * int||dw/dt||^2 < {self.rho:.6g} "
+            f"(from rest: int||dw/dt||^2 < {self.max_energy:.6g}) and u stays in the covered input box, "
+            "then e stays in the region"
+        )
+        if self.rates_covered:
+            s += " and no rate limit is active"
+        if self.uncovered_axes:
+            s += f" (axes {', '.join(self.uncovered_axes)} assumed to stay in it)"
+        return s
+
+    def summary_lines(self):
+        names = self.state_names or tuple(f"e{i + 1}" for i in range(len(self.e_extent)))
+        ext = ", ".join(f"|{nm}| <= {x:.4g}" for nm, x in zip(names, self.e_extent) if np.isfinite(x))
+        lines = [
+            f"rho = {self.rho:.6g} ({self.binding}); from rest: int||dw/dt||^2 < {self.max_energy:.6g}",
+            f"on the level set: {ext}" if ext else "on the level set: -",
+        ]
+        if np.isfinite(self.rate_limit).any():
+            inp = self.input_names or tuple(f"u{j + 1}" for j in range(len(self.rate_extent)))
+            rates = ", ".join(
+                f"|d{nm}/dt| <= {x:.4g} (limit {lim:.4g})" for nm, x, lim in zip(inp, self.rate_extent, self.rate_limit)
+            )
+            lines.append(f"rates: {rates}" + ("" if self.rates_covered else " - limits may be active"))
+        return lines
+
+
+def _quad_inv(L, c):
+    """``c^T P^-1 c`` for P = L L^T (c may be a stack (k, q))."""
+    from scipy.linalg import solve_triangular
+
+    y = solve_triangular(L, np.atleast_2d(c).T, lower=True)
+    return np.sum(y * y, axis=0)
+
+
+def validity_region(plant, K, region, P, gamma, include_rates=True):
+    """The region of validity of storage ``P`` with gain ``gamma`` (see module docstring).
+
+    Parameters
+    ----------
+    plant : Plant
+    K : PIGains or array (m, q)
+    region : Box
+    P : array (q, q), symmetric positive definite
+    gamma : float
+    include_rates : bool
+        Cap ``rho`` so that the plant's rate limits cannot be active.
+
+    Returns
+    -------
+    ValidityRegion
+    """
+    from .gains import as_gains
+
+    Km = as_gains(K, plant).K
+    P = 0.5 * (np.asarray(P, dtype=float) + np.asarray(P, dtype=float).T)
+    n, p, q = plant.n, plant.p, plant.q
+    try:
+        L = np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        raise ValueError("P: not positive definite, no level set to speak of") from None
+    C = plant.integral_outputs
+    # e_i = w^T (C e) needs C^T w = unit_i: solvable iff e_i is in C's row space.
+    W, *_ = np.linalg.lstsq(C.T, np.eye(n), rcond=None)  # (p, n): column i is w for e_i
+    covered = np.linalg.norm(C.T @ W - np.eye(n), axis=0) <= 1e-10 * max(1.0, np.abs(C).max())
+    rho_faces = []
+    for i in range(n):
+        if not covered[i]:
+            continue
+        c = np.zeros(q)
+        c[n:] = W[:, i]
+        d = float(_quad_inv(L, c)[0])
+        b = min(-float(region.lo[i]), float(region.hi[i]))
+        rho_faces.append((b * b / d, f"face |{plant.state_names[i]}| <= {b:g}"))
+    uncovered = tuple(plant.state_names[i] for i in range(n) if not covered[i])
+    if rho_faces:
+        rho_region, face = min(rho_faces, key=lambda x: x[0])
+    else:
+        rho_region, face = np.inf, "no face of the box constrains s"
+    limits = plant.limits
+    rate_limit = np.full(plant.m, np.inf)
+    if limits is not None:
+        rate_limit = np.minimum(-np.asarray(limits.du_min, dtype=float), np.asarray(limits.du_max, dtype=float))
+    kq = _quad_inv(L, Km)  # K_j P^-1 K_j^T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rho_rates = np.where(np.isfinite(rate_limit) & (kq > 0), rate_limit**2 / kq, np.inf)
+    j_rate = int(np.argmin(rho_rates)) if rho_rates.size else 0
+    rho_rate = float(rho_rates.min()) if rho_rates.size else np.inf
+    if include_rates and rho_rate < rho_region:
+        rho, binding = rho_rate, f"rate limit of {plant.input_names[j_rate]} ({rate_limit[j_rate]:g})"
+    else:
+        rho, binding = rho_region, face
+    # Rounding: shrink by a few ulps so the strict inequalities survive floating point.
+    rho = float(rho) * (1.0 - 16 * q * _EPS) if np.isfinite(rho) else rho
+    rates_covered = bool(rho <= rho_rate)
+    rates_active = bool(rho_region > rho_rate)
+    e_ext = np.full(n, np.nan)
+    for i in range(n):
+        if covered[i]:
+            c = np.zeros(q)
+            c[n:] = W[:, i]
+            e_ext[i] = np.sqrt(rho * float(_quad_inv(L, c)[0]))
+    edot = np.sqrt(rho * _quad_inv(L, np.eye(q)[:n]))
+    rate_ext = np.sqrt(rho * kq)
+    return ValidityRegion(
+        P=P,
+        gamma=float(gamma),
+        rho=rho,
+        rho_region=float(rho_region),
+        rho_rate=rho_rate,
+        binding=binding,
+        rates_covered=rates_covered,
+        rates_could_be_active=rates_active,
+        uncovered_axes=uncovered,
+        e_extent=e_ext,
+        edot_extent=edot,
+        rate_extent=rate_ext,
+        rate_limit=rate_limit,
+        state_names=tuple(plant.state_names),
+        input_names=tuple(plant.input_names),
+        details={"include_rates": bool(include_rates)},
+    )
+
+
+__all__ = ["ValidityRegion", "validity_region"]
