@@ -710,6 +710,9 @@ def jacobian_bounds(
                 cell_lo[:, k] = cell_hi[:, k] = samp_lo[k]
                 how[k].add("constant")
                 detail[k] = "equal at every grid and finite-difference sample"
+                # A constant sample is checked like any other bound: the midpoints must agree.
+                if np.any(mids[..., k] != samp_lo[k]):
+                    failed.add(labels[k])
                 continue
             parts = []
             for c, ci in enumerate(cell_multi):

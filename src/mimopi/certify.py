@@ -451,6 +451,7 @@ class _SoundLevel(CertificateLevel):
         ctx = {
             "jb": jb, "poly": poly, "A_grid": A_grid, "A0": A0, "G": disturbance_matrix(plant),
             "alpha0": float(spectral_abscissa(A0)), "n_points": int(A_grid.shape[0]), "t0": t0,
+            "alpha_grid": spectral_abscissa(A_grid),
         }
         return ctx
 
@@ -497,7 +498,7 @@ class _SoundLevel(CertificateLevel):
         poly = ctx["poly"]
         base = dict(
             L=np.nan, S=np.nan, M=np.nan, R=np.nan, level=self.name, convention="theorem",
-            alpha0=ctx["alpha0"], alpha_sup=float(spectral_abscissa(ctx["A_grid"]).max()), M_method="",
+            alpha0=ctx["alpha0"], alpha_sup=float(ctx["alpha_grid"].max()), M_method="",
             K=gains, region=region, plant=plant.name, u_ref=tuple(plant.u_ref.tolist()), n_points=ctx["n_points"],
             vertices=poly.vertices if self.bound_method != "grid" else None,
         )
@@ -582,7 +583,7 @@ class PaperLevel(_SoundLevel):
                                 reason=_not_hurwitz_reason(alpha0))
         P_tilde = solve_lyapunov(A0)
         R = float(1.0 / lambda_max_sym(P_tilde))
-        alpha = spectral_abscissa(A)
+        alpha = ctx["alpha_grid"]
         alpha_sup = float(alpha.max())
         fields = dict(M=M, R=R, M_method=M_method, P_tilde=P_tilde, alpha_sup=alpha_sup)
         if not np.isfinite(M):

@@ -109,16 +109,20 @@ class LMIResult:
 
 
 # ------------------------------------------------------------------ checking
-def _lmi_blocks(P, t, vertices, G):
-    """Stack of the LMI matrices [[A^T P + P A + I, P G], [G^T P, -t I]] (nv, q+l, q+l)."""
+def _lmi_blocks(P, gamma, vertices, G):
+    """Stack of the LMI matrices in the congruent form [[A^T P + P A + I, P G / g], [G^T P / g, -I]].
+
+    The congruence ``diag(I, I / gamma)`` of ``[[., P G], [G^T P, -gamma^2 I]]``
+    has the same sign and keeps the blocks on one scale (gamma may be tiny).
+    """
     nv, q, _ = vertices.shape
     l = G.shape[1]
-    PG = P @ G
+    PGg = (P @ G) / gamma
     M = np.zeros((nv, q + l, q + l))
     M[:, :q, :q] = np.swapaxes(vertices, 1, 2) @ P + P @ vertices + np.eye(q)
-    M[:, :q, q:] = PG
-    M[:, q:, :q] = PG.T
-    M[:, q:, q:] = -t * np.eye(l)
+    M[:, :q, q:] = PGg
+    M[:, q:, :q] = PGg.T
+    M[:, q:, q:] = -np.eye(l)
     return 0.5 * (M + np.swapaxes(M, 1, 2))
 
 
@@ -143,15 +147,17 @@ def verify_storage(P, gamma, vertices, G, residual=0.0):
     P = 0.5 * (np.asarray(P, dtype=float) + np.asarray(P, dtype=float).T)
     V = np.asarray(vertices, dtype=float)
     G = np.asarray(G, dtype=float)
-    t = float(gamma) ** 2
+    gamma = float(gamma)
     q = P.shape[0]
     l = G.shape[1]
     p_eigs = np.linalg.eigvalsh(P)
     normP = float(np.abs(p_eigs).max())
     normA = float(np.linalg.norm(V, 2, axis=(1, 2)).max())
-    M = _lmi_blocks(P, t, V, G)
+    if not (gamma > 0 and np.isfinite(gamma)):
+        return StorageCheck(ok=False, worst_eig=np.inf, tolerance=0.0, p_min_eig=float(p_eigs[0]), detail="gamma <= 0")
+    M = _lmi_blocks(P, gamma, V, G)
     M[:, :q, :q] += 2.0 * residual * normP * np.eye(q)
-    scale = 2 * normA * normP + 1 + float(np.linalg.norm(P @ G, 2)) + t + 2.0 * residual * normP
+    scale = 2 * normA * normP + 1 + float(np.linalg.norm(P @ G, 2)) / gamma + 1 + 2.0 * residual * normP
     # Forming A^T P + P A costs q products per entry; eigvalsh is backward stable.
     tolerance = 8.0 * (2 * q + l) * _EPS * scale
     worst = float(np.linalg.eigvalsh(M)[:, -1].max())
@@ -183,23 +189,31 @@ def _gamma_for(P, vertices, G, residual):
     return None
 
 
-def certify_storage(P, vertices, G, residual=0.0, inflate=(0.0, 1e-9, 1e-7, 1e-5, 1e-3)):
-    """The smallest verified gamma for ``P`` or a slightly scaled ``(1 + eta) P``.
+def certify_storage(P, vertices, G, residual=0.0, reference=None,
+                    inflate=(0.0, 1e-9, 1e-7, 1e-5, 1e-3), mix=(1e-10, 1e-8, 1e-6, 1e-4, 1e-2)):
+    """The smallest verified gamma for ``P`` repaired slightly, if needed.
 
-    Scaling ``P`` by ``1 + eta`` turns ``A^T P + P A + I <= 0`` into a strict
-    inequality with margin ``eta`` (needed when the solver returns a P on the
-    boundary). Returns ``(gamma, P_used, check, eta)`` or ``None``.
+    A solver's P sits on the boundary of ``A^T P + P A + I <= 0`` (and may
+    violate it by the solver's tolerance), where the gamma that makes it
+    pass explodes. Two repairs are tried: scaling ``(1 + eta) P`` (margin
+    ``eta`` in the top-left block) and, given a strictly feasible
+    ``reference`` storage, the convex combination ``(1 - lam) P + lam
+    reference`` (margin ``lam`` times the reference's, at a cost in gamma of
+    order ``lam``). Returns ``(gamma, P_used, check, repair)`` or ``None``.
     """
     P = 0.5 * (np.asarray(P, dtype=float) + np.asarray(P, dtype=float).T)
+    trials = [((1.0 + eta) * P, f"P scaled by 1 + {eta:g}") for eta in inflate]
+    if reference is not None:
+        R = 0.5 * (np.asarray(reference, dtype=float) + np.asarray(reference, dtype=float).T)
+        trials += [((1.0 - lam) * P + lam * R, f"P mixed with {lam:g} of the reference") for lam in mix]
     best = None
-    for eta in inflate:
-        Pe = (1.0 + eta) * P
+    for Pe, how in trials:
         out = _gamma_for(Pe, vertices, G, residual)
         if out is None:
             continue
         g, chk = out
         if best is None or g < best[0]:
-            best = (g, Pe, chk, eta)
+            best = (g, Pe, chk, how)
     return best
 
 
@@ -322,7 +336,8 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
     candidates : sequence of array (q, q)
         Other storages (e.g. the lyapunov level's) verified alongside the
         solver's; the smallest verified gamma is returned, but only if a solve
-        itself was accepted.
+        itself was accepted. The first also serves as the strictly feasible
+        reference of :func:`certify_storage`.
     scalings : sequence of {"raw", "normalised", "balanced"}
 
     Returns
@@ -350,7 +365,8 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
             continue
         P, t = back(0.5 * (Ps + Ps.T), ts)
         solver_gamma = float(np.sqrt(max(t, 0.0)))
-        found = certify_storage(P, V, G, residual)
+        reference = candidates[0] if len(candidates) else None
+        found = certify_storage(P, V, G, residual, reference=reference)
         attempt["verified"] = found is not None
         if found is None:
             continue
@@ -361,10 +377,10 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
             c = certify_storage(Pc, V, G, residual)
             if c is not None and c[0] < best[0]:
                 best = c + (f"candidate {k}",)
-        gamma, P_used, chk, eta, source = best
+        gamma, P_used, chk, repair, source = best
         details.update(
             attempts=attempts, scaling=sc, norm_bound=bool(norm_bound), iterations=iters,
-            verification=f"passed ({source}, P scaled by 1 + {eta:g})", storage_from=source,
+            verification=f"passed ({source}, {repair})", storage_from=source,
         )
         inflation = gamma / solver_gamma - 1.0 if solver_gamma else 0.0
         return LMIResult(gamma, P_used, status, solver, solver_gamma, True, chk, float(inflation), total, details)
