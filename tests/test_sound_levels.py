@@ -180,6 +180,7 @@ def test_validity_region_geometry():
     assert v.e_extent == pytest.approx(np.max(np.abs(e), axis=0), rel=2e-2)
     assert np.all(v.e_extent <= h * (1 + 1e-12))
     assert v.max_energy == pytest.approx(rho / c.gamma**2)
+    assert v.level(v.boundary_points(10, rng=0)) == pytest.approx(np.full(10, rho), rel=1e-12)
     assert v.contains(np.zeros(4), 0.99 * v.max_energy) and not v.contains(np.zeros(4), 1.01 * v.max_energy)
     s0 = S[0] * 0.5  # a quarter of the level: three quarters left for the disturbance
     assert v.energy_budget(s0) == pytest.approx(0.75 * rho / c.gamma**2)

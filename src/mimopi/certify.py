@@ -8,8 +8,16 @@ with no actuator limit active (and under the level's listed assumptions),
 with ``s = [de/dt; C e]``. ``gamma`` is ``None`` whenever the level's
 condition fails; ``reason`` says why.
 
-Levels are strategy objects (:class:`PaperLevel`, :class:`LyapunovLevel`);
-``certify(..., level="paper")`` picks one by name.
+Levels are strategy objects (:class:`PaperLevel`, :class:`LyapunovLevel`,
+:class:`LMILevel`); ``certify(..., level="paper")`` picks one by name.
+
+The sound levels (convention "theorem") bound every varying Jacobian entry
+over the region and the input box ``region.u_box`` (:mod:`mimopi.bounds`),
+test their condition on the vertices of the resulting polytope of ``A_K``,
+check the final ``(P, gamma)`` directly on that polytope in floating point
+(:func:`mimopi.sdp.verify_storage`), and report the region of validity
+(:mod:`mimopi.validity`): the initial states and disturbance energies for
+which the trajectory provably stays in the region.
 """
 
 from __future__ import annotations
@@ -843,11 +851,14 @@ def make_level(level="paper", convention="theorem", **options):
     if not isinstance(level, str) or level not in LEVELS:
         raise ValueError(f"level: must be one of {', '.join(map(repr, LEVELS))}; got {level!r}")
     cls = LEVELS[level]
-    if level == "paper":
-        return cls(convention=convention, **options)
-    if convention != "theorem":
+    if level != "paper" and convention != "theorem":
         raise ValueError(f"convention: level {level!r} has only the 'theorem' convention, got {convention!r}")
-    return cls(**options)
+    try:
+        return cls(convention=convention, **options) if level == "paper" else cls(**options)
+    except TypeError as exc:
+        if "unexpected keyword" in str(exc):
+            raise TypeError(f"options: level {level!r} does not take {str(exc).split('argument')[-1].strip()}") from None
+        raise
 
 
 def resolve_region(plant, region, name="region"):

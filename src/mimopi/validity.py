@@ -95,6 +95,17 @@ class ValidityRegion:
         """Disturbance energy ``E`` still covered from ``s0``: ``(rho - s0^T P s0) / gamma^2`` (negative: none)."""
         return (self.rho - self.level(s0)) / self.gamma**2
 
+    def boundary_points(self, n, rng=None, fraction=1.0):
+        """``n`` states with ``s^T P s = fraction * rho``, in uniformly random directions of the P-metric."""
+        rng = np.random.default_rng(rng)
+        Z = rng.standard_normal((int(n), self.P.shape[0]))
+        L = np.linalg.cholesky(self.P)
+        from scipy.linalg import solve_triangular
+
+        S = solve_triangular(L.T, Z.T, lower=False).T
+        S *= np.sqrt(fraction * self.rho / self.level(S))[:, None]
+        return S
+
     def contains(self, s0, energy=0.0):
         """True where ``s0^T P s0 + gamma^2 energy < rho``."""
         return self.level(s0) + self.gamma**2 * np.asarray(energy, dtype=float) < self.rho
