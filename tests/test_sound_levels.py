@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from mimopi import Box, Certificate, PIGains, Plant, certify
 from mimopi.bounds import jacobian_bounds
-from mimopi.certify import LMILevel, LyapunovLevel, PaperLevel
+from mimopi.certify import PaperLevel
 from mimopi.closedloop import closed_loop_matrix, disturbance_matrix
 from mimopi.examples import K0, K_STAR, REGIONS, TABLE1_LIMITS, linear_plant, lqr_gains, uav_guidance
 from mimopi.sdp import verify_storage

@@ -757,11 +757,12 @@ def jacobian_bounds(
                 f"sampled bounds of {', '.join(sampled_used)}: their second derivatives along each axis are at most "
                 f"{safety:g}x the largest sampled value ({N} grid points, checked at {n_mid} cell midpoints)"
             )
-    for key in ("e", "u"):
-        if plant.jacobian_methods[key] == "analytic":
-            assumptions.append(
-                f"the plant's jac_{key} is the derivative of f (checked against finite differences at 2 points only)"
-            )
+    analytic = [f"jac_{key}" for key in ("e", "u") if plant.jacobian_methods[key] == "analytic"]
+    if analytic:
+        assumptions.append(
+            f"the plant's {' and '.join(analytic)} {'is' if len(analytic) == 1 else 'are'} the derivative of f "
+            "(checked against finite differences at 2 points only)"
+        )
     details = {
         "grid_shape": list(grid_shape),
         "axes": names,

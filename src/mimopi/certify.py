@@ -273,8 +273,15 @@ class Certificate:
             ("samples", str(self.n_points)),
             ("reason", self.reason),
         ]
+        poly = self.details.get("polytope") if isinstance(self.details, dict) else None
         if self.vertices is not None:
-            rows.insert(-1, ("vertices", str(len(self.vertices))))
+            text = str(len(self.vertices))
+            if poly and poly.get("n_cells", 1) > 1:
+                text += f" ({poly['n_cells']} cells)"
+            capped = [a["entry"] for a in (poly or {}).get("absorbed", []) if a.get("why") != "negligible"]
+            if capped:
+                text += f"; bounded in norm, not as vertices: {', '.join(capped)}"
+            rows.insert(-1, ("vertices", text))
         bounds = self.details.get("bounds") if isinstance(self.details, dict) else None
         if bounds:
             rows.insert(3, ("covers", bounds.get("covers", "")))
@@ -467,20 +474,23 @@ class _SoundLevel(CertificateLevel):
         jb = ctx["jb"]
         out = []
         lim = plant.limits
+        inside = (
+            jb.u_box is not None and lim is not None
+            and bool(np.all(jb.u_box[0] >= lim.u_min)) and bool(np.all(jb.u_box[1] <= lim.u_max))
+        )
         if jb.u_box is None:
-            out.append(f"J_u is frozen at u_ref = {np.round(plant.u_ref, 6).tolist()} while u moves (no input box: region.u_box is None)")
+            out.append(
+                f"J_u is frozen at u_ref = {np.round(plant.u_ref, 6).tolist()} while u moves "
+                "(no input box: region.u_box is None)"
+            )
         else:
             ub = " x ".join(f"[{a:.6g}, {b:.6g}]" for a, b in zip(*jb.u_box))
-            inside = lim is not None and np.all(jb.u_box[0] >= lim.u_min) and np.all(jb.u_box[1] <= lim.u_max)
             out.append(
                 f"u(t) stays in the input box {ub} over which J_u is covered (not implied by the certificate: u is the "
-                "integral of K s)" + ("; the box lies inside the magnitude limits, so no magnitude limit is active" if inside else "")
+                "integral of K s)"
+                + ("; the box lies inside the magnitude limits, so no magnitude limit is active" if inside else "")
             )
         out.extend(jb.assumptions)
-        if self.bound_method != "grid" and ctx["poly"].absorbed:
-            capped = [a for a, _, why in ctx["poly"].absorbed if why != "negligible"]
-            if capped:
-                out.append(f"(conservative, not an assumption) entries {', '.join(capped)} bounded in norm, not as vertices")
         if validity is None:
             out.append("the trajectory stays in the region")
         else:
@@ -490,7 +500,7 @@ class _SoundLevel(CertificateLevel):
             )
             if validity.uncovered_axes:
                 out.append(f"the error axes {', '.join(validity.uncovered_axes)} (not determined by s) stay in the region")
-        if jb.u_box is None or not (lim is not None and np.all(jb.u_box[0] >= lim.u_min) and np.all(jb.u_box[1] <= lim.u_max)):
+        if not inside:
             out.append("no actuator magnitude limit is active")
         if validity is None or not validity.rates_covered:
             out.append("no actuator rate limit is active")
@@ -499,11 +509,11 @@ class _SoundLevel(CertificateLevel):
     def _result(self, plant, gains, region, ctx, *, feasible, reason, P=None, gamma=None, validity=None, **fields):
         details = dict(fields.pop("details", {}))
         details["bounds"] = ctx["jb"].to_dict()
-        details["polytope"] = ctx["poly"].to_dict() if self.bound_method != "grid" else {"n_vertices": ctx["poly"].n_vertices, "grid": True}
+        poly = ctx["poly"]
+        details["polytope"] = poly.to_dict() if self.bound_method != "grid" else {"n_vertices": poly.n_vertices, "grid": True}
         details["seconds"] = time.perf_counter() - ctx["t0"]
         if validity is not None:
             details["validity"] = validity.to_dict()
-        poly = ctx["poly"]
         base = dict(
             L=np.nan, S=np.nan, M=np.nan, R=np.nan, level=self.name, convention="theorem",
             alpha0=ctx["alpha0"], alpha_sup=float(ctx["alpha_grid"].max()), M_method="",
@@ -583,7 +593,7 @@ class PaperLevel(_SoundLevel):
             return self._certify_paper_code(plant, gains, region)
         ctx = self._prepare(plant, gains, region)
         A, A0, G, poly = ctx["A_grid"], ctx["A0"], ctx["G"], ctx["poly"]
-        n_points, alpha0 = ctx["n_points"], ctx["alpha0"]
+        alpha0 = ctx["alpha0"]
         M, M_method = transient_constant(A0, self.m_method)
         M, M_method = float(M), str(M_method)
         if not alpha0 < 0:
@@ -909,5 +919,11 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", **o
 
 
 def with_gamma(certificate, gamma):
-    """A copy of a feasible certificate with another gamma (for tests of the checks)."""
-    return replace(certificate, gamma=float(gamma))
+    """A copy of a feasible certificate with another gamma (for tests of the checks).
+
+    The validity region's gamma (its energy budget) follows; its level rho does not depend on gamma.
+    """
+    validity = certificate.validity
+    if validity is not None:
+        validity = replace(validity, gamma=float(gamma))
+    return replace(certificate, gamma=float(gamma), validity=validity)

@@ -218,7 +218,7 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
 
     Km = as_gains(K, plant).K
     P = 0.5 * (np.asarray(P, dtype=float) + np.asarray(P, dtype=float).T)
-    n, p, q = plant.n, plant.p, plant.q
+    n, q = plant.n, plant.q
     try:
         L = np.linalg.cholesky(P)
     except np.linalg.LinAlgError:
