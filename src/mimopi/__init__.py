@@ -17,6 +17,9 @@ from .simulate import DissipationCheck, Metrics, Trajectory, check_dissipation, 
 from .batch import BatchCertifier, CertificateBatch, certify_many
 from .pareto import ParetoSweep, pareto_sweep
 from .tune import TuneResult, tune
+from .certify import LMILevel
+from .bounds import JacobianBounds, jacobian_bounds
+from .validity import ValidityRegion, validity_region
 
 __version__ = "0.1.0"
 
@@ -48,5 +51,10 @@ __all__ = [
     "check_dissipation",
     "DissipationCheck",
     "disturbances",
+    "LMILevel",
+    "JacobianBounds",
+    "jacobian_bounds",
+    "ValidityRegion",
+    "validity_region",
 ]
 __all__ += ["certify_many", "BatchCertifier", "CertificateBatch", "tune", "TuneResult", "pareto_sweep", "ParetoSweep"]
