@@ -299,11 +299,11 @@ def figure3(rows, run_metrics, path):
     eps_list = sorted(run_metrics, key=lambda e: W[e])
     x = [W[e] for e in eps_list]
     panels = [
-        (axes[0, 0], "itae_e", r"ITAE of $e_i$ [rad]", ("e_\chi", "e_\gamma"), "(a) $W_K$ vs ITAE of $e$"),
-        (axes[0, 1], "itae_e_dot", r"ITAE of $\dot e_i$ [rad/s]", ("\dot e_\chi", "\dot e_\gamma"),
+        (axes[0, 0], "itae_e", r"ITAE of $e_i$ [rad]", (r"e_\chi", r"e_\gamma"), "(a) $W_K$ vs ITAE of $e$"),
+        (axes[0, 1], "itae_e_dot", r"ITAE of $\dot e_i$ [rad/s]", (r"\dot e_\chi", r"\dot e_\gamma"),
          r"(b) $W_K$ vs ITAE of $\dot e$"),
-        (axes[1, 0], "std_e", r"std of $e_i$, last 25 % [rad]", ("e_\chi", "e_\gamma"), "(c) $W_K$ vs std of $e$"),
-        (axes[1, 1], "std_e_dot", r"std of $\dot e_i$, last 25 % [rad/s]", ("\dot e_\chi", "\dot e_\gamma"),
+        (axes[1, 0], "std_e", r"std of $e_i$, last 25 % [rad]", (r"e_\chi", r"e_\gamma"), "(c) $W_K$ vs std of $e$"),
+        (axes[1, 1], "std_e_dot", r"std of $\dot e_i$, last 25 % [rad/s]", (r"\dot e_\chi", r"\dot e_\gamma"),
          r"(d) $W_K$ vs std of $\dot e$"),
     ]
     for ax, attr, ylabel, comps, title in panels:
