@@ -32,7 +32,7 @@ import numpy as np
 
 from ._validation import as_positive_int
 from .certify import LyapunovLevel, PaperLevel, certify, make_level, resolve_region
-from .closedloop import compose, disturbance_matrix, velocity_form
+from .closedloop import compose, disturbance_matrix, distinct_velocity_form, velocity_form
 from .gains import PIGains
 from .linalg import lambda_max_sym, lyapunov_paper_code, solve_lyapunov, spectral_abscissa, spectral_norm, transient_constant
 
@@ -223,7 +223,7 @@ def _origin(static, K):
     """A_K(0), its abscissa, P~, R_K and I_K for a chunk of K."""
     A0 = compose(static.D10, static.D20, K)[:, 0]
     q = A0.shape[-1]
-    alpha0 = spectral_abscissa(A0)
+    alpha0 = spectral_abscissa(A0, dedup=False)
     hurwitz = alpha0 < 0
     P_tilde = _by_eigen_type(solve_lyapunov, A0)
     P_safe = np.where(hurwitz[:, None, None], P_tilde, np.eye(q))
@@ -237,17 +237,21 @@ def _origin(static, K):
     return A0, alpha0, hurwitz, P_safe, np.where(hurwitz, R, nan), np.where(hurwitz, I, nan)
 
 
+# The kernels below pass dedup=False for stacks that vary with K: their matrices are
+# (almost surely) all distinct, the region's duplicates were removed once in _static_for.
+
+
 def _paper_kernel(static, K):
     A0, alpha0, hurwitz, P_tilde, R, I = _origin(static, K)  # noqa: E741
     M, _ = _by_eigen_type(transient_constant, A0, static.m_method)
     M = np.asarray(M, dtype=float)
     finite_M = np.isfinite(M)
     A = compose(static.D1, static.D2, K)
-    alpha = spectral_abscissa(A)
+    alpha = spectral_abscissa(A, dedup=False)
     # M**2 as Python floats, like certify: libm pow(x, 2) and numpy's x * x can differ in the last bit.
     M2 = np.array([m**2 if math.isfinite(m) else 0.0 for m in M.tolist()])
     with np.errstate(invalid="ignore", over="ignore"):
-        excess = spectral_norm(A - A0[:, None]) * M2[:, None]
+        excess = spectral_norm(A - A0[:, None], dedup=False) * M2[:, None]
     excess[~finite_M] = np.inf
     alpha_sup = alpha.max(axis=1)
     S = excess.max(axis=1)
@@ -260,9 +264,9 @@ def _paper_kernel(static, K):
         if static.convention == "paper-code":
             P_code = _by_eigen_type(lyapunov_paper_code, A0)
             P_code = np.where(hurwitz[:, None, None], P_code, np.eye(A0.shape[-1]))
-            closed = np.abs(2.0 * factor) * lambda_max_sym(P_code)
+            closed = np.abs(2.0 * factor) * lambda_max_sym(P_code, dedup=False)
         else:
-            closed = 2.0 * factor * spectral_norm(P_tilde @ static.G)
+            closed = 2.0 * factor * spectral_norm(P_tilde @ static.G, dedup=False)
     ok = hurwitz & finite_M
     closed = np.where(ok & np.isfinite(closed), closed, np.nan)
     feasible = ok & (L < 0)
@@ -286,10 +290,10 @@ def _lyapunov_kernel(static, K):
     A = compose(static.D1, static.D2, K)
     P = P_tilde[:, None]
     lyap = np.swapaxes(A, -1, -2) @ P + P @ A
-    mu = -lambda_max_sym(lyap).max(axis=1)
-    alpha_sup = spectral_abscissa(A).max(axis=1)
+    mu = -lambda_max_sym(lyap, dedup=False).max(axis=1)
+    alpha_sup = spectral_abscissa(A, dedup=False).max(axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        closed = 2.0 * spectral_norm(P_tilde @ static.G) / mu
+        closed = 2.0 * spectral_norm(P_tilde @ static.G, dedup=False) / mu
     feasible = hurwitz & (mu > 0)
     nan = np.full(alpha0.shape, np.nan)
     closed = np.where(feasible, closed, nan)
@@ -330,13 +334,10 @@ def _static_for(plant, region, level):
     if convention == "theorem":
         # As certify: the origin is always a sample under the theorem convention.
         pts = np.vstack([pts, np.zeros((1, plant.n))])
-    D1, D2 = velocity_form(plant, pts)
-    flat = np.concatenate([D1.reshape(D1.shape[0], -1), D2.reshape(D2.shape[0], -1)], axis=1)
-    _, first = np.unique(flat, axis=0, return_index=True)
-    keep = np.sort(first)
+    D1, D2, _ = distinct_velocity_form(*velocity_form(plant, pts))
     D10, D20 = velocity_form(plant, np.zeros((1, plant.n)))
     static = _Static(
-        kind=kind, D1=D1[keep], D2=D2[keep], D10=D10, D20=D20, G=disturbance_matrix(plant),
+        kind=kind, D1=D1, D2=D2, D10=D10, D20=D20, G=disturbance_matrix(plant),
         convention=convention, m_method=m_method,
     )
     return static, pts.shape[0]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._distinct import distinct
 from ._validation import points_2d
 from .gains import as_gains
 
@@ -32,6 +33,26 @@ def velocity_form(plant, e, u=None):
     return D1, D2
 
 
+def distinct_velocity_form(D1, D2):
+    """The distinct ``(D1, D2)`` pairs of a stack of points.
+
+    What does not depend on K is reduced once: plants whose Jacobians depend on
+    a few coordinates repeat the same pair at many points (the UAV's depend on
+    ``e_gamma`` only). Exact bit-pattern duplicates (see :mod:`mimopi._distinct`).
+
+    Returns
+    -------
+    D1d, D2d : arrays (Nd, q, q), (Nd, q, m)
+        The distinct pairs, in order of first occurrence.
+    inverse : array of int (N,)
+        ``D1d[inverse]`` equals ``D1`` (and likewise ``D2``).
+    """
+    N = D1.shape[0]
+    flat = np.concatenate([D1.reshape(N, -1), D2.reshape(N, -1)], axis=1)
+    first, inverse = distinct(flat)
+    return D1[first], D2[first], inverse
+
+
 def disturbance_matrix(plant):
     """``G = [[Gamma], [0]]``, shape (q, l)."""
     G = np.zeros((plant.q, plant.l))
@@ -48,7 +69,9 @@ def compose(D1, D2, K):
     K = np.asarray(K, dtype=float)
     if K.ndim == 2:
         return D1 + D2 @ K
-    return D1[None] + np.einsum("pqm,kmr->kpqr", D2, K)
+    # Broadcast matmul: per matrix the same product as ``D2 @ K`` (bit for bit, unlike
+    # einsum, whose summation order differs) and about 4x faster than einsum.
+    return D1[None] + D2[None] @ K[:, None]
 
 
 def closed_loop_matrix(plant, K, e, u=None):
@@ -73,4 +96,4 @@ def closed_loop_at_origin(plant, K, u=None):
     return closed_loop_matrix(plant, K, np.zeros((1, plant.n)), u)[0]
 
 
-__all__ = ["velocity_form", "disturbance_matrix", "compose", "closed_loop_matrix", "closed_loop_at_origin"]
+__all__ = ["velocity_form", "distinct_velocity_form", "disturbance_matrix", "compose", "closed_loop_matrix", "closed_loop_at_origin"]

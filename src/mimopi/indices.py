@@ -7,7 +7,7 @@ from dataclasses import dataclass, field as dc_field
 import numpy as np
 
 from ._validation import as_float_array, check_choice
-from .closedloop import closed_loop_at_origin, compose, velocity_form
+from .closedloop import closed_loop_at_origin, compose, distinct_velocity_form, velocity_form
 from .gains import as_gains
 from .linalg import (
     lambda_max_sym,
@@ -141,13 +141,14 @@ def pointwise_index(plant, K, axes, convention="theorem", u=None, m_method=None)
     mesh = np.meshgrid(*axes, indexing="ij")
     pts = np.stack([m.reshape(-1) for m in mesh], axis=-1)
     uu = None if u is None else np.broadcast_to(np.asarray(u, dtype=float), (pts.shape[0], plant.m))
-    D1, D2 = velocity_form(plant, pts, uu)
+    # A_K(e) is evaluated once per distinct (D1, D2) and scattered back to the grid.
+    D1, D2, inverse = distinct_velocity_form(*velocity_form(plant, pts, uu))
     A = compose(D1, D2, gains.K)
     A0 = closed_loop_at_origin(plant, gains, None if u is None else np.asarray(u, dtype=float)[None])
     M, methods = transient_constant(A0, transient_method(convention, m_method))
-    alpha = spectral_abscissa(A)
+    alpha = spectral_abscissa(A)[inverse]
     with np.errstate(invalid="ignore"):
-        excess = spectral_norm(A - A0) * float(M) ** 2
+        excess = (spectral_norm(A - A0) * float(M) ** 2)[inverse]
     shape = tuple(a.size for a in axes)
     return Field(
         values=(alpha + excess).reshape(shape),

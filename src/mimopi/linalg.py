@@ -3,12 +3,21 @@
 Every function takes stacks of shape (..., k, k) and loops in LAPACK (numpy's
 gufuncs), never in Python per matrix, except on rare fallback paths
 (nearly defective matrices) that are reported as such.
+
+The per-matrix kernels (:func:`spectral_abscissa`, :func:`spectral_norm`,
+:func:`lambda_max_sym`, :func:`lambda_min_sym`) evaluate each distinct matrix
+of a stack once (``dedup=True``, exact bit-pattern duplicates, see
+:mod:`mimopi._distinct`): region samples of plants whose Jacobians depend on a
+few coordinates hold many identical ``A_K(e)``. The result equals the
+element-wise computation bit for bit.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+
+from ._distinct import on_distinct
 
 #: Eigenvector condition number above which ``method="auto"`` computes the
 #: exact transient constant instead of kappa(V).
@@ -19,17 +28,74 @@ KAPPA_EXACT_THRESHOLD = 1e3
 M_METHODS = ("unit", "last", "exact", "auto")
 
 
-def spectral_abscissa(A):
-    """``max Re lambda(A)`` for a stack (..., k, k); returns shape (...)."""
-    return np.linalg.eigvals(np.asarray(A, dtype=float)).real.max(axis=-1)
+def _abscissa(A):
+    return np.linalg.eigvals(A).real.max(axis=-1)
 
 
-def spectral_norm(X):
-    """Largest singular value of each matrix of a stack (..., r, c)."""
+def spectral_abscissa(A, dedup=True):
+    """``max Re lambda(A)`` for a stack (..., k, k); returns shape (...).
+
+    ``dedup``: evaluate each distinct matrix once (same result, bit for bit).
+    """
+    A = np.asarray(A, dtype=float)
+    if not dedup or A.ndim < 3:
+        return _abscissa(A)
+    return on_distinct(_abscissa, A)
+
+
+#: Spectral-norm methods: singular values (the reference) and the largest
+#: eigenvalue of the smaller Gram matrix (faster for stacks of small matrices).
+NORM_METHODS = ("gram", "svd")
+
+# Entries outside this range would under- or overflow in the Gram matrix.
+_GRAM_SAFE = (1e-140, 1e140)
+
+
+def _norm_svd(X):
+    return np.linalg.svd(X, compute_uv=False)[..., 0]
+
+
+def _norm_gram(X):
+    """``sqrt(lambda_max(X^T X))`` (or ``X X^T``, whichever is smaller).
+
+    The largest eigenvalue of the Gram matrix is computed to a relative accuracy
+    of a few ulps, as the largest singular value is by the SVD; matrices whose
+    entries could under- or overflow when squared go through the SVD.
+    """
+    Xt = np.swapaxes(X, -1, -2)
+    gram = Xt @ X if X.shape[-1] <= X.shape[-2] else X @ Xt
+    out = np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[..., -1], 0.0))
+    big = np.abs(X).max(axis=(-2, -1))
+    unsafe = ((big < _GRAM_SAFE[0]) & (big > 0)) | (big > _GRAM_SAFE[1]) | ~np.isfinite(big)
+    if unsafe.any():
+        out[unsafe] = _norm_svd(X[unsafe])
+    return out
+
+
+def spectral_norm(X, dedup=True, method="gram"):
+    """Largest singular value of each matrix of a stack (..., r, c).
+
+    Parameters
+    ----------
+    X : array (..., r, c)
+    dedup : bool
+        Evaluate each distinct matrix once (same result, bit for bit).
+    method : {"gram", "svd"}
+        ``"gram"``: ``sqrt(lambda_max)`` of the smaller Gram matrix (about 1.6x
+        faster for 4 x 4 stacks, equal to the SVD to a few ulps). ``"svd"``:
+        the largest singular value from LAPACK's SVD (the reference).
+    """
     X = np.asarray(X, dtype=float)
+    if method not in NORM_METHODS:
+        raise ValueError(f"method: must be one of {', '.join(NORM_METHODS)}; got {method!r}")
     if X.shape[-1] == 0 or X.shape[-2] == 0:
         return np.zeros(X.shape[:-2])
-    return np.linalg.svd(X, compute_uv=False)[..., 0]
+    fn = _norm_gram if method == "gram" else _norm_svd
+    if X.ndim < 3:
+        return fn(X[None])[0]
+    if not dedup:
+        return fn(X.reshape((-1,) + X.shape[-2:])).reshape(X.shape[:-2])
+    return on_distinct(fn, X)
 
 
 def eigenvector_condition(A, scaling="unit"):
@@ -219,10 +285,21 @@ def lyapunov_paper_code(A):
     return solve_lyapunov(np.swapaxes(A, -1, -2))
 
 
-def lambda_max_sym(P):
-    """Largest eigenvalue of each symmetric matrix of a stack."""
-    return np.linalg.eigvalsh(P)[..., -1]
+def _eigvalsh(P):
+    return np.linalg.eigvalsh(P)
 
 
-def lambda_min_sym(P):
-    return np.linalg.eigvalsh(P)[..., 0]
+def lambda_max_sym(P, dedup=True):
+    """Largest eigenvalue of each symmetric matrix of a stack (lower triangle used)."""
+    P = np.asarray(P)
+    if not dedup or P.ndim < 3:
+        return np.linalg.eigvalsh(P)[..., -1]
+    return on_distinct(_eigvalsh, P)[..., -1]
+
+
+def lambda_min_sym(P, dedup=True):
+    """Smallest eigenvalue of each symmetric matrix of a stack (lower triangle used)."""
+    P = np.asarray(P)
+    if not dedup or P.ndim < 3:
+        return np.linalg.eigvalsh(P)[..., 0]
+    return on_distinct(_eigvalsh, P)[..., 0]
