@@ -76,11 +76,30 @@ def field_vs_loop(quick=False):
                 out[i, j] = np.linalg.eigvals(A).real.max() + np.linalg.norm(A - A0, 2) * M**2
         return out
 
-    np.testing.assert_allclose(fast(), naive(), atol=1e-12)
+    def batched_no_dedup():
+        # The batched kernels on every grid point (no duplicate removal): what batching alone gives.
+        from mimopi.closedloop import closed_loop_at_origin, compose, velocity_form
+        from mimopi.linalg import spectral_abscissa, spectral_norm, transient_constant
+
+        mesh = np.meshgrid(*axes, indexing="ij")
+        pts = np.stack([m.reshape(-1) for m in mesh], axis=-1)
+        A = compose(*velocity_form(plant, pts), K.K)
+        A0 = closed_loop_at_origin(plant, K)
+        M = float(transient_constant(A0, "auto")[0])
+        return (spectral_abscissa(A, dedup=False) + spectral_norm(A - A0, dedup=False) * M**2).reshape(
+            axes[0].size, axes[1].size)
+
+    ref = naive()
+    np.testing.assert_allclose(fast(), ref, atol=1e-12)
+    np.testing.assert_allclose(batched_no_dedup(), ref, atol=1e-12)
     t_fast = best_of(fast)
-    t_naive = best_of(naive, repeat=1, min_time=0.0)
-    return {"points": int(axes[0].size * axes[1].size), "fast_s": t_fast, "naive_s": t_naive,
-            "peak_MB": peak_memory(fast) / 2**20}
+    t_naive = best_of(naive, repeat=1 if quick else 3, min_time=0.0)
+    t_nodedup = best_of(batched_no_dedup)
+    field = mp.pointwise_index(plant, K, axes)
+    return {"points": int(axes[0].size * axes[1].size), "distinct": int(np.unique(field.values[0]).size),
+            "fast_s": t_fast, "naive_s": t_naive, "batched_no_dedup_s": t_nodedup,
+            "ratio_batching_only": t_naive / t_nodedup, "peak_MB": peak_memory(fast) / 2**20,
+            "target": 50}
 
 
 @benchmark
@@ -114,7 +133,252 @@ def certify_paper(quick=False):
         return 2 * (1 - S / L) * np.linalg.norm(P @ G, 2)
 
     assert abs(fast() - naive()) <= 1e-10 * fast()
-    return {"points": int(np.prod(region.samples)) + 1, "fast_s": best_of(fast), "naive_s": best_of(naive, 1, 0.0)}
+    return {"points": int(np.prod(region.samples)) + 1, "fast_s": best_of(fast),
+            "naive_s": best_of(naive, 1 if quick else 3, 0.0), "peak_MB": peak_memory(fast) / 2**20}
+
+
+def _paper_route(plant, K, region):
+    """The paper's route for one K: a per-point loop over the region samples, then eq. (EVPs) with cvxpy.
+
+    Returns (L, S, gamma); gamma is the EVP's value (None when A_K(0) is not
+    Hurwitz or L_K(Omega) >= 0, where the EVP has no meaning).
+    """
+    import scipy.linalg
+
+    import mimopi as mp
+    from mimopi.lmi import paper_evp
+
+    A0 = mp.closed_loop_matrix(plant, K, np.zeros(plant.n))[0]
+    lam, V = np.linalg.eig(A0)
+    if not lam.real.max() < 0:
+        return np.nan, np.nan, None
+    M = np.linalg.cond(V)
+    alpha, excess = [], []
+    for e in np.vstack([region.grid(), np.zeros(plant.n)]):
+        A = mp.closed_loop_matrix(plant, K, e)[0]
+        alpha.append(np.linalg.eigvals(A).real.max())
+        excess.append(np.linalg.norm(A - A0, 2) * M**2)
+    S = max(excess)
+    L = max(alpha) + S
+    P = scipy.linalg.solve_continuous_lyapunov(A0.T, -np.eye(A0.shape[0]))
+    res = paper_evp(P, mp.disturbance_matrix(plant), 1.0 - S / L)
+    return L, S, (res.value if L < 0 else None)
+
+
+def _candidates(N, seed=1, scale=0.3):
+    from mimopi.examples import uav
+
+    rng = np.random.default_rng(seed)
+    return uav.K_STAR.K[None] + scale * rng.standard_normal((N,) + uav.K_STAR.K.shape)
+
+
+@benchmark
+def certify_many_10k(quick=False):
+    """certify_many on 10 000 candidates (Omega1), against the paper's route per candidate (sampled and scaled)."""
+    import mimopi as mp
+    from mimopi.batch import certify_many
+    from mimopi.examples import uav
+
+    plant = uav.uav_guidance()
+    region = uav.REGIONS["Omega1"]
+    N = 1000 if quick else 10000
+    K = _candidates(N)
+
+    t0 = time.perf_counter()
+    batch = certify_many(plant, K, region)
+    t_fast = time.perf_counter() - t0
+    if not quick:
+        t_fast = min(t_fast, best_of(lambda: certify_many(plant, K, region), repeat=2, min_time=0.0))
+
+    # The paper's route on a sample of the same candidates (certified and not), scaled to N.
+    n_sample = 4 if quick else 12
+    sample = np.linspace(0, N - 1, n_sample).astype(int)
+    _paper_route(plant, uav.K_STAR, region)  # warm-up: cvxpy's import and first compilation are not timed
+    t0 = time.perf_counter()
+    for i in sample:
+        L, S, gamma = _paper_route(plant, K[i], region)
+        # Same numbers: the loop's L and S equal the batch's, the EVP's gamma its closed form.
+        if np.isfinite(L):
+            assert abs(L - batch.L[i]) <= 1e-9 * max(1.0, abs(L)), (i, L, batch.L[i])
+        if gamma is not None:
+            assert batch.feasible[i] and abs(gamma - batch.gamma[i]) <= 1e-5 * batch.gamma[i], (i, gamma, batch.gamma[i])
+    per_paper = (time.perf_counter() - t0) / n_sample
+
+    # One certify call per candidate (the library's single-K route), sampled and scaled.
+    n_loop = 100 if quick else 300
+    t0 = time.perf_counter()
+    for k in K[:n_loop]:
+        mp.certify(plant, mp.PIGains.from_stacked(k, 2), region)
+    per_certify = (time.perf_counter() - t0) / n_loop
+
+    peak = {}
+    for n_mem in ((1000, 10000) if quick else (1000, 10000, 100000)):
+        Kn = _candidates(n_mem, seed=2)
+        peak[str(n_mem)] = peak_memory(lambda: certify_many(plant, Kn, region)) / 2**20
+    return {
+        "candidates": N, "certified": int(batch.n_feasible), "points": batch.n_points, "distinct": batch.n_distinct,
+        "fast_s": t_fast, "naive_s": per_paper * N, "per_candidate_fast_us": 1e6 * t_fast / N,
+        "per_candidate_paper_route_ms": 1e3 * per_paper, "paper_route_sampled": int(n_sample),
+        "per_candidate_certify_ms": 1e3 * per_certify, "ratio_vs_certify_loop": per_certify * N / t_fast,
+        "peak_MB_by_N": peak, "chunk_size": batch.chunk_size, "target": 100,
+    }
+
+
+@benchmark
+def certify_lmi(quick=False):
+    """certify at level lmi on Omega1 (when the level exists); the SDPs of eq. (EVPs) and the LMI synthesis."""
+    import cvxpy as cp
+
+    import mimopi as mp
+    from mimopi.certify import LEVELS
+    from mimopi.examples import uav
+    from mimopi.lmi import DEFAULT_SOLVER, paper_evp
+
+    plant = uav.uav_guidance()
+    K = uav.K_STAR
+    region = uav.REGIONS["Omega1"]
+    out = {}
+    if "lmi" in LEVELS:
+        out["certify_lmi_s"] = best_of(lambda: mp.certify(plant, K, region, level="lmi"), repeat=3, min_time=0.0)
+        c = mp.certify(plant, K, region, level="lmi")
+        out["certify_lmi_gamma"] = c.gamma
+    else:
+        out["certify_lmi_s"] = None
+        out["note"] = "level 'lmi' is not registered on this branch: certify(level='lmi') not timed"
+    c = mp.certify(plant, K, region)
+    G = mp.disturbance_matrix(plant)
+    out["paper_evp_s"] = best_of(lambda: paper_evp(c.P_tilde, G, 1 - c.S / c.L), repeat=3, min_time=0.0)
+    from mimopi.tune import tune
+
+    out["tune_lmi_s"] = best_of(lambda: tune(plant, region, method="lmi", progress=False), repeat=1, min_time=0.0)
+
+    # The storage LMI of the lyapunov/lmi levels over the region samples:
+    # min gamma^2 s.t. [[A^T P + P A + I, P G], [G^T P, -gamma^2 I]] <= 0 at every sample A.
+    # Naive: one block per sample (801); fast: one block per distinct sample (21); same problem, same optimum.
+    from mimopi.closedloop import compose, distinct_velocity_form, velocity_form
+
+    pts = np.vstack([region.grid(), np.zeros((1, 2))])
+    D1, D2 = velocity_form(plant, pts)
+    A_all = compose(D1, D2, K.K)
+    D1d, D2d, _ = distinct_velocity_form(D1, D2)
+    A_dist = compose(D1d, D2d, K.K)
+    q, l = G.shape
+
+    def sampled_lmi(As):
+        P = cp.Variable((q, q), symmetric=True)
+        t = cp.Variable()
+        cons = [P >> 1e-8 * np.eye(q)]
+        for A in As:
+            blk = cp.bmat([[A.T @ P + P @ A + np.eye(q), P @ G], [G.T @ P, -t * np.eye(l)]])
+            cons.append((blk + blk.T) / 2 << 0)
+        prob = cp.Problem(cp.Minimize(t), cons)
+        prob.solve(solver=DEFAULT_SOLVER)
+        return float(np.sqrt(t.value)), prob.status
+
+    t0 = time.perf_counter()
+    g_all, st_all = sampled_lmi(A_all)
+    t_all = time.perf_counter() - t0
+    t_dist = best_of(lambda: sampled_lmi(A_dist), repeat=2, min_time=0.0)
+    g_dist, st_dist = sampled_lmi(A_dist)
+    assert st_all == st_dist == "optimal" and abs(g_all - g_dist) <= 1e-5 * g_all, (g_all, g_dist)
+    out.update({"sampled_lmi_blocks": int(A_all.shape[0]), "distinct_blocks": int(A_dist.shape[0]),
+                "sampled_lmi_gamma": g_dist, "fast_s": t_dist, "naive_s": t_all})
+    return out
+
+
+def _naive_field_per_point(plant, K, pts):
+    """Seconds per point of the per-point loop (eigvals + norm per point, as in field_vs_loop)."""
+    import mimopi as mp
+
+    A0 = mp.closed_loop_matrix(plant, K, np.zeros(plant.n))[0]
+    _, V = np.linalg.eig(A0)
+    M = np.linalg.cond(V)
+    t0 = time.perf_counter()
+    for e in pts:
+        A = mp.closed_loop_matrix(plant, K, e)[0]
+        np.linalg.eigvals(A).real.max() + np.linalg.norm(A - A0, 2) * M**2
+    return (time.perf_counter() - t0) / len(pts)
+
+
+@benchmark
+def scaling_grid(quick=False):
+    """pointwise_index time against the number of grid points (UAV: 1 distinct A per e_gamma; scalable n=2: all distinct)."""
+    import mimopi as mp
+    from mimopi.examples import uav
+    from mimopi.examples.scalable import scalable_plant
+
+    rows = []
+    sides = (10, 32, 100, 316) if quick else (10, 32, 100, 316, 1000)
+    for name, plant, half in (("uav", uav.uav_guidance(), (np.pi / 3, np.pi / 6)), ("scalable2", scalable_plant(2), (0.3, 0.3))):
+        K = plant.reference_gains
+        rng = np.random.default_rng(0)
+        sample = rng.uniform(-1, 1, (200, 2)) * np.asarray(half)
+        naive_pp = _naive_field_per_point(plant, K, sample)
+        for side in sides:
+            axes = [np.linspace(-h, h, side) for h in half]
+            t = best_of(lambda: mp.pointwise_index(plant, K, axes), repeat=2 if side >= 316 else 3, min_time=0.0 if side >= 316 else 0.2)
+            peak = peak_memory(lambda: mp.pointwise_index(plant, K, axes)) / 2**20
+            N = side * side
+            rows.append({"plant": name, "points": N, "distinct": side if name == "uav" else N, "fast_s": t,
+                         "us_per_point": 1e6 * t / N, "naive_s_est": naive_pp * N, "ratio": naive_pp * N / t,
+                         "peak_MB": peak})
+    return {"fast_s": sum(r["fast_s"] for r in rows), "naive_s": None, "rows": rows}
+
+
+@benchmark
+def scaling_candidates(quick=False):
+    """certify_many time and peak memory against the number of candidates (UAV, Omega1)."""
+    from mimopi.batch import certify_many
+    from mimopi.examples import uav
+
+    plant = uav.uav_guidance()
+    region = uav.REGIONS["Omega1"]
+    rows = []
+    for N in ((10, 100, 1000, 10000) if quick else (10, 100, 1000, 10000, 100000)):
+        K = _candidates(N, seed=3)
+        t = best_of(lambda: certify_many(plant, K, region), repeat=1 if N >= 10000 else 3, min_time=0.0 if N >= 1000 else 0.2)
+        peak = peak_memory(lambda: certify_many(plant, K, region)) / 2**20
+        out_MB = K.nbytes / 2**20 + N * 10 * 8 / 2**20  # the gains and the ten result arrays
+        rows.append({"candidates": N, "fast_s": t, "us_per_candidate": 1e6 * t / N, "peak_MB": peak,
+                     "result_MB": out_MB})
+    return {"fast_s": sum(r["fast_s"] for r in rows), "naive_s": None, "rows": rows}
+
+
+@benchmark
+def scaling_plant_size(quick=False):
+    """certify and certify_many against the plant size n = 2, 6, 10 (scalable test plant, ~1024 samples, no duplicates)."""
+    import mimopi as mp
+    from mimopi.batch import certify_many
+    from mimopi.examples.scalable import scalable_plant
+    from mimopi.linalg import spectral_abscissa, spectral_norm
+
+    samples = {2: (32, 32), 6: (4, 4, 4, 4, 2, 2), 10: (2,) * 10}
+    rows = []
+    for n, smp in samples.items():
+        plant = scalable_plant(n, samples=smp)
+        region = plant.default_region
+        K = plant.reference_gains
+        t_cert = best_of(lambda: mp.certify(plant, K, region), repeat=3, min_time=0.1)
+        pts = region.grid()
+        naive_pp = _naive_field_per_point(plant, K, pts[:: max(1, len(pts) // 100)])
+        n_pts = pts.shape[0] + 1
+        rng = np.random.default_rng(4)
+        C = 20 if quick else 100
+        Ks = K.K[None] * (1 + 0.05 * rng.standard_normal((C,) + K.K.shape))
+        t_many = best_of(lambda: certify_many(plant, Ks, region), repeat=1 if quick else 2, min_time=0.0)
+        b = certify_many(plant, Ks, region)
+        q = plant.q
+        X = rng.standard_normal((20000 // n, q, q))
+        t_eig = best_of(lambda: spectral_abscissa(X, dedup=False), repeat=3, min_time=0.1) / X.shape[0]
+        t_norm = best_of(lambda: spectral_norm(X, dedup=False), repeat=3, min_time=0.1) / X.shape[0]
+        rows.append({
+            "n": n, "q": q, "points": n_pts, "distinct": b.n_distinct, "certify_s": t_cert,
+            "naive_loop_s": naive_pp * n_pts, "ratio": naive_pp * n_pts / t_cert,
+            "certify_many_us_per_candidate": 1e6 * t_many / C,
+            "us_per_candidate_sample": 1e6 * t_many / (C * b.n_distinct),
+            "eigvals_us": 1e6 * t_eig, "norm_us": 1e6 * t_norm,
+        })
+    return {"fast_s": sum(r["certify_s"] for r in rows), "naive_s": None, "rows": rows}
 
 
 @benchmark
@@ -131,11 +395,56 @@ def reproduce_total(quick=False):
     return {"fast_s": total, "naive_s": None, "stages": result.timings}
 
 
+def _f(x, fmt="{:.3g}"):
+    return "-" if x is None else fmt.format(x)
+
+
+def markdown(results):
+    """Markdown tables of a results dict (what docs/performance.md shows)."""
+    out = []
+    head = [r for r in results.values() if "rows" not in r]
+    if head:
+        out += ["| benchmark | fast | naive | ratio | target | what |", "|---|---|---|---|---|---|"]
+        for name, r in results.items():
+            if "rows" in r:
+                continue
+            ratio = f"{r['ratio']:.0f}x" if r.get("ratio") else "-"
+            target = f">= {r['target']}x" if r.get("target") else "-"
+            out.append(f"| {name} | {_f(r['fast_s'], '{:.4g} s')} | {_f(r.get('naive_s'), '{:.4g} s')} | {ratio} | "
+                       f"{target} | {r['doc']} |")
+        out.append("")
+    if "scaling_grid" in results:
+        out += ["| plant | grid points | distinct A | time | per point | naive loop (est.) | ratio | peak memory |",
+                "|---|---|---|---|---|---|---|---|"]
+        for r in results["scaling_grid"]["rows"]:
+            out.append(f"| {r['plant']} | {r['points']} | {r['distinct']} | {r['fast_s'] * 1e3:.3g} ms | "
+                       f"{r['us_per_point']:.3g} us | {r['naive_s_est']:.3g} s | {r['ratio']:.0f}x | {r['peak_MB']:.3g} MB |")
+        out.append("")
+    if "scaling_candidates" in results:
+        out += ["| candidates | time | per candidate | peak memory (tracemalloc) | of which gains + results |",
+                "|---|---|---|---|---|"]
+        for r in results["scaling_candidates"]["rows"]:
+            out.append(f"| {r['candidates']} | {r['fast_s']:.3g} s | {r['us_per_candidate']:.3g} us | "
+                       f"{r['peak_MB']:.3g} MB | {r['result_MB']:.3g} MB |")
+        out.append("")
+    if "scaling_plant_size" in results:
+        out += ["| n | q = 2n | samples (distinct) | certify | per-point loop | ratio | certify_many per candidate "
+                "| per candidate x sample | eigvals per matrix | norm per matrix |",
+                "|---|---|---|---|---|---|---|---|---|---|"]
+        for r in results["scaling_plant_size"]["rows"]:
+            out.append(f"| {r['n']} | {r['q']} | {r['points']} ({r['distinct']}) | {r['certify_s'] * 1e3:.3g} ms | "
+                       f"{r['naive_loop_s'] * 1e3:.3g} ms | {r['ratio']:.1f}x | {r['certify_many_us_per_candidate'] / 1e3:.3g} ms | "
+                       f"{r['us_per_candidate_sample']:.3g} us | {r['eigvals_us']:.3g} us | {r['norm_us']:.3g} us |")
+        out.append("")
+    return "\n".join(out)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results.json"))
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", help="comma-separated benchmark names")
+    ap.add_argument("--markdown", help="also write the tables as Markdown to this file")
     args = ap.parse_args(argv)
     only = set(args.only.split(",")) if args.only else None
     results = {}
@@ -158,6 +467,14 @@ def main(argv=None):
     with open(args.out, "w", encoding="utf-8") as fh:
         json.dump({"meta": meta, "results": results}, fh, indent=2, default=float)
     print(f"wrote {args.out}", file=sys.stderr)
+    for name, r in results.items():
+        if r.get("target") and r.get("ratio"):
+            verdict = "met" if r["ratio"] >= r["target"] else "NOT MET"
+            print(f"target {name}: {r['ratio']:.0f}x against >= {r['target']}x: {verdict}")
+    if args.markdown:
+        with open(args.markdown, "w", encoding="utf-8") as fh:
+            fh.write(markdown(results) + "\n")
+        print(f"wrote {args.markdown}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,9 @@ from .linalg import (
 #: published numbers (SPEC section 3).
 CONVENTIONS = ("theorem", "paper-code")
 
+#: Bytes the per-point matrix stacks of one chunk of :func:`pointwise_index` may occupy.
+POINT_CHUNK_BYTES = 64 * 2**20
+
 
 def transient_method(convention, m_method=None):
     """The M_K method a convention uses unless ``m_method`` overrides it."""
@@ -140,15 +143,23 @@ def pointwise_index(plant, K, axes, convention="theorem", u=None, m_method=None)
             raise ValueError(f"axes[{i}]: expected a non-empty 1-d array, got shape {a.shape}")
     mesh = np.meshgrid(*axes, indexing="ij")
     pts = np.stack([m.reshape(-1) for m in mesh], axis=-1)
-    uu = None if u is None else np.broadcast_to(np.asarray(u, dtype=float), (pts.shape[0], plant.m))
-    # A_K(e) is evaluated once per distinct (D1, D2) and scattered back to the grid.
-    D1, D2, inverse = distinct_velocity_form(*velocity_form(plant, pts, uu))
-    A = compose(D1, D2, gains.K)
     A0 = closed_loop_at_origin(plant, gains, None if u is None else np.asarray(u, dtype=float)[None])
     M, methods = transient_constant(A0, transient_method(convention, m_method))
-    alpha = spectral_abscissa(A)[inverse]
-    with np.errstate(invalid="ignore"):
-        excess = (spectral_norm(A - A0) * float(M) ** 2)[inverse]
+    M2 = float(M) ** 2
+    N = pts.shape[0]
+    alpha = np.empty(N)
+    excess = np.empty(N)
+    # Chunks of grid points bound the memory of the (N, q, q) stacks for any grid size;
+    # within a chunk A_K(e) is evaluated once per distinct (D1, D2) and scattered back.
+    step = max(1, POINT_CHUNK_BYTES // (8 * plant.q * (plant.q + plant.m) * 4))
+    for lo in range(0, N, step):
+        sl = slice(lo, min(N, lo + step))
+        uu = None if u is None else np.broadcast_to(np.asarray(u, dtype=float), (sl.stop - sl.start, plant.m))
+        D1, D2, inverse = distinct_velocity_form(*velocity_form(plant, pts[sl], uu))
+        A = compose(D1, D2, gains.K)
+        alpha[sl] = spectral_abscissa(A)[inverse]
+        with np.errstate(invalid="ignore"):
+            excess[sl] = (spectral_norm(A - A0) * M2)[inverse]
     shape = tuple(a.size for a in axes)
     return Field(
         values=(alpha + excess).reshape(shape),
