@@ -41,6 +41,21 @@ def best_of(fn, repeat=3, min_time=0.2):
     return best
 
 
+def with_numba(fn, repeat=3, min_time=0.2):
+    """Best time of ``fn`` with the compiled kernels (None when numba is not installed)."""
+    from mimopi import linalg
+    from mimopi._kernels import HAVE_NUMBA
+
+    if not HAVE_NUMBA:
+        return None
+    previous = linalg.set_kernels("numba")
+    try:
+        fn()  # compile outside the timing
+        return best_of(fn, repeat=repeat, min_time=min_time)
+    finally:
+        linalg.set_kernels(previous)
+
+
 def peak_memory(fn):
     """Peak traced allocation (bytes) of one call (numpy reports its buffers to tracemalloc)."""
     tracemalloc.start()
@@ -99,7 +114,7 @@ def field_vs_loop(quick=False):
     return {"points": int(axes[0].size * axes[1].size), "distinct": int(np.unique(field.values[0]).size),
             "fast_s": t_fast, "naive_s": t_naive, "batched_no_dedup_s": t_nodedup,
             "ratio_batching_only": t_naive / t_nodedup, "peak_MB": peak_memory(fast) / 2**20,
-            "target": 50}
+            "fast_numba_s": with_numba(fast), "target": 50}
 
 
 @benchmark
@@ -134,7 +149,8 @@ def certify_paper(quick=False):
 
     assert abs(fast() - naive()) <= 1e-10 * fast()
     return {"points": int(np.prod(region.samples)) + 1, "fast_s": best_of(fast),
-            "naive_s": best_of(naive, 1 if quick else 3, 0.0), "peak_MB": peak_memory(fast) / 2**20}
+            "naive_s": best_of(naive, 1 if quick else 3, 0.0), "peak_MB": peak_memory(fast) / 2**20,
+            "fast_numba_s": with_numba(fast)}
 
 
 def _paper_route(plant, K, region):
@@ -221,6 +237,7 @@ def certify_many_10k(quick=False):
         "per_candidate_paper_route_ms": 1e3 * per_paper, "paper_route_sampled": int(n_sample),
         "per_candidate_certify_ms": 1e3 * per_certify, "ratio_vs_certify_loop": per_certify * N / t_fast,
         "peak_MB_by_N": peak, "chunk_size": batch.chunk_size, "target": 100,
+        "fast_numba_s": with_numba(lambda: certify_many(plant, K, region), repeat=1 if quick else 2, min_time=0.0),
     }
 
 
@@ -359,6 +376,7 @@ def scaling_plant_size(quick=False):
         region = plant.default_region
         K = plant.reference_gains
         t_cert = best_of(lambda: mp.certify(plant, K, region), repeat=3, min_time=0.1)
+        t_cert_numba = with_numba(lambda: mp.certify(plant, K, region), repeat=3, min_time=0.1)
         pts = region.grid()
         naive_pp = _naive_field_per_point(plant, K, pts[:: max(1, len(pts) // 100)])
         n_pts = pts.shape[0] + 1
@@ -372,7 +390,7 @@ def scaling_plant_size(quick=False):
         t_eig = best_of(lambda: spectral_abscissa(X, dedup=False), repeat=3, min_time=0.1) / X.shape[0]
         t_norm = best_of(lambda: spectral_norm(X, dedup=False), repeat=3, min_time=0.1) / X.shape[0]
         rows.append({
-            "n": n, "q": q, "points": n_pts, "distinct": b.n_distinct, "certify_s": t_cert,
+            "n": n, "q": q, "points": n_pts, "distinct": b.n_distinct, "certify_s": t_cert, "certify_numba_s": t_cert_numba,
             "naive_loop_s": naive_pp * n_pts, "ratio": naive_pp * n_pts / t_cert,
             "certify_many_us_per_candidate": 1e6 * t_many / C,
             "us_per_candidate_sample": 1e6 * t_many / (C * b.n_distinct),
@@ -404,14 +422,14 @@ def markdown(results):
     out = []
     head = [r for r in results.values() if "rows" not in r]
     if head:
-        out += ["| benchmark | fast | naive | ratio | target | what |", "|---|---|---|---|---|---|"]
+        out += ["| benchmark | fast | naive | ratio | target | fast, numba kernels | what |", "|---|---|---|---|---|---|---|"]
         for name, r in results.items():
             if "rows" in r:
                 continue
             ratio = f"{r['ratio']:.0f}x" if r.get("ratio") else "-"
             target = f">= {r['target']}x" if r.get("target") else "-"
             out.append(f"| {name} | {_f(r['fast_s'], '{:.4g} s')} | {_f(r.get('naive_s'), '{:.4g} s')} | {ratio} | "
-                       f"{target} | {r['doc']} |")
+                       f"{target} | {_f(r.get('fast_numba_s'), '{:.4g} s')} | {r['doc']} |")
         out.append("")
     if "scaling_grid" in results:
         out += ["| plant | grid points | distinct A | time | per point | naive loop (est.) | ratio | peak memory |",
@@ -428,12 +446,14 @@ def markdown(results):
                        f"{r['peak_MB']:.3g} MB | {r['result_MB']:.3g} MB |")
         out.append("")
     if "scaling_plant_size" in results:
-        out += ["| n | q = 2n | samples (distinct) | certify | per-point loop | ratio | certify_many per candidate "
-                "| per candidate x sample | eigvals per matrix | norm per matrix |",
-                "|---|---|---|---|---|---|---|---|---|---|"]
+        out += ["| n | q = 2n | samples (distinct) | certify | per-point loop | ratio | certify, numba "
+                "| certify_many per candidate | per candidate x sample | eigvals per matrix | norm per matrix |",
+                "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in results["scaling_plant_size"]["rows"]:
             out.append(f"| {r['n']} | {r['q']} | {r['points']} ({r['distinct']}) | {r['certify_s'] * 1e3:.3g} ms | "
-                       f"{r['naive_loop_s'] * 1e3:.3g} ms | {r['ratio']:.1f}x | {r['certify_many_us_per_candidate'] / 1e3:.3g} ms | "
+                       f"{r['naive_loop_s'] * 1e3:.3g} ms | {r['ratio']:.1f}x | "
+                       f"{_f(r.get('certify_numba_s') and r['certify_numba_s'] * 1e3, '{:.3g} ms')} | "
+                       f"{r['certify_many_us_per_candidate'] / 1e3:.3g} ms | "
                        f"{r['us_per_candidate_sample']:.3g} us | {r['eigvals_us']:.3g} us | {r['norm_us']:.3g} us |")
         out.append("")
     return "\n".join(out)

@@ -14,6 +14,8 @@ element-wise computation bit for bit.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import scipy.linalg
 
@@ -28,8 +30,54 @@ KAPPA_EXACT_THRESHOLD = 1e3
 M_METHODS = ("unit", "last", "exact", "auto")
 
 
-def _abscissa(A):
+#: Kernel implementations: "numpy" (LAPACK through numpy, the reference) or
+#: "numba" (the compiled spectral abscissa of :mod:`mimopi._kernels`).
+KERNELS = ("numpy", "numba")
+_kernels = {"name": "numpy"}
+
+
+def set_kernels(name):
+    """Choose the implementation of the many-small-matrices kernels; returns the previous name.
+
+    ``"numpy"`` (default): LAPACK through numpy, the reference. ``"numba"``:
+    the spectral abscissa by a compiled balancing + Hessenberg + double-shift QR
+    loop (``pip install 'mimopi[numba]'``), equal to LAPACK to rounding (not bit
+    for bit); matrices where it does not converge are recomputed with LAPACK.
+    ``certify`` and ``certify_many`` use the same kernels, so they still agree
+    bit for bit with each other. The environment variable ``MIMOPI_KERNELS``
+    sets the initial choice.
+    """
+    if name not in KERNELS:
+        raise ValueError(f"kernels: must be one of {', '.join(KERNELS)}; got {name!r}")
+    if name == "numba":
+        from ._kernels import HAVE_NUMBA
+
+        if not HAVE_NUMBA:
+            raise ImportError("kernels: 'numba' needs numba: pip install 'mimopi[numba]'")
+    previous = _kernels["name"]
+    _kernels["name"] = name
+    return previous
+
+
+def get_kernels():
+    """The name of the kernel implementation in use ("numpy" or "numba")."""
+    return _kernels["name"]
+
+
+def _abscissa_lapack(A):
     return np.linalg.eigvals(A).real.max(axis=-1)
+
+
+def _abscissa(A):
+    if _kernels["name"] != "numba" or A.ndim != 3:
+        return _abscissa_lapack(A)
+    from ._kernels import spectral_abscissa_compiled
+
+    out = spectral_abscissa_compiled(A)
+    failed = np.isnan(out)
+    if failed.any():  # no convergence (or non-finite input): LAPACK decides
+        out[failed] = _abscissa_lapack(A[failed])
+    return out
 
 
 def spectral_abscissa(A, dedup=True):
@@ -38,8 +86,10 @@ def spectral_abscissa(A, dedup=True):
     ``dedup``: evaluate each distinct matrix once (same result, bit for bit).
     """
     A = np.asarray(A, dtype=float)
-    if not dedup or A.ndim < 3:
-        return _abscissa(A)
+    if A.ndim < 3:
+        return _abscissa(A[None])[0]
+    if not dedup:
+        return _abscissa(A.reshape((-1,) + A.shape[-2:])).reshape(A.shape[:-2])
     return on_distinct(_abscissa, A)
 
 
@@ -62,11 +112,14 @@ def _norm_gram(X):
     of a few ulps, as the largest singular value is by the SVD; matrices whose
     entries could under- or overflow when squared go through the SVD.
     """
-    Xt = np.swapaxes(X, -1, -2)
-    gram = Xt @ X if X.shape[-1] <= X.shape[-2] else X @ Xt
-    out = np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[..., -1], 0.0))
     big = np.abs(X).max(axis=(-2, -1))
     unsafe = ((big < _GRAM_SAFE[0]) & (big > 0)) | (big > _GRAM_SAFE[1]) | ~np.isfinite(big)
+    Xt = np.swapaxes(X, -1, -2)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        gram = Xt @ X if X.shape[-1] <= X.shape[-2] else X @ Xt
+    if unsafe.any():
+        gram[unsafe] = 0.0
+    out = np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[..., -1], 0.0))
     if unsafe.any():
         out[unsafe] = _norm_svd(X[unsafe])
     return out
@@ -303,3 +356,7 @@ def lambda_min_sym(P, dedup=True):
     if not dedup or P.ndim < 3:
         return np.linalg.eigvalsh(P)[..., 0]
     return on_distinct(_eigvalsh, P)[..., 0]
+
+
+if os.environ.get("MIMOPI_KERNELS", "numpy") != "numpy":
+    set_kernels(os.environ["MIMOPI_KERNELS"])

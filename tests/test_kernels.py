@@ -1,0 +1,301 @@
+"""The fast kernels equal the naive ones: deduplication, Gram norms, broadcast compose, chunked fields.
+
+No timing here (benchmarks/run.py measures speed); only equality with the
+reference routes, bit for bit where the fast route claims it.
+"""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+import mimopi
+from mimopi import indices, linalg
+from mimopi._distinct import distinct, on_distinct
+from mimopi.batch import certify_many
+from mimopi.closedloop import compose, distinct_velocity_form, velocity_form
+from mimopi.examples import K_STAR, REGIONS, uav, uav_guidance
+from mimopi.examples.scalable import scalable_plant
+
+
+def _bits(x):
+    return np.ascontiguousarray(x).view(np.uint64)
+
+
+# ------------------------------------------------------------ distinct
+def test_distinct_finds_the_uav_structure():
+    # J_e depends on e_gamma only: the 40 x 20 grid of Omega1 has 20 distinct A, the heatmap grid 105.
+    plant = uav_guidance()
+    D1, D2 = velocity_form(plant, REGIONS["Omega1"].grid())
+    D1d, D2d, inv = distinct_velocity_form(D1, D2)
+    assert D1d.shape[0] == 20
+    np.testing.assert_array_equal(D1d[inv], D1)
+    np.testing.assert_array_equal(D2d[inv], D2)
+    f = mimopi.pointwise_index(plant, K_STAR, uav.HEATMAP_AXES)
+    assert np.unique(f.values, axis=1).shape[1] == uav.HEATMAP_AXES[1].size
+
+
+@given(
+    arrays(np.float64, st.tuples(st.integers(1, 40), st.integers(1, 3), st.integers(1, 3)),
+           elements=st.sampled_from([0.0, -0.0, 1.0, -1.0, 0.5, np.nan, np.inf, 1e-300])),
+)
+@settings(max_examples=200, deadline=None)
+def test_distinct_is_exact_on_bits(X):
+    """Rows are merged iff their bits agree: signed zeros, NaN and inf never merge unequal rows."""
+    first, inv = distinct(X)
+    bits = _bits(X).reshape(X.shape[0], -1)
+    np.testing.assert_array_equal(bits[first][inv], bits)
+    # first is ascending, and each distinct row appears once.
+    assert np.all(np.diff(first) > 0)
+    ref = np.unique(bits, axis=0)
+    assert first.size == ref.shape[0]
+    assert inv[first].tolist() == list(range(first.size))
+
+
+def test_distinct_separates_signed_zero():
+    X = np.array([[[0.0, 1.0]], [[-0.0, 1.0]], [[0.0, 1.0]]])
+    first, inv = distinct(X)
+    assert first.tolist() == [0, 1] and inv.tolist() == [0, 1, 0]
+
+
+def test_distinct_survives_key_collisions(monkeypatch):
+    """Different rows with the same key (forced here) are still told apart."""
+    import mimopi._distinct as d
+
+    monkeypatch.setattr(d, "_projection_key", lambda X: np.zeros(X.shape[0]))
+    rng = np.random.default_rng(0)
+    X = rng.standard_normal((30, 2, 2))[rng.integers(0, 7, 30)]
+    first, inv = d.distinct(X)
+    assert first.size == np.unique(X.reshape(30, -1), axis=0).shape[0]
+    np.testing.assert_array_equal(X[first][inv], X)
+
+
+def test_on_distinct_shapes_and_tuples():
+    rng = np.random.default_rng(1)
+    base = rng.standard_normal((5, 3, 3))
+    A = base[rng.integers(0, 5, (4, 6))]  # (4, 6, 3, 3) with many duplicates
+    calls = []
+
+    def fn(X):
+        calls.append(X.shape[0])
+        return X.sum(axis=(-2, -1)), X[:, 0]
+
+    s, row = on_distinct(fn, A)
+    assert calls == [5]
+    assert s.shape == (4, 6) and row.shape == (4, 6, 3)
+    np.testing.assert_array_equal(s, A.sum(axis=(-2, -1)))
+    np.testing.assert_array_equal(row, A[..., 0, :])
+
+
+# ------------------------------------------------------- linalg kernels
+@pytest.mark.parametrize("k", [2, 4, 7])
+def test_dedup_kernels_equal_full_computation_bit_for_bit(k):
+    rng = np.random.default_rng(k)
+    base = rng.standard_normal((9, k, k))
+    A = base[rng.integers(0, 9, 300)]
+    sym = A + np.swapaxes(A, -1, -2)
+    np.testing.assert_array_equal(linalg.spectral_abscissa(A), np.linalg.eigvals(A).real.max(axis=-1))
+    np.testing.assert_array_equal(linalg.spectral_abscissa(A), linalg.spectral_abscissa(A, dedup=False))
+    for method in ("gram", "svd"):
+        np.testing.assert_array_equal(linalg.spectral_norm(A, method=method), linalg.spectral_norm(A, dedup=False, method=method))
+    np.testing.assert_array_equal(linalg.spectral_norm(A, method="svd"), np.linalg.svd(A, compute_uv=False)[:, 0])
+    np.testing.assert_array_equal(linalg.lambda_max_sym(sym), np.linalg.eigvalsh(sym)[:, -1])
+    np.testing.assert_array_equal(linalg.lambda_min_sym(sym), np.linalg.eigvalsh(sym)[:, 0])
+
+
+@given(
+    arrays(np.float64, st.tuples(st.integers(1, 30), st.integers(1, 6), st.integers(1, 6)),
+           elements=st.floats(-1e3, 1e3, allow_nan=False, allow_subnormal=False)),
+)
+@settings(max_examples=150, deadline=None)
+def test_gram_norm_equals_svd(X):
+    gram = linalg.spectral_norm(X, method="gram")
+    svd = np.linalg.svd(X, compute_uv=False)[..., 0]
+    np.testing.assert_allclose(gram, svd, rtol=1e-12, atol=1e-12 * np.abs(X).max(initial=0.0))
+
+
+def test_gram_norm_extreme_scales_use_the_svd():
+    for scale in (1e-200, 1e200):
+        X = scale * np.array([[[3.0, 0.0], [4.0, 0.0]], [[1.0, 2.0], [2.0, 4.0]]])
+        np.testing.assert_allclose(linalg.spectral_norm(X), [5 * scale, 5 * scale], rtol=1e-14)
+    assert linalg.spectral_norm(np.zeros((3, 2, 2))).tolist() == [0.0, 0.0, 0.0]
+    with pytest.raises(ValueError, match="^method:"):
+        linalg.spectral_norm(np.eye(2), method="power")
+
+
+def test_spectral_norm_wide_and_tall():
+    rng = np.random.default_rng(3)
+    for shape in ((50, 2, 7), (50, 7, 2), (7, 3)):
+        X = rng.standard_normal(shape)
+        np.testing.assert_allclose(linalg.spectral_norm(X), np.linalg.svd(X, compute_uv=False)[..., 0], rtol=1e-13)
+
+
+def test_broadcast_compose_equals_per_candidate_matmul():
+    # certify computes D1 + D2 @ K per K; certify_many's broadcast compose must give the same bits.
+    rng = np.random.default_rng(5)
+    for q, m in ((4, 2), (12, 6), (20, 10)):
+        D1 = rng.standard_normal((30, q, q))
+        D2 = rng.standard_normal((30, q, m))
+        K = rng.standard_normal((17, m, q))
+        A = compose(D1, D2, K)
+        ref = np.stack([D1 + D2 @ k for k in K])
+        np.testing.assert_array_equal(A, ref)
+
+
+# ------------------------------------------------ pointwise_index, certify
+def _naive_field(plant, K, axes):
+    A0 = mimopi.closed_loop_matrix(plant, K, np.zeros(plant.n))[0]
+    _, V = np.linalg.eig(A0)
+    M = np.linalg.cond(V)
+    mesh = np.meshgrid(*axes, indexing="ij")
+    pts = np.stack([m.reshape(-1) for m in mesh], axis=-1)
+    out = []
+    for e in pts:
+        A = mimopi.closed_loop_matrix(plant, K, e)[0]
+        out.append(np.linalg.eigvals(A).real.max() + np.linalg.norm(A - A0, 2) * M**2)
+    return np.array(out).reshape([a.size for a in axes])
+
+
+def test_field_equals_the_per_point_loop_uav():
+    plant = uav_guidance()
+    axes = (uav.HEATMAP_AXES[0][::4], uav.HEATMAP_AXES[1][::3])
+    f = mimopi.pointwise_index(plant, K_STAR, axes)
+    np.testing.assert_allclose(f.values, _naive_field(plant, K_STAR, axes), rtol=0, atol=1e-12)
+
+
+def test_field_equals_the_per_point_loop_scalable():
+    plant = scalable_plant(3, seed=2)
+    axes = [np.linspace(-0.3, 0.3, 5), np.linspace(-0.2, 0.3, 4), np.array([0.1])]
+    f = mimopi.pointwise_index(plant, plant.reference_gains, axes)
+    ref = _naive_field(plant, plant.reference_gains, axes)
+    np.testing.assert_allclose(f.values, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+
+
+def test_field_chunking_is_invisible(monkeypatch):
+    plant = uav_guidance()
+    whole = mimopi.pointwise_index(plant, K_STAR, uav.HEATMAP_AXES, convention="paper-code")
+    monkeypatch.setattr(indices, "POINT_CHUNK_BYTES", 8 * 4 * 6 * 4 * 97)  # 97 points per chunk
+    chunked = mimopi.pointwise_index(plant, K_STAR, uav.HEATMAP_AXES, convention="paper-code")
+    for name in ("values", "alpha", "excess"):
+        np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name))
+
+
+def test_certify_unchanged_by_dedup(monkeypatch):
+    """certify with the duplicate search disabled gives the same certificate, bit for bit."""
+    import mimopi._distinct as d
+
+    plant = uav_guidance()
+    ref = {lvl: mimopi.certify(plant, K_STAR, REGIONS["Omega1"], level=lvl) for lvl in ("paper", "lyapunov")}
+    monkeypatch.setattr(d, "MIN_STACK", 10**9)
+    for lvl, c0 in ref.items():
+        c = mimopi.certify(plant, K_STAR, REGIONS["Omega1"], level=lvl)
+        for name in ("L", "S", "M", "R", "alpha_sup", "gamma"):
+            a, b = getattr(c, name), getattr(c0, name)
+            assert (a == b) or (np.isnan(a) and np.isnan(b)), (lvl, name, a, b)
+
+
+@pytest.mark.parametrize("n", [2, 4])
+def test_certify_many_equals_certify_on_scalable_plants(n):
+    plant = scalable_plant(n, seed=n, samples=3)
+    rng = np.random.default_rng(n)
+    K = plant.reference_gains.K[None] * (1 + 0.1 * rng.standard_normal((6,) + plant.reference_gains.K.shape))
+    for level in ("paper", "lyapunov"):
+        b = certify_many(plant, K, level=level)
+        assert b.n_distinct == b.n_points  # the phase b breaks the grid's symmetry
+        for i, k in enumerate(K):
+            c = mimopi.certify(plant, k, level=level)
+            for name in ("L", "alpha_sup", "R"):
+                np.testing.assert_array_equal(getattr(b, name)[i], getattr(c, name))
+            assert b.feasible[i] == c.feasible
+
+
+def test_scalable_plant_family():
+    for n in (2, 6, 10):
+        p = scalable_plant(n)
+        assert (p.n, p.m, p.q) == (n, n, 2 * n)
+        np.testing.assert_allclose(p.f(np.zeros((1, n)), np.zeros((1, n))), 0.0, atol=1e-15)
+        assert mimopi.closed_loop_matrix(p, p.reference_gains, np.zeros(n)).shape == (1, 2 * n, 2 * n)
+        assert linalg.spectral_abscissa(mimopi.closed_loop_matrix(p, p.reference_gains, np.zeros(n))[0]) < 0
+    # Same seed, same plant.
+    np.testing.assert_array_equal(scalable_plant(3, seed=7).params["A"], scalable_plant(3, seed=7).params["A"])
+    with pytest.raises(ValueError, match="^n:"):
+        scalable_plant(0)
+
+
+# ------------------------------------------------ compiled kernel (numba)
+def _hard_stack(rng):
+    """Random matrices plus the cases QR iterations trip on: zeros, diagonal, triangular,
+    repeated and complex eigenvalues, badly scaled rows, companion matrices."""
+    mats = [rng.standard_normal((k, k)) for k in (1, 2, 3, 4, 5, 8, 12) for _ in range(30)]
+    mats += [np.zeros((4, 4)), np.eye(4), np.diag([3.0, -1.0, 2.0, 2.0]), np.triu(rng.standard_normal((5, 5)))]
+    mats += [np.array([[0.0, 1.0], [-1.0, 0.0]]), np.array([[-1.0, 1e6], [0.0, -2.0]])]
+    mats += [np.diag([1e-8, 1.0, 1e8]) @ rng.standard_normal((3, 3)) @ np.diag([1e8, 1.0, 1e-8])]
+    c = np.zeros((4, 4))
+    c[1:, :-1] = np.eye(3)
+    c[:, -1] = [-24.0, 50.0, -35.0, 10.0]  # roots 1, 2, 3, 4
+    mats.append(c)
+    return mats
+
+
+def _check_against_lapack(fn, mats):
+    for a in mats:
+        ref = np.linalg.eigvals(a).real.max()
+        got = fn(a[None])[0]
+        if np.isnan(got):
+            continue  # no convergence is reported as NaN; the caller recomputes with LAPACK
+        scale = max(1.0, np.abs(a).max())
+        assert abs(got - ref) <= 1e-9 * scale, (a, got, ref)
+
+
+def test_compiled_algorithm_matches_lapack_in_python():
+    """The algorithm itself (run as plain Python when numba is absent, compiled otherwise)."""
+    from mimopi._kernels import spectral_abscissa_compiled
+
+    _check_against_lapack(spectral_abscissa_compiled, _hard_stack(np.random.default_rng(11)))
+    c = _hard_stack(np.random.default_rng(0))[-1]
+    assert spectral_abscissa_compiled(c[None])[0] == pytest.approx(4.0, rel=1e-12)
+    assert np.isnan(spectral_abscissa_compiled(np.array([[[np.nan, 0.0], [0.0, 1.0]]]))[0])
+
+
+@pytest.fixture
+def numba_kernels():
+    pytest.importorskip("numba")
+    previous = linalg.set_kernels("numba")
+    yield
+    linalg.set_kernels(previous)
+
+
+@pytest.mark.parametrize("k", [2, 4, 6, 10, 20])
+def test_numba_abscissa_equals_lapack(numba_kernels, k):
+    rng = np.random.default_rng(k)
+    A = rng.standard_normal((2000, k, k))
+    ref = np.linalg.eigvals(A).real.max(axis=-1)
+    got = linalg.spectral_abscissa(A, dedup=False)
+    assert np.isfinite(got).all()  # non-converged matrices were recomputed by LAPACK
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-11 * np.abs(A).max())
+
+
+def test_numba_certificates_match_numpy(numba_kernels):
+    plant = uav_guidance()
+    K = np.concatenate([K_STAR.K[None], K_STAR.K[None] + 0.3 * np.random.default_rng(2).standard_normal((20, 2, 4))])
+    fast = certify_many(plant, K, REGIONS["Omega1"])
+    c_fast = mimopi.certify(plant, K_STAR, REGIONS["Omega1"])
+    linalg.set_kernels("numpy")
+    ref = certify_many(plant, K, REGIONS["Omega1"])
+    c_ref = mimopi.certify(plant, K_STAR, REGIONS["Omega1"])
+    np.testing.assert_array_equal(fast.feasible, ref.feasible)
+    for name in ("L", "alpha_sup", "gamma"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-12, atol=1e-13)
+    assert c_fast.gamma == pytest.approx(c_ref.gamma, rel=1e-12)
+    # Under either kernel certify_many equals certify bit for bit (same kernels on the same matrices).
+    linalg.set_kernels("numba")
+    for i in (0, 5, 13):
+        c = mimopi.certify(plant, K[i], REGIONS["Omega1"])
+        assert fast.L[i] == c.L and fast.alpha_sup[i] == c.alpha_sup
+
+
+def test_set_kernels_rejects_unknown():
+    with pytest.raises(ValueError, match="^kernels:"):
+        linalg.set_kernels("fortran")
+    assert linalg.get_kernels() in linalg.KERNELS
