@@ -190,7 +190,7 @@ def _candidates(N, seed=1, scale=0.3):
 
 @benchmark
 def certify_many_10k(quick=False):
-    """certify_many on 10 000 candidates (Omega1), against the paper's route per candidate (sampled and scaled)."""
+    """certify_many on 10 000 candidates (1 000 with --quick; Omega1), against the paper's route per candidate (sampled and scaled)."""
     import mimopi as mp
     from mimopi.batch import certify_many
     from mimopi.examples import uav
@@ -401,7 +401,7 @@ def scaling_plant_size(quick=False):
 
 @benchmark
 def reproduce_total(quick=False):
-    """The whole `mimopi reproduce` (quick mode with --quick)."""
+    """The whole `mimopi reproduce` (its quick mode with --quick)."""
     import tempfile
 
     from mimopi.reproduce import run
