@@ -611,6 +611,9 @@ class PaperLevel(_SoundLevel):
         S_grid = float(excess.max())
         if self.bound_method == "grid":
             S = S_grid
+        elif not poly.vertex_entries and not poly.absorbed:
+            # No Jacobian entry varies: every A_K(e, u) is A_K(0) itself (same floats, same formula), S = 0.
+            S = float(spectral_norm(poly.vertices - A0).max()) * M**2
         else:
             S = float(np.nextafter((float(spectral_norm(poly.vertices - A0).max()) + poly.residual) * M**2, np.inf))
         L = alpha_sup + S

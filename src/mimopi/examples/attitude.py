@@ -47,7 +47,8 @@ def rigid_body_attitude(inertia=DEFAULT_INERTIA, torque_limit=5.0, torque_rate_l
     -------
     Plant
         ``reference_gains`` from an LQR design of the velocity-form loop at
-        rest; ``default_region`` a box of 0.01 rad and 0.01 rad/s.
+        rest; ``default_region`` a box of 0.005 rad and 0.005 rad/s (the paper level's
+        sound bound certifies the LQR gain there).
     """
     J = np.asarray(inertia, dtype=float)
     if J.ndim == 1:
@@ -111,7 +112,7 @@ def rigid_body_attitude(inertia=DEFAULT_INERTIA, torque_limit=5.0, torque_rate_l
         u_trim=np.zeros(3),
         integral_outputs=C,
         limits=Limits.symmetric([t] * 3, [dt] * 3),
-        default_region=Box.symmetric([0.01] * 6, samples=3, name="small"),
+        default_region=Box.symmetric([0.005] * 6, samples=3, name="small"),
         state_names=("phi", "theta", "psi", "p", "q", "r"),
         input_names=("tau_x", "tau_y", "tau_z"),
         state_units=("rad", "rad", "rad", "rad/s", "rad/s", "rad/s"),
