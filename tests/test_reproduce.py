@@ -91,3 +91,16 @@ def test_unwritable_out_dir_is_exit_2(tmp_path, capsys):
         ro.chmod(0o500)
         assert main(["reproduce", "--out", str(ro), "--quick", "--quiet"]) == 2
         assert "not writable" in capsys.readouterr().err
+
+
+def test_tighter_levels_in_the_table_are_ordered(rows):
+    for r in rows:
+        for name in REGION_NAMES:
+            g = r["regions"][name]
+            if g["theorem_gamma"] is not None:
+                assert g["lyapunov_gamma"] is not None and g["lyapunov_gamma"] <= g["theorem_gamma"] * (1 + 1e-9)
+            if g["lyapunov_gamma"] is not None:
+                assert g["lmi_gamma"] is not None and g["lmi_gamma"] <= g["lyapunov_gamma"] * (1 + 1e-9)
+    # the paper level cannot certify eps = 0.8 on Omega1; the tighter levels can
+    g = next(r for r in rows if r["eps"] == 0.8)["regions"]["Omega1"]
+    assert g["theorem_gamma"] is None and g["lmi_gamma"] is not None

@@ -106,6 +106,8 @@ def table3(plant=None):
         for i, name in enumerate(REGION_NAMES):
             pc = certify(plant, K, uav_module.REGIONS[name], convention="paper-code")
             th = certify(plant, K, uav_module.REGIONS[name], convention="theorem")
+            ly = certify(plant, K, uav_module.REGIONS[name], level="lyapunov")
+            lm = certify(plant, K, uav_module.REGIONS[name], level="lmi")
             row["regions"][name] = {
                 "published": None if published is None else published[i],
                 "paper_code_value": pc.closed_form_gamma,
@@ -114,6 +116,8 @@ def table3(plant=None):
                 "theorem_gamma": th.gamma,
                 "theorem_L": th.L,
                 "theorem_reason": th.reason,
+                "lyapunov_gamma": ly.gamma,
+                "lmi_gamma": lm.gamma,
             }
         rows.append(row)
     return rows
@@ -529,13 +533,15 @@ def _trajectories_csv(path, trajectories):
 def _table3_csv(rows):
     head = ["eps", "R_K", "R_K_published", "I_K", "W_K_paper_code", "W_K_published", "W_K_theorem"]
     for name in REGION_NAMES:
-        head += [f"{name}_published", f"{name}_paper_code", f"{name}_paper_code_certified", f"{name}_theorem"]
+        head += [f"{name}_published", f"{name}_paper_code", f"{name}_paper_code_certified", f"{name}_theorem",
+                 f"{name}_lyapunov", f"{name}_lmi"]
     lines = [",".join(head)]
     for r in rows:
         vals = [r["eps"], r["R_K"], r["R_K_published"], r["I_K"], r["W_K_paper_code"], r["W_K_published"], r["W_K_theorem"]]
         for name in REGION_NAMES:
             g = r["regions"][name]
-            vals += [g["published"], g["paper_code_value"], g["paper_code_certified"], g["theorem_gamma"]]
+            vals += [g["published"], g["paper_code_value"], g["paper_code_certified"], g["theorem_gamma"],
+                     g["lyapunov_gamma"], g["lmi_gamma"]]
         lines.append(",".join("" if v is None else (str(v) if isinstance(v, bool) else f"{v:.10g}") for v in vals))
     return "\n".join(lines) + "\n"
 
@@ -571,7 +577,8 @@ def _report(rows, timings, vers, quick, trajectories, run_metrics):
         body.append([f"{r['eps']:g}", _fmt(r["R_K_published"], 4), _fmt(r["R_K"], 4), _fmt(r["W_K_published"], 2),
                      _fmt(r["W_K_paper_code"], 2), _fmt(r["W_K_theorem"], 3), _fmt(r["I_K"], 3)])
     doc.table(header, body, caption="Indices per ε (K = K0 − ε[I, I]); W_K along e_γ on the paper's heatmap grid.")
-    header = ["ε", "region", "γ published", "γ paper-code", "L_K(Ω) paper-code", "γ theorem (sound)", "L_K(Ω) theorem"]
+    header = ["ε", "region", "γ published", "γ paper-code", "L_K(Ω) paper-code", "γ theorem (sound)", "L_K(Ω) theorem",
+              "γ lyapunov", "γ lmi"]
     body = []
     for r in rows:
         for name in REGION_NAMES:
@@ -580,10 +587,13 @@ def _report(rows, timings, vers, quick, trajectories, run_metrics):
             if not g["paper_code_certified"]:
                 pc += " (formula value; L ≥ 0: not a certificate)"
             th = _fmt(g["theorem_gamma"], 2) if g["theorem_gamma"] is not None else "not certified"
+            ly = _fmt(g["lyapunov_gamma"], 2) if g["lyapunov_gamma"] is not None else "not certified"
+            lm = _fmt(g["lmi_gamma"], 2) if g["lmi_gamma"] is not None else "not certified"
             body.append([f"{r['eps']:g}", name, _fmt(g["published"], 2), pc, f"{g['paper_code_L']:+.4f}", th,
-                         f"{g['theorem_L']:+.4f}"])
-    doc.table(header, body, caption="γ_K(Ω_i) three ways. Every published value is reproduced to its printed digits by "
-                                    "the paper-code conventions.")
+                         f"{g['theorem_L']:+.4f}", ly, lm])
+    doc.table(header, body, caption="γ_K(Ω_i) three ways, and the tighter levels. Every published value is reproduced to "
+                                    "its printed digits by the paper-code conventions. The theorem, lyapunov and lmi "
+                                    "columns are certificates (J_u at u_ref, the region's supremum bounded over the box).")
     doc.h(3, "The misaligned rows of the printed table")
     doc.p(
         "The printed Table 3 lists rows K4–K6 with ε = 0.5, 0.8, 1 and R_K values of those ε, but its W_K and γ "
