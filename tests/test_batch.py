@@ -115,6 +115,9 @@ def test_chunking_invariance(uav):
 def test_memory_budget_sets_chunk(uav):
     assert chunk_size_for(21, 4, memory_budget=1) == 1
     assert chunk_size_for(21, 4, memory_budget=21 * 16 * 8 * 12 * 10) == 10
+    # The vertex phase (storage-check blocks of size q + l) sets the chunk when it is the larger.
+    assert chunk_size_for(21, 4, memory_budget=21 * 16 * 8 * 12 * 10, n_vertices=2, l=2) == 10
+    assert chunk_size_for(21, 4, memory_budget=1024 * 36 * 8 * 12 * 3, n_vertices=1024, l=2) == 3
     b = certify_many(uav, random_gains(5, 9, 0.3), memory_budget=21 * 16 * 8 * 12 * 4)
     assert b.chunk_size == 4
 
@@ -210,11 +213,97 @@ def test_bad_input(uav):
         certify_many("uav", K_STAR)
 
 
-def test_region_with_input_box_loops_over_certify(uav):
+@pytest.mark.parametrize("level", ["paper", "lyapunov"])
+def test_region_with_input_box_is_batched(uav, level):
+    """J_u over an input box: the bounding grid's samples and the polytope's vertices cover (e, u), batched too."""
     region = REGIONS["Omega3"].with_u_box(([-0.2, 0.9], [0.2, 1.1]))
-    K = random_gains(11, 4, 0.3)
-    b = assert_same_as_certify(uav, K, region, "paper", "theorem")
-    assert b.route == "loop" and "u_box" in b.notes[0]
+    K = np.concatenate([random_gains(11, 6, 0.3), random_gains(12, 3, 3.0), -K_STAR.K[None]])
+    b = assert_same_as_certify(uav, K, region, level, "theorem")
+    assert b.route == "batched"
+    assert b.n_points > np.prod(region.samples) + 1  # the (e, u) grid, not only the e grid
+    if level == "lyapunov":
+        assert b.feasible.any() and not b.feasible.all()
+
+
+def test_paper_code_with_input_box_is_refused_as_certify_refuses_it(uav):
+    region = REGIONS["Omega3"].with_u_box(([-0.2, 0.9], [0.2, 1.1]))
+    with pytest.raises(ValueError, match="^region: convention 'paper-code'"):
+        certify_many(uav, K_STAR, region, convention="paper-code")
+
+
+@pytest.mark.parametrize("level", ["paper", "lyapunov"])
+@pytest.mark.parametrize("options", [
+    {"partition": 3},                      # several cells, each with its own vertices
+    {"bounds": "grid"},                     # the samples are the vertices (the paper's sampled sup)
+    {"bounds": "sampled"},                  # monotone / curvature bounds instead of intervals
+    {"bounds": "interval", "max_vertices": 1},  # every varying entry bounded in norm, none a vertex
+])
+def test_agrees_with_certify_bound_options(uav, level, options):
+    K = np.concatenate([random_gains(13, 8, 0.3), random_gains(14, 3, 3.0)])
+    b = certify_many(uav, K, REGIONS["Omega2"], level=level, **options)
+    assert b.route == "batched"
+    for i, k in enumerate(K):
+        c = mimopi.certify(uav, k, REGIONS["Omega2"], level=level, **options)
+        assert b.feasible[i] == c.feasible and b.gamma[i] == (c.gamma if c.feasible else np.inf), i
+        for name in FIELDS:
+            np.testing.assert_array_equal(getattr(b, name)[i], _num(getattr(c, name)), err_msg=f"{name} of {i}")
+    assert b.feasible.any()
+
+
+@pytest.mark.parametrize("level", ["paper", "lyapunov"])
+def test_vertex_cap_groups_candidates(uav, level):
+    """With a cap, which entries are vertices depends on K (row norms in the impact): mixed groups in one chunk."""
+    import mimopi.batch as batch_module
+
+    region = REGIONS["Omega3"].with_u_box(([-0.2, 0.9], [0.2, 1.1]))
+    K = np.concatenate([random_gains(15, 10, 0.3), random_gains(16, 10, 2.0)])
+    from mimopi.certify import make_level
+
+    level_obj = make_level(level, max_vertices=4)
+    static, _, _ = batch_module._static_for(uav, region, level_obj)
+    assert len(batch_module._polytopes(static, K)) > 1
+    assert_same_as_certify_options(uav, K, region, level, max_vertices=4)
+
+
+def assert_same_as_certify_options(plant, K, region, level, **options):
+    b = certify_many(plant, K, region, level=level, **options)
+    for i, k in enumerate(K):
+        c = mimopi.certify(plant, k, region, level=level, **options)
+        assert b.feasible[i] == c.feasible and b.gamma[i] == (c.gamma if c.feasible else np.inf), i
+        for name in FIELDS:
+            np.testing.assert_array_equal(getattr(b, name)[i], _num(getattr(c, name)), err_msg=f"{name} of {i}")
+    return b
+
+
+def test_precomputed_bounds_and_failed_bounds(uav):
+    """A JacobianBounds passed in is used as is; bounds whose sampled check failed certify nothing, as in certify."""
+    from dataclasses import replace
+
+    from mimopi.bounds import jacobian_bounds
+
+    region = REGIONS["Omega2"]
+    jb = jacobian_bounds(uav, region, method="sampled")
+    K = random_gains(17, 6, 0.3)
+    good = assert_same_as_certify_options(uav, K, region, "lyapunov", bounds=jb)
+    assert good.feasible.any()
+    bad = replace(jb, failed=("J_e[1,1]",))
+    for level in ("paper", "lyapunov"):
+        b = assert_same_as_certify_options(uav, K, region, level, bounds=bad)
+        assert not b.feasible.any() and np.isfinite(b.L).all()
+
+
+def test_constant_jacobians_give_s_from_the_vertices():
+    """No entry varies (a linear plant): S = ||V - A_K(0)|| M^2 exactly, no residual, as PaperLevel does."""
+    from mimopi.examples import linear_plant, lqr_gains
+
+    plant = linear_plant(np.array([[0.0, 1.0], [-2.0, -0.5]]), np.eye(2))
+    region = mimopi.Box([-1.0, -1.0], [1.0, 1.0], samples=(5, 5))
+    base = lqr_gains(plant).K
+    K = base[None] * (1 + 0.2 * np.random.default_rng(0).standard_normal((8,) + base.shape))
+    for level in ("paper", "lyapunov"):
+        b = assert_same_as_certify_options(plant, K, region, level)
+        assert b.feasible.any()
+    np.testing.assert_array_equal(certify_many(plant, K, region).S[b.feasible], 0.0)
 
 
 def test_progress_goes_to_stderr(uav, capsys):

@@ -299,3 +299,115 @@ def test_set_kernels_rejects_unknown():
     with pytest.raises(ValueError, match="^kernels:"):
         linalg.set_kernels("fortran")
     assert linalg.get_kernels() in linalg.KERNELS
+
+
+# ------------------------------------- sound levels, batched (certify_many's pieces)
+def _uav_box():
+    return REGIONS["Omega3"].with_u_box(([-0.2, 0.9], [0.2, 1.1]))
+
+
+@pytest.mark.parametrize("region_name,options", [
+    ("Omega1", {}),
+    ("Omega4", {"partition": 3}),
+    ("box", {}),
+    ("box", {"max_vertices": 4}),            # the cap: which entries are vertices depends on K
+    ("box", {"max_vertices": 16, "partition": 2}),
+])
+def test_batched_polytopes_equal_jacobian_bounds_polytope(region_name, options):
+    """batch._polytopes gives, per candidate, the vertices and residual of JacobianBounds.polytope, bit for bit."""
+    from mimopi import batch
+    from mimopi.certify import make_level
+
+    plant = uav_guidance()
+    region = _uav_box() if region_name == "box" else REGIONS[region_name]
+    level = make_level("lyapunov", **options)
+    static, _, _ = batch._static_for(plant, region, level)
+    jb = level._bounds(plant, region)
+    rng = np.random.default_rng(5)
+    K = np.concatenate([K_STAR.K[None] + s * rng.standard_normal((8, 2, 4)) for s in (0.1, 1.0, 5.0)])
+    K[0] = 0.0  # all J_u entries negligible: only the J_e entry is a vertex coordinate
+    seen = np.zeros(K.shape[0], dtype=bool)
+    for idx, V, residual in batch._polytopes(static, K):
+        for j, i in enumerate(idx):
+            poly = jb.polytope(K[i], level.max_vertices)
+            np.testing.assert_array_equal(V[j], poly.vertices)
+            assert residual[j] == poly.residual
+            seen[i] = True
+    assert seen.all()
+
+
+def test_compose_many_equals_certify_compose():
+    from mimopi import batch
+    from mimopi.bounds import _compose
+    from mimopi.examples import rigid_body_attitude
+
+    for plant in (uav_guidance(), rigid_body_attitude()):
+        rng = np.random.default_rng(plant.n)
+        Je = rng.standard_normal((7, plant.n, plant.n))
+        Ju = rng.standard_normal((7, plant.n, plant.m))
+        K = rng.standard_normal((5, plant.m, plant.q))
+        A = batch._compose_many(Je, Ju, plant.integral_outputs, K)
+        for i in range(K.shape[0]):
+            np.testing.assert_array_equal(_bits(A[i]), _bits(_compose(Je, Ju, plant.integral_outputs, K[i])))
+
+
+def _least_gamma(P, V, G, residual):
+    """The least gamma of the storage inequality for P at the vertices (Schur complement), in float."""
+    q = P.shape[0]
+    normP = np.abs(np.linalg.eigvalsh(P)).max()
+    t = 0.0
+    for A in V:
+        Q = A.T @ P + P @ A + (1.0 + 2.0 * residual * normP) * np.eye(q)
+        w, U = np.linalg.eigh(0.5 * (Q + Q.T))
+        X = (U.T @ P @ G) / np.sqrt(-w)[:, None]
+        t = max(t, np.linalg.eigvalsh(X.T @ X)[-1])
+    return np.sqrt(t)
+
+
+def _storage_cases():
+    """(P, gamma, vertices, residual) from the UAV's lyapunov level on an input box (2 vertex groups)."""
+    from mimopi import batch
+    from mimopi.certify import make_level
+
+    plant = uav_guidance()
+    level = make_level("lyapunov", max_vertices=4)
+    static, _, _ = batch._static_for(plant, _uav_box(), level)
+    rng = np.random.default_rng(9)
+    K = K_STAR.K[None] + 0.2 * rng.standard_normal((16, 2, 4))
+    o = batch._origin(static, K)
+    out = []
+    for idx, V, residual in batch._polytopes(static, K):
+        P_t = o["P_tilde"][idx]
+        Pb = P_t[:, None]
+        mu = -linalg.lambda_max_sym(np.swapaxes(V, -1, -2) @ Pb + Pb @ V, dedup=False).max(axis=1)
+        mu = mu - 2.0 * o["lmax"][idx] * residual
+        keep = mu > 0
+        P = (2.0 / mu[keep])[:, None, None] * P_t[keep]
+        gamma = 2.0 * linalg.spectral_norm(P_t[keep] @ static.G, dedup=False) / mu[keep]
+        out.append((P, gamma, V[keep], residual[keep]))
+    P, gamma, V, residual = (np.concatenate(x) for x in zip(*out))
+    # The closed form (passes at once), the least gamma of the inequality (within rounding of the boundary:
+    # a later rung passes, or none), far below it (none passes), and an indefinite P.
+    least = np.array([_least_gamma(P[i], V[i], static.G, residual[i]) for i in range(P.shape[0])])
+    gamma = np.where(np.arange(gamma.size) % 4 == 1, least, gamma)
+    gamma = np.where(np.arange(gamma.size) % 4 == 2, least * (1 + 3e-12), gamma)
+    gamma = np.where(np.arange(gamma.size) % 4 == 3, 0.5 * least, gamma)
+    P[0] = -P[0]
+    return P, gamma, V, residual, static.G
+
+
+def test_verified_gamma_many_equals_verified_gamma():
+    from mimopi.sdp import verified_gamma, verified_gamma_many
+
+    P, gamma, V, residual, G = _storage_cases()
+    got = verified_gamma_many(P, gamma, V, G, residual)
+    bumps = []
+    for i in range(P.shape[0]):
+        g, chk = verified_gamma(P[i], float(gamma[i]), V[i], G, float(residual[i]))
+        if g is None:
+            assert np.isnan(got[i]), i
+        else:
+            assert got[i] == g, (i, got[i], g)
+            bumps.append(g / gamma[i] - 1)
+    # Every outcome occurs: the first rung, a later rung, none (too small a gamma, an indefinite P).
+    assert np.isnan(got).sum() >= 2 and min(bumps) < 1e-15 and max(bumps) > 1e-12, (np.isnan(got).sum(), bumps)

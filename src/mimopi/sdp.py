@@ -217,7 +217,11 @@ def certify_storage(P, vertices, G, residual=0.0, reference=None,
     return best
 
 
-def verified_gamma(P, gamma, vertices, G, residual=0.0, bumps=(0.0, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-6)):
+#: Relative enlargements of a closed-form gamma tried by :func:`verified_gamma`, in order.
+GAMMA_BUMPS = (0.0, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-6)
+
+
+def verified_gamma(P, gamma, vertices, G, residual=0.0, bumps=GAMMA_BUMPS):
     """The smallest ``gamma (1 + b)`` over ``bumps`` that :func:`verify_storage` accepts for ``P``.
 
     A level's closed-form gamma lies exactly on the boundary of the inequality
@@ -231,6 +235,77 @@ def verified_gamma(P, gamma, vertices, G, residual=0.0, bumps=(0.0, 1e-13, 1e-12
         if chk.ok:
             return g, chk
     return None, chk
+
+
+def verified_gamma_many(P, gamma, vertices, G, residual, bumps=GAMMA_BUMPS):
+    """:func:`verified_gamma` for a stack of storages, bit for bit.
+
+    Each candidate ``i`` gets exactly what ``verified_gamma(P[i], gamma[i],
+    vertices[i], G, residual[i], bumps)`` returns: the same floating-point
+    operations, batched over candidates and vertices (the per-candidate
+    ``verify_storage`` is the reference; a test keeps them equal). The
+    gamma-independent parts (``P``'s eigenvalues, ``||A||``, ``A^T P + P A``)
+    are formed once; each rung of the ladder re-checks only the candidates
+    that failed the rungs before.
+
+    Parameters
+    ----------
+    P : array (N, q, q)
+    gamma : array (N,)
+    vertices : array (N, nv, q, q)
+    G : array (q, l)
+    residual : array (N,)
+
+    Returns
+    -------
+    gamma : ndarray (N,)
+        The verified gamma; NaN where no bump passes.
+    """
+    P = np.asarray(P, dtype=float)
+    P = 0.5 * (P + np.swapaxes(P, -1, -2))
+    V = np.asarray(vertices, dtype=float)
+    G = np.asarray(G, dtype=float)
+    gamma = np.asarray(gamma, dtype=float)
+    residual = np.asarray(residual, dtype=float)
+    N, nv, q, _ = V.shape
+    l = G.shape[1]
+    out = np.full(N, np.nan)
+    if N == 0:
+        return out
+    p_eigs = np.linalg.eigvalsh(P)
+    normP = np.abs(p_eigs).max(axis=-1)
+    # np.linalg.norm(V, 2, axis=(1, 2)).max() per candidate: the largest singular value of each vertex.
+    normA = np.linalg.svd(V, compute_uv=False).max(axis=-1, initial=0).max(axis=-1)
+    Pb = P[:, None]
+    top = np.swapaxes(V, -1, -2) @ Pb + Pb @ V + np.eye(q)
+    PG = P @ G
+    normPG = np.linalg.svd(PG, compute_uv=False).max(axis=-1, initial=0)
+    diag = (2.0 * residual * normP)[:, None, None, None] * np.eye(q)
+    p_ok = p_eigs[:, 0] > 8.0 * q * _EPS * normP
+    active = p_ok.copy()
+    for b in bumps:
+        if not active.any():
+            break
+        g = np.nextafter(gamma * (1.0 + b), np.inf)
+        idx = np.nonzero(active & (g > 0) & np.isfinite(g))[0]
+        if idx.size == 0:
+            continue
+        gi = g[idx]
+        PGg = PG[idx] / gi[:, None, None]
+        M = np.zeros((idx.size, nv, q + l, q + l))
+        M[..., :q, :q] = top[idx]
+        M[..., :q, q:] = PGg[:, None]
+        M[..., q:, :q] = np.swapaxes(PGg, -1, -2)[:, None]
+        M[..., q:, q:] = -np.eye(l)
+        M = 0.5 * (M + np.swapaxes(M, -1, -2))
+        M[..., :q, :q] += diag[idx]
+        scale = 2 * normA[idx] * normP[idx] + 1 + normPG[idx] / gi + 1 + 2.0 * residual[idx] * normP[idx]
+        tolerance = 8.0 * (2 * q + l) * _EPS * scale
+        worst = np.linalg.eigvalsh(M)[..., -1].max(axis=-1)
+        ok = worst <= -tolerance
+        out[idx[ok]] = gi[ok]
+        active[idx[ok]] = False
+    return out
 
 
 # ------------------------------------------------------------------ solving
@@ -393,4 +468,5 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
     return LMIResult(None, None, status, solver, None, False, None, 0.0, total, details)
 
 
-__all__ = ["SCALINGS", "LMIResult", "StorageCheck", "min_gain_storage", "verify_storage", "certify_storage", "verified_gamma"]
+__all__ = ["SCALINGS", "LMIResult", "StorageCheck", "min_gain_storage", "verify_storage", "certify_storage", "verified_gamma",
+           "verified_gamma_many", "GAMMA_BUMPS"]
