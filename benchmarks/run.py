@@ -148,9 +148,17 @@ def certify_paper(quick=False):
         return 2 * (1 - S / L) * np.linalg.norm(P @ G, 2)
 
     assert abs(fast() - naive()) <= 1e-10 * fast()
+    # What the sound level costs on top of the sampled route: the entry bounds (interval arithmetic,
+    # once per region: reusable as bounds=JacobianBounds), the storage check, the validity region.
+    from mimopi.bounds import jacobian_bounds
+
+    jb = jacobian_bounds(plant, region)
     return {"points": int(np.prod(region.samples)) + 1, "fast_s": best_of(fast),
             "naive_s": best_of(naive, 1 if quick else 3, 0.0), "peak_MB": peak_memory(fast) / 2**20,
-            "fast_numba_s": with_numba(fast)}
+            "fast_numba_s": with_numba(fast),
+            "bounds_s": best_of(lambda: jacobian_bounds(plant, region)),
+            "fast_reused_bounds_s": best_of(lambda: mp.certify(plant, K, region, bounds=jb)),
+            "fast_grid_bounds_s": best_of(lambda: mp.certify(plant, K, region, bounds="grid"))}
 
 
 def _paper_route(plant, K, region):
@@ -213,7 +221,9 @@ def certify_many_10k(quick=False):
     t0 = time.perf_counter()
     for i in sample:
         L, S, gamma = _paper_route(plant, K[i], region)
-        # Same numbers: the loop's L and S equal the batch's, the EVP's gamma its closed form.
+        # Same numbers: the loop's L and S equal the batch's, the EVP's gamma its closed form. (The batch's
+        # S is the sound bound over the polytope's vertices; on the UAV it equals the sampled max to
+        # rounding, because the one varying entry is monotone on the box and its extremes are samples.)
         if np.isfinite(L):
             assert abs(L - batch.L[i]) <= 1e-9 * max(1.0, abs(L)), (i, L, batch.L[i])
         if gamma is not None:
