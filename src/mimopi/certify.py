@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import time
+import weakref
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -444,7 +445,7 @@ class _SoundLevel(CertificateLevel):
             if not same:
                 raise ValueError("bounds: the JacobianBounds were computed for another region, input box or u_ref")
             return jb
-        return jacobian_bounds(plant, region, method=self.bounds, **self.bound_options)
+        return _cached_bounds(plant, region, self.bounds, self.bound_options)
 
     def _prepare(self, plant, gains, region):
         t0 = time.perf_counter()
@@ -538,6 +539,34 @@ class _SoundLevel(CertificateLevel):
         check["gamma_bump"] = g / gamma - 1.0
         validity = validity_region(plant, gains, region, P, g, include_rates=self.include_rates)
         return g, validity, check
+
+
+# JacobianBounds depend only on the plant, the region (with its input box and samples), u_ref and
+# the bound options, not on K: certifying many gains on one region reuses them. Keyed weakly on the
+# plant object, so a plant that is garbage-collected takes its bounds with it.
+_BOUNDS_CACHE = weakref.WeakKeyDictionary()
+_BOUNDS_CACHE_PER_PLANT = 16
+
+
+def _bounds_key(plant, region, method, options):
+    ub = None if region.u_box is None else (region.u_box[0].tobytes(), region.u_box[1].tobytes())
+    return (region.lo.tobytes(), region.hi.tobytes(), tuple(region.samples), ub, plant.u_ref.tobytes(),
+            plant.integral_outputs.tobytes(), method, repr(sorted(options.items())))
+
+
+def _cached_bounds(plant, region, method, options):
+    key = _bounds_key(plant, region, method, options)
+    try:
+        per_plant = _BOUNDS_CACHE.setdefault(plant, {})
+    except TypeError:  # not weak-referenceable: no cache
+        return jacobian_bounds(plant, region, method=method, **options)
+    jb = per_plant.get(key)
+    if jb is None:
+        jb = jacobian_bounds(plant, region, method=method, **options)
+        if len(per_plant) >= _BOUNDS_CACHE_PER_PLANT:
+            per_plant.pop(next(iter(per_plant)))
+        per_plant[key] = jb
+    return jb
 
 
 def _grid_failed_reason(jb):

@@ -191,9 +191,8 @@ class ValidityRegion:
 
 def _quad_inv(L, c):
     """``c^T P^-1 c`` for P = L L^T (c may be a stack (k, q))."""
-    from scipy.linalg import solve_triangular
-
-    y = solve_triangular(L, np.atleast_2d(c).T, lower=True)
+    # numpy's solve: scipy's solve_triangular costs ~1 ms of overhead per call for these small matrices
+    y = np.linalg.solve(L, np.atleast_2d(c).T)
     return np.sum(y * y, axis=0)
 
 
