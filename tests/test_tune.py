@@ -357,3 +357,18 @@ def test_search_without_certified_candidate_says_so(uav):
 def test_search_with_process_pool_equals_in_process(uav, searched):
     r = tune(uav, REGIONS["Omega1"], structure="coupled", seed=0, executor="process", max_workers=2, **SMALL)
     assert r.K == searched.K and r.n_evaluations == searched.n_evaluations
+
+
+def test_lmi_synthesis_uses_sound_vertices_by_default(uav):
+    from mimopi.tune import sound_jacobian_vertices
+
+    V = sound_jacobian_vertices(uav, REGIONS["Omega1"])
+    assert V.sound and V.D1.shape == (2, 4, 4)
+    (entry,) = V.entries
+    k, gc = 9.81 / 25, np.pi / 12
+    # the only varying entry, (g/V) sin(gamma_c - e_gamma) on |e_gamma| <= 0.3, enclosed by its sound range
+    assert entry["lo"] <= k * np.sin(gc - 0.3) and entry["hi"] >= k * np.sin(gc + 0.3)
+    assert entry["hi"] - entry["lo"] <= k * (np.sin(gc + 0.3) - np.sin(gc - 0.3)) * (1 + 1e-9)
+    res = tune(uav, REGIONS["Omega1"], method="lmi")
+    assert res.synthesis["vertices_sound"] is True
+    assert res.synthesis["bound_respected"]

@@ -33,9 +33,10 @@ Two methods, one result type (:class:`TuneResult`):
   ``sqrt(lambda_max(G^T P Q_i^-1 P G))``, ``Q_i = -(A_i^T P + P A_i + I)``.
   The result is re-certified at every level of :data:`mimopi.certify.LEVELS`.
 
-The polytope's vertices come from :func:`jacobian_vertices` (the box of the
-ranges of the varying Jacobian entries, *sampled* on the region grid); pass
-``vertices=`` a function with the same signature to use sound ranges.
+The polytope's vertices come from :func:`sound_jacobian_vertices` (the box of
+the sound ranges of the varying Jacobian entries, from :mod:`mimopi.bounds`), so
+the synthesis bound is itself a certificate on the region; ``vertices=jacobian_vertices``
+uses ranges *sampled* on the region grid instead.
 """
 
 from __future__ import annotations
@@ -809,6 +810,53 @@ def jacobian_vertices(plant, region, u_samples=5, max_entries=12):
     )
 
 
+def sound_jacobian_vertices(plant, region, max_entries=12, **bound_options):
+    """Vertices of the box of **sound** ranges of the varying Jacobian entries (the default of ``method="lmi"``).
+
+    The ranges come from :func:`mimopi.bounds.jacobian_bounds` (interval arithmetic through the plant's
+    Jacobian code, or verified monotonicity, or a sample plus a curvature margin), so every
+    ``A_K(e, u)`` on the region (and its ``u_box``) is a convex combination of the vertices.
+    ``bound_options`` pass through to ``jacobian_bounds`` (``method``, ``u_samples``, ...).
+    """
+    from .bounds import jacobian_bounds
+
+    jb = jacobian_bounds(plant, region, **bound_options)
+    if jb.failed:
+        raise ValueError(
+            f"region: the bounds of {', '.join(jb.failed)} failed their check; pass vertices=jacobian_vertices "
+            "(sampled ranges, not sound) or refine the region's samples"
+        )
+    n, m, q = plant.n, plant.m, plant.q
+    lo = np.concatenate([jb.J_e_lo.reshape(-1), jb.J_u_lo.reshape(-1)])
+    hi = np.concatenate([jb.J_e_hi.reshape(-1), jb.J_u_hi.reshape(-1)])
+    varying = np.nonzero(hi > lo)[0]
+    if varying.size > max_entries:
+        raise ValueError(
+            f"region: {varying.size} Jacobian entries vary over the region ({2 ** varying.size} vertices); "
+            f"at most {max_entries} are supported"
+        )
+    k = varying.size
+    bits = (np.arange(2**k)[:, None] >> np.arange(k)[None, :]) & 1
+    vals = np.tile(0.5 * (lo + hi), (2**k, 1))
+    vals[:, varying] = np.where(bits == 1, hi[varying], lo[varying])
+    Je = vals[:, : n * n].reshape(-1, n, n)
+    Ju = vals[:, n * n:].reshape(-1, n, m)
+    D1 = np.zeros((2**k, q, q))
+    D1[:, :n, :n] = Je
+    D1[:, n:, :n] = plant.integral_outputs
+    D2 = np.zeros((2**k, q, m))
+    D2[:, :n, :] = Ju
+    entries = []
+    for idx in varying:
+        if idx < n * n:
+            entries.append({"matrix": "D1", "row": int(idx // n), "col": int(idx % n), "lo": float(lo[idx]), "hi": float(hi[idx])})
+        else:
+            j = idx - n * n
+            entries.append({"matrix": "D2", "row": int(j // m), "col": int(j % m), "lo": float(lo[idx]), "hi": float(hi[idx])})
+    return JacobianVertices(D1=D1, D2=D2, entries=tuple(entries), sound=bool(jb.sound),
+                            method=f"sound ranges ({jb.method}) from mimopi.bounds.jacobian_bounds")
+
+
 def vertex_gamma(D1, D2, K, P, G):
     """The smallest gamma with ``[[A_i^T P + P A_i + I, P G], [G^T P, -gamma^2 I]] <= 0`` at every vertex.
 
@@ -845,7 +893,12 @@ def _lmi(plant, region, *, limits, gain_bound, initial_states, refine, refine_to
         raise ValueError(
             "limits: the LMI synthesis needs rate limits or a gain_bound: without them gamma -> 0 as the gains grow"
         )
-    V = vertices(plant, region) if vertices is not jacobian_vertices else jacobian_vertices(plant, region, u_samples=u_samples)
+    if vertices is jacobian_vertices:
+        V = jacobian_vertices(plant, region, u_samples=u_samples)
+    elif vertices is sound_jacobian_vertices:
+        V = sound_jacobian_vertices(plant, region, u_samples=u_samples)
+    else:
+        V = vertices(plant, region)
     G = disturbance_matrix(plant)
     q, m = plant.q, plant.m
     X = cp.Variable((q, q), symmetric=True)
@@ -1044,7 +1097,8 @@ def tune(
         LMI: ``X >= x_min I``.
     vertices : callable, optional
         LMI: ``vertices(plant, region) -> JacobianVertices``; default
-        :func:`jacobian_vertices` (sampled ranges).
+        :func:`sound_jacobian_vertices` (sound ranges from :mod:`mimopi.bounds`);
+        :func:`jacobian_vertices` gives the sampled ranges instead.
     u_samples : int
         LMI: grid points per input of the region's ``u_box``.
     solver, solver_params
@@ -1129,7 +1183,7 @@ def tune(
     t = time.perf_counter()
     syn = _lmi(
         plant, region, limits=limits, gain_bound=gain_bound, initial_states=initial_states, refine=refine,
-        refine_tol=refine_tol, x_min=x_min, vertices=vertices or jacobian_vertices, solver=solver,
+        refine_tol=refine_tol, x_min=x_min, vertices=vertices or sound_jacobian_vertices, solver=solver,
         solver_params=solver_params, u_samples=u_samples,
     )
     timings = {"synthesis": time.perf_counter() - t}
@@ -1172,6 +1226,7 @@ __all__ = [
     "default_bounds",
     "rate_limit_check",
     "jacobian_vertices",
+    "sound_jacobian_vertices",
     "JacobianVertices",
     "vertex_gamma",
     "METHODS",
