@@ -20,6 +20,7 @@ from .tune import TuneResult, tune
 from .certify import LMILevel
 from .bounds import JacobianBounds, jacobian_bounds
 from .validity import ValidityRegion, validity_region
+from .falsify import FalsificationResult, FalsificationRun, falsify
 
 __version__ = "0.1.0"
 
@@ -58,3 +59,4 @@ __all__ = [
     "validity_region",
 ]
 __all__ += ["certify_many", "BatchCertifier", "CertificateBatch", "tune", "TuneResult", "pareto_sweep", "ParetoSweep"]
+__all__ += ["falsify", "FalsificationResult", "FalsificationRun"]

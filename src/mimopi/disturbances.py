@@ -445,6 +445,135 @@ class Sum(Disturbance):
         return {"kind": "sum", "parts": [p.to_dict() for p in self.parts]}
 
 
+class ChirpSum(Disturbance):
+    """A sum of windowed chirps: sinusoids, chirps and raised-cosine pulses in one family.
+
+    ``w(t) = offset + sum_k a_k h_k(t) sin(omega_k t + beta_k t^2 / 2 + phi_k)``
+
+    with per-channel amplitudes ``a_k`` and phases ``phi_k`` (vectors of l
+    entries), angular frequency ``omega_k`` sweeping at ``beta_k`` (rad/s^2; 0 for
+    a plain sinusoid) and envelope ``h_k``: 1 (no window: ``width = inf``) or a
+    raised cosine ``(1 - cos(2 pi (t - start) / width)) / 2`` on
+    ``[start, start + width]`` and 0 outside (w and dw/dt continuous). A pulse is
+    an atom with ``omega = 0`` and ``phase = pi/2``. ``dw/dt`` is analytic.
+    This is the family :func:`mimopi.falsify` searches over.
+
+    Parameters
+    ----------
+    amplitude : array (K, l)
+    frequency : array (K,)
+    phase : array (K, l), optional
+    sweep : array (K,), optional
+    start : array (K,), optional
+    width : array (K,), optional
+        Window length (s); ``inf`` (default) for no window.
+    offset : array (l,), optional
+    """
+
+    def __init__(self, amplitude, frequency, phase=0.0, sweep=0.0, start=0.0, width=np.inf, offset=0.0):
+        amp = np.atleast_2d(as_float_array(amplitude, "amplitude"))
+        if amp.ndim != 2:
+            raise ValueError(f"amplitude: expected shape (K, l), got {amp.shape}")
+        K, l = amp.shape
+        self.amplitude = amp.copy()
+        self.frequency = _atoms(frequency, "frequency", K)
+        self.sweep = _atoms(sweep, "sweep", K)
+        self.start = _atoms(start, "start", K)
+        width = np.broadcast_to(np.asarray(width, dtype=float), (K,)).copy() if np.ndim(width) <= 1 else None
+        if width is None or np.isnan(width).any() or np.any(width <= 0):
+            raise ValueError("width: expected K positive window lengths (inf for no window)")
+        self.width = width
+        ph = np.asarray(as_float_array(phase, "phase"))
+        try:
+            self.phase = np.broadcast_to(ph if ph.ndim != 1 or ph.size != K else ph[:, None], (K, l)).copy()
+        except ValueError:
+            raise ValueError(f"phase: expected a number or shape (K, l) = ({K}, {l}), got {ph.shape}") from None
+        self.offset = _channels(offset, "offset", l)
+        self.l = l
+        self._params = self.params()
+        windowed = np.isfinite(self.width)
+        self.breakpoints = tuple(sorted({float(b) for b in np.concatenate([self.start[windowed],
+                                                                           (self.start + self.width)[windowed]])}))
+
+    def params(self):
+        """The parameters as arrays with a leading batch axis of 1 (see :func:`chirp_sum_eval`)."""
+        return {"amplitude": self.amplitude[None], "phase": self.phase[None], "frequency": self.frequency[None],
+                "sweep": self.sweep[None], "start": self.start[None], "width": self.width[None],
+                "offset": self.offset[None]}
+
+    def _both(self, t):
+        # The simulator asks for w and dw/dt at the same times: evaluate once.
+        key = t.tobytes()
+        if getattr(self, "_cache_key", None) != key:
+            w, wd = chirp_sum_eval(t, self._params)
+            self._cache_key, self._cache = key, (w[0], wd[0])
+        return self._cache
+
+    def _value(self, t):
+        return self._both(t)[0]
+
+    def _derivative(self, t):
+        return self._both(t)[1]
+
+    def to_dict(self):
+        return {
+            "kind": "chirp-sum",
+            "amplitude": self.amplitude.tolist(),
+            "frequency": self.frequency.tolist(),
+            "phase": self.phase.tolist(),
+            "sweep": self.sweep.tolist(),
+            "start": self.start.tolist(),
+            "width": [None if not np.isfinite(x) else float(x) for x in self.width],
+            "offset": self.offset.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, d):
+        width = [np.inf if x is None else float(x) for x in d.get("width", [None] * len(d["frequency"]))]
+        return cls(d["amplitude"], d["frequency"], phase=d.get("phase", 0.0), sweep=d.get("sweep", 0.0),
+                   start=d.get("start", 0.0), width=width, offset=d.get("offset", 0.0))
+
+
+def chirp_sum_eval(t, params):
+    """``(w, dw/dt)`` of a batch of :class:`ChirpSum` signals at the times ``t``.
+
+    ``params`` holds arrays with a leading batch axis N: ``amplitude`` and
+    ``phase`` (N, K, l), ``frequency``, ``sweep``, ``start``, ``width`` (N, K),
+    ``offset`` (N, l). Returns two arrays of shape (N, T, l) for T times.
+    """
+    tt = np.atleast_1d(np.asarray(t, dtype=float))[None, :, None]  # (1, T, 1)
+    freq, sweep = params["frequency"][:, None, :], params["sweep"][:, None, :]  # (N, 1, K)
+    width = params["width"]
+    amp = params["amplitude"][:, None, :, :]
+    swept = bool(np.any(sweep != 0.0))
+    theta = freq * tt + 0.5 * sweep * tt * tt if swept else freq * tt  # (N, T, K)
+    arg = theta[..., None] + params["phase"][:, None, :, :]  # (N, T, K, l)
+    sin, cos = np.sin(arg), np.cos(arg)
+    inst = freq + sweep * tt if swept else freq
+    if np.all(np.isinf(width)):  # no window: the common case, kept cheap
+        w = params["offset"][:, None, :] + np.einsum("ntkl,nukl->ntl", sin, amp)
+        w_dot = np.einsum("ntkl,ntk,nukl->ntl", cos, np.broadcast_to(inst, theta.shape), amp)
+        return w, w_dot
+    start, width = params["start"][:, None, :], width[:, None, :]
+    flat = ~np.isfinite(width)
+    safe = np.where(flat, 1.0, width)
+    x = np.where(flat, 0.0, (tt - start) / safe)
+    inside = flat | ((x >= 0.0) & (x <= 1.0))
+    ang = 2.0 * np.pi * x
+    env = np.where(flat, 1.0, np.where(inside, 0.5 * (1.0 - np.cos(ang)), 0.0))  # (N, T, K)
+    env_dot = np.where(flat | ~inside, 0.0, np.pi / safe * np.sin(ang))
+    w = params["offset"][:, None, :] + np.sum(amp * env[..., None] * sin, axis=2)
+    w_dot = np.sum(amp * (env_dot[..., None] * sin + (env * inst)[..., None] * cos), axis=2)
+    return w, w_dot
+
+
+def _atoms(value, name, K):
+    arr = np.atleast_1d(as_float_array(value, name))
+    if arr.ndim != 1 or arr.size not in (1, K):
+        raise ValueError(f"{name}: expected a number or {K} entries (one per atom), got shape {arr.shape}")
+    return np.broadcast_to(arr, (K,)).astype(float).copy()
+
+
 def _nonnegative(value, name, strict=False):
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name}: expected a number, got {value!r}")
@@ -484,4 +613,6 @@ __all__ = [
     "FromCallable",
     "Sum",
     "as_disturbance",
+    "ChirpSum",
+    "chirp_sum_eval",
 ]

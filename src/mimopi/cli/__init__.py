@@ -16,6 +16,7 @@ import sys
 COMMANDS = ["certify", "field", "reproduce"]
 COMMANDS.append("tune")
 COMMANDS.append("simulate")
+COMMANDS.append("falsify")
 
 
 class UsageError(Exception):

@@ -1,0 +1,128 @@
+"""``mimopi falsify``: certify K, then search for a simulated run that breaks the certificate.
+
+The certificate's dissipation inequality is tested on runs from its validity region
+with finite-energy disturbances (the linearisation's finite-horizon worst case,
+worst-direction sinusoids, windowed multisines, pulses, chirps, initial states),
+optimised by differential evolution; the best runs are re-simulated at tight
+tolerances. A ratio above 1 is a violation. A K that is not certified has nothing to
+falsify (exit 0; --strict: 1). --strict also exits 1 when a violation is found.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from ._common import add_plant_args, check_output_path, load_plant, parse_gains, parse_region, parse_samples
+
+
+def register(sub):
+    p = sub.add_parser("falsify", help="search for a run that breaks a certificate's dissipation inequality",
+                       description=__doc__)
+    add_plant_args(p)
+    p.add_argument("--region", help='box "lo:hi,lo:hi,..." (one interval per state) [plant default]')
+    p.add_argument("--samples", help="points per axis of the region sample, e.g. 40,20 [region default]")
+    p.add_argument("--level", default="paper", help="certificate level: paper | lyapunov | lmi [paper]")
+    p.add_argument("--convention", default="theorem", help="theorem | paper-code (level paper) [theorem]")
+    p.add_argument("--u-box", dest="u_box", metavar="BOX",
+                   help='inputs covered by J_u: "lo:hi,lo:hi" or "limits" [J_u at u_ref]')
+    p.add_argument("--partition", default="1", help="cells per axis of the (e, u) box (sound levels) [1]")
+    p.add_argument("--budget", type=int, default=None, help="number of simulations [200]")
+    p.add_argument("--seed", type=int, default=0, help="seed of the search (results are deterministic given it) [0]")
+    p.add_argument("--t-end", dest="t_end", type=float, default=None, help="horizon in s [10/|alpha(A_K(0))|]")
+    p.add_argument("--max-level", dest="max_level", type=float, default=1.0,
+                   help="largest (s0'Ps0 + gamma^2 int||dw/dt||^2)/rho searched; 1 = the validity region [1]")
+    p.add_argument("--model", default="auto", help="auto | plant | frozen: what is simulated for a certificate "
+                                                   "with J_u frozen at u_ref [auto]")
+    p.add_argument("--limits", default="plant", help="plant (runs that would hit a limit are excluded) | none [plant]")
+    p.add_argument("--gamma-scale", dest="gamma_scale", type=float, default=None,
+                   help="test the certificate with gamma multiplied by this factor (e.g. 0.5: NOT a guarantee; "
+                        "shows that the search can break a certificate)")
+    p.add_argument("--json", action="store_true", help="print the certificate and the result as JSON")
+    p.add_argument("--out", metavar="FILE", help="also write the JSON to FILE")
+    p.add_argument("--plot", metavar="FIG", help="save the search history and the worst run to FIG (png, pdf, svg)")
+    p.add_argument("--strict", action="store_true", help="exit 1 when not certified or when a violation is found")
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from ..certify import LEVELS, certify, with_gamma
+    from ..falsify import DEFAULT_BUDGET, MODELS, falsify
+    from ..indices import CONVENTIONS
+    from .certify import _parse_partition, parse_u_box
+
+    if args.level not in LEVELS:
+        raise ValueError(f"--level: must be one of {', '.join(LEVELS)}; got {args.level!r}")
+    if args.convention not in CONVENTIONS:
+        raise ValueError(f"--convention: must be one of {', '.join(CONVENTIONS)}; got {args.convention!r}")
+    if args.model not in MODELS:
+        raise ValueError(f"--model: must be one of {', '.join(MODELS)}; got {args.model!r}")
+    if args.limits not in ("plant", "none"):
+        raise ValueError(f"--limits: must be plant or none; got {args.limits!r}")
+    budget = DEFAULT_BUDGET if args.budget is None else args.budget
+    if budget < 1:
+        raise ValueError(f"--budget: must be >= 1, got {budget}")
+    if args.t_end is not None and not args.t_end > 0:
+        raise ValueError(f"--t-end: must be > 0, got {args.t_end}")
+    if not args.max_level > 0:
+        raise ValueError(f"--max-level: must be > 0, got {args.max_level}")
+    if args.gamma_scale is not None and not args.gamma_scale > 0:
+        raise ValueError(f"--gamma-scale: must be > 0, got {args.gamma_scale}")
+    partition = _parse_partition(args.partition)
+    sound = args.level != "paper" or args.convention == "theorem"
+    if not sound and (args.u_box or partition != 1):
+        raise ValueError("--convention: paper-code takes no --u-box/--partition")
+    out = check_output_path(args.out, "--out")
+    fig_path = check_output_path(args.plot, "--plot")
+    plant = load_plant(args.plant)
+    gains = parse_gains(args, plant)
+    region = parse_region(args.region, plant, parse_samples(args.samples))
+    u_box = parse_u_box(args.u_box, plant)
+    if u_box is not None:
+        region = region.with_u_box(u_box)
+    options = {"partition": partition} if sound else {}
+    cert = certify(plant, gains, region, level=args.level, convention=args.convention, **options)
+    if not cert.feasible:
+        message = f"not certified: nothing to falsify ({cert.reason})"
+        if args.json or out:
+            payload = json.dumps({"certified": False, "message": message, "certificate": cert.to_dict(),
+                                  "falsification": None}, indent=2)
+            if out:
+                from .._io import atomic_write_text
+
+                atomic_write_text(out, payload + "\n")
+            if args.json:
+                print(payload)
+        if not args.json:
+            print(message)
+        return 1 if args.strict else 0
+    tested = cert
+    if args.gamma_scale is not None:
+        tested = with_gamma(cert, cert.gamma * args.gamma_scale)
+    result = falsify(plant, gains, tested, budget=budget, seed=args.seed, t_end=args.t_end, max_level=args.max_level,
+                     model=args.model, limits=None if args.limits == "none" else "plant", progress=None)
+    payload = {"certified": True, "certificate": cert.to_dict(), "gamma_scale": args.gamma_scale,
+               "falsification": result.to_dict()}
+    text = json.dumps(payload, indent=2)
+    if out:
+        from .._io import atomic_write_text
+
+        atomic_write_text(out, text + "\n")
+    if args.plot:
+        from ..plots import save
+
+        axes = result.plot()
+        save(axes[0].figure, fig_path)
+    if args.json:
+        print(text)
+    else:
+        head = f"certified: gamma = {cert.gamma:.6g} ({cert.level}, {cert.reason})"
+        if args.gamma_scale is not None:
+            head += f"\ntesting gamma x {args.gamma_scale:g} = {tested.gamma:.6g} (NOT a certified value)"
+        print(head)
+        print(result.summary())
+        if out:
+            print(f"result written to {out}")
+        if args.plot:
+            print(f"figure written to {args.plot}")
+    return 1 if args.strict and result.violated else 0
