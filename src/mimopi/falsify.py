@@ -275,8 +275,9 @@ class FalsificationResult:
             lines.append("worst ratio    - (no valid run)")
         else:
             w = self.worst
-            lines.append(f"worst ratio    {self.worst_ratio:.6g} ({w.family}, level {w.level0:.3g} rho, "
-                         f"int||dw/dt||^2 = {w.energy:.4g}, at t = {w.ratio_time:.4g} s)")
+            at = "-" if w.ratio_time is None else f"{w.ratio_time:.4g} s"
+            lines.append(f"worst ratio    {self.worst_ratio:.6g} ({w.family}, s0'Ps0 = {w.level0:.3g} rho, "
+                         f"int||dw/dt||^2 = {w.energy:.4g}, at t = {at})")
         p = self.predictions
         if p:
             lines.append(f"linearised     ||T||_inf = {p['hinf_norm']:.6g} at {p['hinf_frequency']:.4g} rad/s, "

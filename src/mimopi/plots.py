@@ -490,7 +490,7 @@ def plot_falsification(result, axes=None):
     ax.set_xlabel("simulation")
     ax.set_ylabel(r"ratio $\max_t \int\|s\|^2 / (\gamma^2\int\|\dot\omega\|^2 + s_0^TPs_0)$")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, loc="lower right", ncol=2, framealpha=0.85)
+    ax.legend(fontsize=7, loc="best", ncol=2, framealpha=0.85)
     worst = "-" if result.worst_ratio is None else f"{result.worst_ratio:.4g}"
     ax.set_title(f"Search: {result.n_evaluated} runs, {result.n_valid} valid, {result.n_excluded} excluded; "
                  f"worst ratio {worst}", fontsize=10)
@@ -500,8 +500,8 @@ def plot_falsification(result, axes=None):
             a.text(0.5, 0.5, "no valid verified run", ha="center", va="center", transform=a.transAxes)
             a.set_axis_off()
         return axes
-    plot_dissipation(w.check, ax=axes[1], title=(f"Worst run ({w.family}): ratio {w.ratio:.4g} at t = "
-                                                 f"{w.ratio_time:.3g} s, gamma = {result.gamma:.4g}"))
+    at = "" if w.ratio_time is None else f" at t = {w.ratio_time:.3g} s"
+    plot_dissipation(w.check, ax=axes[1], title=f"Worst run ({w.family}): ratio {w.ratio:.4g}{at}, gamma = {result.gamma:.4g}")
     tr = w.trajectory
     names, units, _, _ = _names(tr)
     ax = axes[2]
