@@ -75,8 +75,8 @@ def fmt(x, nd=4):
 
 
 def print_tables(rows, budget):
-    print(f"| region | level | gamma | worst ratio (certified) | time | worst ratio (gamma/2) | time | "
-          f"(||T||_inf/gamma)^2 | linearised worst |")
+    print("| region | level | gamma | worst ratio (certified) | time | worst ratio (gamma/2) | time | "
+          "(||T||_inf/gamma)^2 | linearised worst |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         if r["model"] != "auto":

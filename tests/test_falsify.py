@@ -271,3 +271,51 @@ def test_bad_input(uav, uav_certs, lin, lin_lmi):
         mp.falsify(uav, K_STAR, {"gamma": 1.0})
     with pytest.raises(TypeError, match="^seed: expected an integer"):
         mp.falsify(uav, K_STAR, cert, seed="x")
+
+
+@st.composite
+def random_loop(draw):
+    """A random stable loop, nonlinear in e and u (then certified over an input box), with LQR gains."""
+    seed = draw(st.integers(0, 2**31 - 1))
+    n = draw(st.sampled_from([1, 2]))
+    nonlinear = draw(st.booleans())
+    rng = np.random.default_rng(seed)
+    A_ = rng.normal(size=(n, n))
+    Gam = rng.normal(size=(n, draw(st.sampled_from([1, 2]))))
+    a = rng.uniform(-0.5, 0.5, n) if nonlinear else np.zeros(n)
+    b = rng.uniform(-0.5, 0.5, n) if nonlinear else np.zeros(n)
+
+    def f(e, u):
+        return e @ A_.T + u + b * u**3 / 3 + a * np.sin(e) ** 2
+
+    def jac_e(e, u):
+        J = np.zeros((e.shape[0], n, n), dtype=np.result_type(e, u)) + A_
+        for i in range(n):
+            J[:, i, i] = A_[i, i] + 2 * a[i] * np.sin(e[:, i]) * np.cos(e[:, i])
+        return J
+
+    def jac_u(e, u):
+        J = np.zeros((e.shape[0], n, n), dtype=np.result_type(e, u))
+        for j in range(n):
+            J[:, j, j] = 1 + b[j] * u[:, j] ** 2
+        return J
+
+    p = mp.Plant(f, n, n, Gam, jac_e=jac_e, jac_u=jac_u, u_trim=np.zeros(n), name=f"random-{seed}")
+    from mimopi.examples import lqr_gains
+
+    K = lqr_gains(p, input_weight=float(rng.uniform(0.1, 10.0)))
+    h = float(rng.uniform(0.05, 0.5))
+    return p, K, mp.Box.symmetric([h] * n, samples=9, u_box=(-h * np.ones(n), h * np.ones(n)) if nonlinear else None)
+
+
+@settings(max_examples=6, deadline=None)
+@given(random_loop())
+def test_falsify_never_breaks_an_lmi_certificate_on_random_loops(loop):
+    p, K, region = loop
+    cert = mp.certify(p, K, region, level="lmi")
+    if not cert.feasible:
+        return
+    res = mp.falsify(p, K, cert, budget=8, seed=0, t_end=8.0, verify=2)
+    assert res.n_valid + res.n_excluded == res.n_evaluated == 8
+    if res.worst is not None:
+        assert not res.violated and res.worst_ratio < 1.0

@@ -88,12 +88,9 @@ import numpy as np
 from ._validation import as_positive_float, as_positive_int, check_choice
 from .disturbances import ChirpSum, chirp_sum_eval
 from .gains import as_gains
-from .limits import Limits
 
-#: Search families, in the order their deterministic starts are tried.
+#: Search families (every one is screened and can be optimised).
 FAMILIES = ("linear-worst-case", "hinf-sinusoid", "multisine", "pulses", "chirp", "initial-state")
-#: Families whose parameters are optimised (all of them).
-OPTIMISED_FAMILIES = FAMILIES
 MODELS = ("auto", "plant", "frozen")
 DEFAULT_BUDGET = 200
 
@@ -345,7 +342,7 @@ class _Problem:
         self.stats = {}
         mags = np.abs(lam)
         mags = mags[mags > 0] if np.any(mags > 0) else np.array([1.0])
-        self.hinf_norm, self.hinf_frequency, self.hinf_direction, grid, sv = _hinf_peak(
+        self.hinf_norm, self.hinf_frequency, _, grid, sv = _hinf_peak(
             self.A0, self.G, mags.min(), mags.max())
         # searched frequencies: from one period per horizon up to 1.5 times where the loop's gain has fallen
         # to 30 % of its peak (energy above that earns at most 9 % of the peak ratio)
@@ -681,7 +678,7 @@ def _sub_batch(batch, sl):
     return b
 
 
-def _atoms(N, K, l, T):
+def _atoms(N, K, l):
     return {"amplitude": np.zeros((N, K, l)), "phase": np.zeros((N, K, l)), "frequency": np.zeros((N, K)),
             "sweep": np.zeros((N, K)), "start": np.zeros((N, K)), "width": np.full((N, K), np.inf),
             "offset": np.zeros((N, l))}
@@ -731,7 +728,7 @@ def _decode_core(prob, family, X, phase):
         _, _, Vh = np.linalg.svd(H)
         v = Vh[:, 0, :].conj() * np.exp(1j * psi)[:, None]  # (N, l): dw/dt = Re(v e^{j w t})
         Xs = np.einsum("nql,nl->nq", H, v)
-        atoms = _atoms(N, 1, l, T)
+        atoms = _atoms(N, 1, l)
         atoms["amplitude"][:, 0] = np.abs(v) / w[:, None]
         atoms["phase"][:, 0] = np.angle(v)
         atoms["frequency"][:, 0] = w
@@ -741,14 +738,14 @@ def _decode_core(prob, family, X, phase):
         return _Batch(family, phase, X, s0, atoms, level, None, info)
     if family == "initial-state":
         S = prob.directions(X[:, :q])
-        return _Batch(family, phase, X, S, _atoms(N, 1, l, T), level, np.ones(N), info)
+        return _Batch(family, phase, X, S, _atoms(N, 1, l), level, np.ones(N), info)
     # families with a free initial state: [atoms..., beta, direction (q), level]
     beta = X[:, -(q + 2)]
     S = prob.directions(X[:, -(q + 1):-1])
     A = X[:, :-(q + 2)]
     if family == "multisine":
         K = _MULTISINE_ATOMS
-        atoms = _atoms(N, K, l, T)
+        atoms = _atoms(N, K, l)
         per = 3 + 2 * l
         for k in range(K):
             a = A[:, k * per:(k + 1) * per]
@@ -760,7 +757,7 @@ def _decode_core(prob, family, X, phase):
             atoms["phase"][:, k] = 2.0 * np.pi * a[:, 3 + l:3 + 2 * l]
     elif family == "pulses":
         K = _PULSE_ATOMS
-        atoms = _atoms(N, K, l, T)
+        atoms = _atoms(N, K, l)
         per = 2 + l
         lo, hi = prob.pulse_width
         for k in range(K):
@@ -771,7 +768,7 @@ def _decode_core(prob, family, X, phase):
             atoms["amplitude"][:, k] = (2.0 * a[:, 2:2 + l] - 1.0) * width[:, None]
             atoms["phase"][:, k] = np.pi / 2
     elif family == "chirp":
-        atoms = _atoms(N, 1, l, T)
+        atoms = _atoms(N, 1, l)
         w0, w1 = prob.freq_from_unit(A[:, 0]), prob.freq_from_unit(A[:, 1])
         atoms["frequency"][:, 0] = w0
         atoms["sweep"][:, 0] = (w1 - w0) / T
@@ -792,7 +789,7 @@ def _lwc_decode(prob, X, phase):
     coef = 2.0 * X[:, :k] - 1.0
     V = lwc["vectors"][:, :k]
     x = coef @ V.T  # (N, q + nb)
-    atoms = _atoms(N, nf, l, prob.T)
+    atoms = _atoms(N, nf, l)
     c = x[:, q:].reshape(N, nf, l, 2)
     atoms["amplitude"] = np.hypot(c[..., 0], c[..., 1]) / lwc["omegas"][None, :, None]
     atoms["phase"] = np.arctan2(-c[..., 1], c[..., 0])
@@ -1259,8 +1256,6 @@ def falsify(plant, K, certificate, budget=DEFAULT_BUDGET, seed=0, *, t_end=None,
     lim = plant.limits if limits == "plant" else None
     if lim is not None and not (lim.has_magnitude or lim.has_rate):
         lim = None
-    if isinstance(lim, Limits) and lim.m != plant.m:  # pragma: no cover - Plant checks this
-        raise ValueError("limits: wrong size")
     if families is None:
         families = FAMILIES
     families = tuple(families)
@@ -1281,7 +1276,7 @@ def falsify(plant, K, certificate, budget=DEFAULT_BUDGET, seed=0, *, t_end=None,
     n_verify = 1 if budget < 5 else min(verify, max(1, budget // 5))
     bar = progress_bar(total=budget, desc="falsify", enable=progress)
     search = _Search(prob, budget, n_verify, bar)
-    opt_families = [f for f in OPTIMISED_FAMILIES if f in families]
+    opt_families = [f for f in FAMILIES if f in families]
     try:
         # 1. deterministic starts and 2. seeded random screening of every optimised family, in one batch
         starts = [s for s in _start_points(prob) if s[0] in families][: max(0, search.left)]
@@ -1340,7 +1335,7 @@ def falsify(plant, K, certificate, budget=DEFAULT_BUDGET, seed=0, *, t_end=None,
     notes = list(prob.notes)
     if worst is None and search.runs:
         notes.append("no verified valid run" + ("" if valid else ": every screened run was excluded"))
-    scr_worst = max([r.ratio for r in search.runs if r.valid] or [None], key=lambda x: -np.inf if x is None else x)
+    scr_worst = max([r.ratio for r in search.runs if r.valid], default=None)
     if worst is not None and scr_worst is not None and scr_worst > 1.0 and not worst.ratio > 1.0:
         notes.append(f"a screened run reached ratio {scr_worst:.6g} but its verification did not confirm it")
     predictions = {

@@ -11,7 +11,6 @@ falsify (exit 0; --strict: 1). --strict also exits 1 when a violation is found.
 from __future__ import annotations
 
 import json
-import sys
 
 from ._common import add_plant_args, check_output_path, load_plant, parse_gains, parse_region, parse_samples
 
