@@ -35,9 +35,15 @@ keeps the run in the region). Families of runs:
 * ``initial-state``: no disturbance, ``s(0)`` on a level set (the finite-horizon
   observability Gramian's top direction relative to P is a deterministic start).
 
-The parameters are optimised by :func:`scipy.optimize.differential_evolution`
-(vectorised: one generation is one batch of simulations) after a seeded random
-screening of every family; everything is deterministic given ``seed``.
+When the loop's Jacobians depend on u (the plant itself, a certificate over an
+input box), every family also searches the operating point: a constant
+disturbance (free in ``int ||dw/dt||^2``) that moves the equilibrium input over the
+certificate's input box (else 90 % of the way to the magnitude limits).
+
+Deterministic starts are followed by a seeded random screening of every family
+(40 % of the budget) and :func:`scipy.optimize.differential_evolution` on the three
+most promising ones (vectorised: one generation is one batch of simulations);
+everything is deterministic given ``seed``.
 
 Initial states
 --------------
