@@ -327,11 +327,12 @@ def test_batched_polytopes_equal_jacobian_bounds_polytope(region_name, options):
     K = np.concatenate([K_STAR.K[None] + s * rng.standard_normal((8, 2, 4)) for s in (0.1, 1.0, 5.0)])
     K[0] = 0.0  # all J_u entries negligible: only the J_e entry is a vertex coordinate
     seen = np.zeros(K.shape[0], dtype=bool)
-    for idx, V, residual in batch._polytopes(static, K):
+    for idx, V, residual, E in batch._polytopes(static, K):
         for j, i in enumerate(idx):
             poly = jb.polytope(K[i], level.max_vertices)
             np.testing.assert_array_equal(V[j], poly.vertices)
             assert residual[j] == poly.residual
+            np.testing.assert_array_equal(E[j], poly.residual_matrix)
             seen[i] = True
     assert seen.all()
 
@@ -376,7 +377,7 @@ def _storage_cases():
     K = K_STAR.K[None] + 0.2 * rng.standard_normal((16, 2, 4))
     o = batch._origin(static, K)
     out = []
-    for idx, V, residual in batch._polytopes(static, K):
+    for idx, V, residual, E in batch._polytopes(static, K):
         P_t = o["P_tilde"][idx]
         Pb = P_t[:, None]
         mu = -linalg.lambda_max_sym(np.swapaxes(V, -1, -2) @ Pb + Pb @ V, dedup=False).max(axis=1)

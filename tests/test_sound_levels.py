@@ -129,11 +129,20 @@ def test_lmi_equals_hinf_norm_for_linear_plant(seed):
 
 
 def test_failed_or_inaccurate_solve_is_never_certified():
+    # K0 - 0.8 [I, I] on Omega4 with an input box: the lyapunov level fails, only the SDP could certify.
+    region = REGIONS["Omega4"].with_u_box(SMALL_U)
+    assert not certify(UAV, K0.perturbed(0.8), region, level="lyapunov").feasible
     for kw in ({"max_iter": 1}, {"solver": "SCS", "max_iters": 5}):
-        c = certify(UAV, K_STAR, REGIONS["Omega1"], level="lmi", **kw)
+        c = certify(UAV, K0.perturbed(0.8), region, level="lmi", **kw)
         assert not c.feasible and c.gamma is None and c.P is None and c.validity is None
         assert c.solver["status"] != "optimal"
-        assert "never reported as certified" in c.reason
+        assert "never used" in c.reason and "not certified" in c.reason
+        # Where the lyapunov level certifies, its storage (a feasible point of the same LMI) is used instead.
+        c = certify(UAV, K_STAR, REGIONS["Omega1"], level="lmi", **kw)
+        y = certify(UAV, K_STAR, REGIONS["Omega1"], level="lyapunov")
+        assert c.feasible and c.gamma == y.gamma and np.array_equal(c.P, y.P)
+        assert c.solver["status"] != "optimal" and c.solver["storage_from"].startswith("lyapunov")
+        assert "never used" in c.reason and "lyapunov level's storage" in c.reason
     # A bad solver parameter is the user's error, reported as such.
     with pytest.raises(ValueError, match="^solver_params"):
         certify(UAV, K_STAR, REGIONS["Omega1"], level="lmi", no_such_option=3)

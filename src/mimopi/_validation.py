@@ -76,3 +76,51 @@ def points_2d(value, name, n):
     if arr.ndim != 2 or arr.shape[1] != n:
         raise ValueError(f"{name}: expected shape (N, {n}) or ({n},), got {np.shape(value)}")
     return arr
+
+
+def check_plant(plant, name="plant"):
+    """Raise TypeError unless ``plant`` is a :class:`mimopi.Plant`."""
+    from .plant import Plant
+
+    if not isinstance(plant, Plant):
+        raise TypeError(f"{name}: expected a mimopi.Plant, got {type(plant).__name__}")
+    return plant
+
+
+def as_bool(value, name):
+    """A boolean option: True/False (numpy bools and the integers 0 and 1 too)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, numbers.Integral) and value in (0, 1):
+        return bool(value)
+    raise TypeError(f"{name}: expected True or False, got {value!r}")
+
+
+def as_optional_bool(value, name):
+    """``None`` or a boolean (options like ``progress`` where None means "decide for me")."""
+    return None if value is None else as_bool(value, name)
+
+
+def as_seed(value, name="seed"):
+    """A random seed: None or a non-negative integer."""
+    if value is None:
+        return None
+    return as_positive_int(value, name, minimum=0)
+
+
+def as_finite_float(value, name):
+    """A finite real number (any sign)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name}: expected a number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value):
+        raise ValueError(f"{name}: must be a finite number, got {value}")
+    return value
+
+
+def as_square_stack(value, name):
+    """A float array of shape (..., k, k) with finite entries."""
+    arr = as_float_array(value, name)
+    if arr.ndim < 2 or arr.shape[-1] != arr.shape[-2]:
+        raise ValueError(f"{name}: expected square matrices (..., k, k), got shape {arr.shape}")
+    return arr

@@ -53,7 +53,8 @@ from .certify import LyapunovLevel, PaperLevel, certify, make_level, resolve_reg
 from .closedloop import compose, disturbance_matrix, distinct_velocity_form, velocity_form
 from .gains import PIGains
 from .linalg import get_kernels, lambda_max_sym, lyapunov_paper_code, solve_lyapunov, spectral_abscissa, spectral_norm, transient_constant
-from .sdp import verified_gamma_many
+from .bounds import residual_matrix as _residual_matrix
+from .sdp import perturbation_bound, verified_gamma_many
 
 _EPS = np.finfo(float).eps
 
@@ -325,7 +326,7 @@ def _polytopes(static, K):
     candidate. The residual (absorbed entries in the order ``polytope`` sums
     them, plus the rounding term of ``D1 + D2 K``) is computed per candidate.
 
-    Returns a list of ``(index, vertices (k, nv, q, q), residual (k,))``.
+    Returns a list of ``(index, vertices (k, nv, q, q), residual (k,), residual_matrix (k, q, q))``.
     """
     cells, C = static.cells, static.C
     NK = K.shape[0]
@@ -363,7 +364,7 @@ def _polytopes(static, K):
     for gi in range(sig.shape[0]):
         idx = np.nonzero(group == gi)[0]
         Kg = K[idx]
-        V_parts, residual = [], np.zeros(idx.size)
+        V_parts, residual, E_all = [], np.zeros(idx.size), None
         for c in range(n_cells):
             ks = np.nonzero(sig[gi].reshape(n_cells, E)[c])[0]  # ascending, as polytope's chosen.sort()
             lo, hi, mid = cells.lo[c], cells.hi[c], cells.mid[c]
@@ -379,8 +380,11 @@ def _polytopes(static, K):
             rounding = (m + 2) * _EPS * np.linalg.norm(D2K_abs, axis=(-2, -1)).max(axis=1, initial=0.0)
             rounding = rounding + 2 * _EPS * float(np.linalg.norm(Je, axis=(-2, -1)).max(initial=0.0))
             residual = np.maximum(residual, res_cells[c, idx] + rounding)
+            absorbed_c = cells.varying[c] & ~np.isin(np.arange(E), ks)
+            E_c = _residual_matrix(Kg, absorbed_c, cells.rad[c], Je, Ju, C.shape[0])
+            E_all = E_c if E_all is None else np.maximum(E_all, E_c)
         V = V_parts[0] if n_cells == 1 else np.concatenate(V_parts, axis=1)
-        out.append((idx, V, np.nextafter(residual, np.inf)))
+        out.append((idx, V, np.nextafter(residual, np.inf), np.nextafter(E_all, np.inf)))
     return out
 
 
@@ -400,7 +404,7 @@ def _sound_kernel(static, K):
     alpha_sup = np.maximum(spectral_abscissa(A, dedup=False).max(axis=1), alpha0)
     if static.grid_vertices:
         # bounds="grid": the samples and the origin are the "vertices" (the paper's sampled sup, no residual).
-        groups = [(np.arange(NK), np.concatenate([A, A0[:, None]], axis=1), np.zeros(NK))]
+        groups = [(np.arange(NK), np.concatenate([A, A0[:, None]], axis=1), np.zeros(NK), None)]
     else:
         del A  # the vertex phase below does not need the samples (chunk memory: see chunk_size_for)
         groups = _polytopes(static, K)
@@ -416,7 +420,7 @@ def _sound_kernel(static, K):
     else:
         M = nan
         ok = hurwitz
-    for idx, V, residual in groups:
+    for idx, V, residual, E_res in groups:
         if static.kind == "paper":
             vnorm = spectral_norm(V - A0[idx, None], dedup=False).max(axis=1)
             if static.grid_vertices or static.no_varying:
@@ -436,7 +440,7 @@ def _sound_kernel(static, K):
             Pb = P_tilde[idx, None]
             mu = -lambda_max_sym(np.swapaxes(V, -1, -2) @ Pb + Pb @ V, dedup=False).max(axis=1)
             if not static.grid_vertices:
-                mu = mu - 2.0 * o["lmax"][idx] * residual
+                mu = mu - perturbation_bound(P_tilde[idx], residual, E_res)
             L_g = -mu
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 closed_g = np.where(mu > 0, 2.0 * PG_norm[idx] / mu, np.nan)
@@ -449,7 +453,8 @@ def _sound_kernel(static, K):
         sel = idx[pre[idx]]
         if sel.size:
             pos = np.searchsorted(idx, sel)
-            g = verified_gamma_many(P_store[sel], closed[sel], V[pos], static.G, residual[pos])
+            g = verified_gamma_many(P_store[sel], closed[sel], V[pos], static.G, residual[pos],
+                                    residual_matrix=None if E_res is None else E_res[pos])
             passed = np.isfinite(g)
             gamma[sel[passed]] = g[passed]
             pre[sel[~passed]] = False

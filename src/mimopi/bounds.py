@@ -117,8 +117,10 @@ class Polytope:
     """A polytope of closed-loop matrices containing every ``A_K(e, u)`` on the box.
 
     Every ``A_K(e, u)`` equals a convex combination of ``vertices`` plus a
-    matrix of spectral norm at most ``residual`` (the entries absorbed into a
-    norm bound instead of being vertex coordinates, and rounding).
+    matrix ``dA`` of spectral norm at most ``residual`` (the entries absorbed
+    into a norm bound instead of being vertex coordinates, and rounding) and,
+    entry by entry, ``|dA| <= residual_matrix`` (the same perturbations bounded
+    per entry: much tighter for badly scaled matrices; None when not known).
     """
 
     vertices: np.ndarray
@@ -127,6 +129,7 @@ class Polytope:
     absorbed: tuple
     center: np.ndarray
     n_cells: int = 1
+    residual_matrix: np.ndarray | None = None
 
     @property
     def n_vertices(self):
@@ -259,6 +262,8 @@ class JacobianBounds:
         row_norm = np.linalg.norm(K, axis=1)
         direction = np.array([1.0] * (n * n) + [row_norm[j] for i in range(n) for j in range(m)])
         all_V, residual, absorbed, vertex_labels = [], 0.0, {}, set()
+        E_all = None
+        p = C.shape[0]
         centers = []
         for c in range(n_cells):
             lo, hi = self.cell_lo[c], self.cell_hi[c]
@@ -299,6 +304,9 @@ class JacobianBounds:
             rounding = (m + 2) * _EPS * float(np.linalg.norm(D2K_abs, axis=(-2, -1)).max(initial=0.0))
             rounding += 2 * _EPS * float(np.linalg.norm(Je, axis=(-2, -1)).max(initial=0.0))
             residual = max(residual, res_c + rounding)
+            absorbed_c = (hi > lo) & ~np.isin(np.arange(lo.size), chosen)
+            E_c = residual_matrix(K[None], absorbed_c, rad, Je, Ju, p)[0]
+            E_all = E_c if E_all is None else np.maximum(E_all, E_c)
         return Polytope(
             vertices=np.concatenate(all_V, axis=0),
             residual=float(np.nextafter(residual, np.inf)),
@@ -306,6 +314,7 @@ class JacobianBounds:
             absorbed=tuple((lb, w, why) for lb, (w, why) in absorbed.items()),
             center=np.mean(centers, axis=0),
             n_cells=n_cells,
+            residual_matrix=np.nextafter(E_all, np.inf),
         )
 
     def to_dict(self):
@@ -335,6 +344,43 @@ class JacobianBounds:
         if self.failed:
             lines.append(f"  FAILED midpoint check: {', '.join(self.failed)}")
         return "\n".join(lines)
+
+
+def residual_matrix(K, absorbed, rad, Je, Ju, p):
+    """Entry-wise bound of ``A_K(e, u)`` minus its point of the vertex hull, for a stack of gains.
+
+    Parameters
+    ----------
+    K : array (NK, m, q)
+    absorbed : bool array (n*n + n*m,)
+        Entries bounded in norm instead of as vertex coordinates (fixed at their midpoint).
+    rad : array (n*n + n*m,)
+        Their radii.
+    Je, Ju : arrays (nv, n, n), (nv, n, m)
+        The cell's vertex Jacobians (for the rounding of ``D1 + D2 K``).
+    p : int
+        Rows of the integral outputs.
+
+    Returns
+    -------
+    ndarray (NK, q, q)
+        An absorbed ``J_e[i, j]`` moves ``A[i, j]`` by at most its radius, an absorbed
+        ``J_u[i, j]`` moves row i by at most its radius times ``|K[j, :]|``; forming
+        ``D1 + D2 K`` rounds each entry by at most ``(m + 2) eps (|J_u| |K|) + 2 eps |J_e|``.
+    """
+    NK, m, q = K.shape
+    n = Je.shape[-1]
+    nn = n * n
+    dJe = np.where(absorbed[:nn], rad[:nn], 0.0).reshape(n, n)
+    dJu = np.where(absorbed[nn:], rad[nn:], 0.0).reshape(n, m)
+    absK = np.abs(K)
+    top = dJu[None] @ absK
+    top[:, :, :n] += dJe
+    rnd = (m + 2) * _EPS * (np.abs(Ju)[None] @ absK[:, None]).max(axis=1, initial=0.0)
+    rnd[:, :, :n] += 2 * _EPS * np.abs(Je).max(axis=0, initial=0.0)
+    E = np.zeros((NK, n + p, q))
+    E[:, :n, :] = top + rnd
+    return E
 
 
 def _labels(n, m):
@@ -797,6 +843,7 @@ def jacobian_bounds(
 
 
 __all__ = [
+    "residual_matrix",
     "BOUND_METHODS",
     "EntryBound",
     "JacobianBounds",

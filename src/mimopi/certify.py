@@ -53,7 +53,7 @@ from .linalg import (
 )
 from .lmi import ACCEPTED_STATUSES, DEFAULT_SOLVER
 from .region import Box
-from .sdp import min_gain_storage, verified_gamma
+from .sdp import min_gain_storage, perturbation_bound, verified_gamma
 from .validity import ValidityRegion, validity_region
 
 
@@ -532,7 +532,7 @@ class _SoundLevel(CertificateLevel):
     def _storage(self, plant, gains, region, ctx, P, gamma):
         """Verify (P, gamma) on the polytope and compute the validity region."""
         poly = ctx["poly"]
-        g, chk = verified_gamma(P, gamma, poly.vertices, ctx["G"], poly.residual)
+        g, chk = verified_gamma(P, gamma, poly.vertices, ctx["G"], poly.residual, residual_matrix=poly.residual_matrix)
         check = {"ok": bool(chk.ok), "worst_eig": chk.worst_eig, "tolerance": chk.tolerance, "p_min_eig": chk.p_min_eig}
         if g is None:
             return None, None, check
@@ -567,6 +567,25 @@ def _cached_bounds(plant, region, method, options):
             per_plant.pop(next(iter(per_plant)))
         per_plant[key] = jb
     return jb
+
+
+def _check_failed_reason(what, check, P_tilde):
+    """Why a storage failed :func:`mimopi.sdp.verify_storage`: the numbers, and whether P~ was on shaky ground."""
+    cond = float(np.linalg.cond(P_tilde)) if np.isfinite(P_tilde).all() else float("inf")
+    text = (f"the storage {what} fails the direct check on the polytope: the dissipation LMI's largest eigenvalue "
+            f"{check['worst_eig']:.3g} is not below -{check['tolerance']:.3g} (its rounding tolerance)")
+    if check.get("p_min_eig") is not None and not check["p_min_eig"] > 0:
+        text += "; P is not positive definite"
+    if cond > 1e8:
+        text += (f"; P~ is ill-conditioned (condition number {cond:.3g}): the Lyapunov solution is too inaccurate "
+                 "to certify in floating point (level lmi may still succeed)")
+    return text
+
+
+def _perturbation(P, poly):
+    """Bound of ``dA^T P + P dA`` over the polytope's perturbations (:func:`mimopi.sdp.perturbation_bound`)."""
+    E = None if poly.residual_matrix is None else poly.residual_matrix[None]
+    return float(perturbation_bound(P[None], np.array([poly.residual]), E)[0])
 
 
 def _grid_failed_reason(jb):
@@ -672,7 +691,7 @@ class PaperLevel(_SoundLevel):
         details["storage_check"] = check
         if gamma is None:
             return self._result(plant, gains, region, ctx, feasible=False,
-                                reason="the storage P = 2 (1 - S/L) P~ fails the direct check on the polytope", **fields)
+                                reason=_check_failed_reason("P = 2 (1 - S/L) P~", check, P_tilde), **fields)
         return self._result(
             plant, gains, region, ctx, feasible=True, P=P, gamma=gamma, validity=validity, eps=2.0,
             reason=f"L_K(Omega) = {L:.4g} < 0 (sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}, {_bound_word(self)})",
@@ -766,7 +785,7 @@ class LyapunovLevel(_SoundLevel):
         else:
             V = poly.vertices
             mu = float(-lambda_max_sym(np.swapaxes(V, -1, -2) @ P_tilde + P_tilde @ V).max())
-            mu -= 2.0 * float(lambda_max_sym(P_tilde)) * poly.residual
+            mu -= _perturbation(P_tilde, poly)
         closed = 2.0 * float(spectral_norm(P_tilde @ G)) / mu if mu > 0 else None
         details = {"mu": mu, "mu_sampled": mu_grid}
         fields = dict(L=-mu, R=R, P_tilde=P_tilde, closed_form_gamma=closed, details=details)
@@ -781,7 +800,7 @@ class LyapunovLevel(_SoundLevel):
         details["storage_check"] = check
         if gamma is None:
             return self._result(plant, gains, region, ctx, feasible=False,
-                                reason="the storage (2/mu) P~ fails the direct check on the polytope (rounding)", **fields)
+                                reason=_check_failed_reason("(2/mu) P~", check, P_tilde), **fields)
         return self._result(
             plant, gains, region, ctx, feasible=True, P=P, gamma=gamma, validity=validity, eps=2.0,
             reason=f"mu(Omega) = {mu:.4g} > 0: P~ decreases along every A_K on the region ({_bound_word(self)})",
@@ -853,28 +872,50 @@ class LMILevel(_SoundLevel):
                         "quadratic storage exists over it"),
                 **fields,
             )
-        # The lyapunov level's storage is a feasible point: verified alongside the solver's answer.
+        # The lyapunov level's storage (2/mu) P~ is a feasible point of the same LMI: it is checked
+        # exactly as LyapunovLevel checks it, so gamma_lmi <= gamma_lyapunov whenever that level certifies,
+        # and it still certifies when the solver fails (its answer is then not used at all).
         mu = float(-lambda_max_sym(np.swapaxes(V, -1, -2) @ P_tilde + P_tilde @ V).max())
-        mu -= 2.0 * float(lambda_max_sym(P_tilde)) * poly.residual
-        candidates = [(2.0 / mu) * P_tilde] if mu > 0 else []
+        mu -= _perturbation(P_tilde, poly)
+        candidates, lyap = [], None
+        if mu > 0:
+            P_y = (2.0 / mu) * P_tilde
+            candidates = [P_y]
+            g_y, _ = verified_gamma(P_y, 2.0 * float(spectral_norm(P_tilde @ G)) / mu, V, G, poly.residual,
+                                    residual_matrix=poly.residual_matrix)
+            if g_y is not None:
+                lyap = (g_y, P_y)
         res = min_gain_storage(V, G, poly.residual, solver=self.solver, P_guess=2.0 * P_tilde,
-                               candidates=candidates, **self.solver_params)
+                               candidates=candidates, residual_matrix=poly.residual_matrix, **self.solver_params)
         solver_info = res.to_dict()
-        details = {"lmi": solver_info}
-        if not res.ok:
-            if res.status not in ACCEPTED_STATUSES:
-                reason = (f"solver {res.solver} returned status '{res.status}': not certified "
-                          "(an inaccurate or failed solve is never reported as certified)")
-            else:
-                reason = f"the solver's storage fails the floating-point check ({res.details.get('verification', '')})"
-            return self._result(plant, gains, region, ctx, feasible=False, reason=reason, solver=solver_info,
-                                details=details, **fields)
-        validity = validity_region(plant, gains, region, res.P, res.gamma, include_rates=self.include_rates)
+        details = {"lmi": solver_info, "mu_lyapunov": mu}
+        if res.ok and (lyap is None or res.gamma <= lyap[0]):
+            validity = validity_region(plant, gains, region, res.P, res.gamma, include_rates=self.include_rates)
+            return self._result(
+                plant, gains, region, ctx, feasible=True, P=res.P, gamma=res.gamma, validity=validity,
+                reason=(f"LMI feasible at all {poly.n_vertices} vertices ({res.solver}: {res.status}, verified in "
+                        f"numpy; {_bound_word(self)})"),
+                closed_form_gamma=res.gamma, solver=solver_info, details=details, **fields,
+            )
+        if res.status not in ACCEPTED_STATUSES:
+            failure = (f"solver {res.solver} returned status '{res.status}' (an inaccurate or failed solve is never "
+                       "used)")
+        elif not res.ok:
+            failure = f"the solver's storage fails the floating-point check ({res.details.get('verification', '')})"
+        else:
+            failure = f"the solver's verified gamma {res.gamma:.6g} is larger"
+        if lyap is None:
+            return self._result(plant, gains, region, ctx, feasible=False, reason=f"{failure}: not certified",
+                                solver=solver_info, details=details, **fields)
+        g_y, P_y = lyap
+        solver_info = {**solver_info, "storage_from": "lyapunov storage (2/mu) P~", "gamma": g_y}
+        details["lmi"] = solver_info
+        validity = validity_region(plant, gains, region, P_y, g_y, include_rates=self.include_rates)
         return self._result(
-            plant, gains, region, ctx, feasible=True, P=res.P, gamma=res.gamma, validity=validity,
-            reason=(f"LMI feasible at all {poly.n_vertices} vertices ({res.solver}: {res.status}, verified in numpy; "
-                    f"{_bound_word(self)})"),
-            closed_form_gamma=res.gamma, solver=solver_info, details=details, **fields,
+            plant, gains, region, ctx, feasible=True, P=P_y, gamma=g_y, validity=validity,
+            reason=(f"{failure}; certified with the lyapunov level's storage (2/mu) P~ (mu = {mu:.4g}), a feasible "
+                    f"point of the same LMI, verified in numpy at all {poly.n_vertices} vertices ({_bound_word(self)})"),
+            closed_form_gamma=g_y, solver=solver_info, details=details, **fields,
         )
 
 

@@ -21,6 +21,34 @@ import scipy.linalg
 
 from ._distinct import on_distinct
 
+
+def _matrices(A, name="A"):
+    """``A`` as a float array of square matrices (..., k, k); one-line errors naming ``name``."""
+    if isinstance(A, (str, bytes)):
+        raise TypeError(f"{name}: expected an array of real numbers, got a string")
+    try:
+        A = np.asarray(A, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name}: expected an array of real numbers, got {type(A).__name__}") from None
+    if A.ndim < 2 or A.shape[-1] != A.shape[-2]:
+        raise ValueError(f"{name}: expected square matrices (..., k, k), got shape {A.shape}")
+    return A
+
+
+class _finite_input:
+    """Turn LAPACK's complaint about NaN/inf input into a one-line ValueError naming the argument."""
+
+    def __init__(self, name="A"):
+        self.name = name
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None and issubclass(exc_type, np.linalg.LinAlgError) and "infs or NaNs" in str(exc):
+            raise ValueError(f"{self.name}: contains NaN or inf") from None
+        return False
+
 #: Eigenvector condition number above which ``method="auto"`` computes the
 #: exact transient constant instead of kappa(V).
 KAPPA_EXACT_THRESHOLD = 1e3
@@ -85,12 +113,13 @@ def spectral_abscissa(A, dedup=True):
 
     ``dedup``: evaluate each distinct matrix once (same result, bit for bit).
     """
-    A = np.asarray(A, dtype=float)
-    if A.ndim < 3:
-        return _abscissa(A[None])[0]
-    if not dedup:
-        return _abscissa(A.reshape((-1,) + A.shape[-2:])).reshape(A.shape[:-2])
-    return on_distinct(_abscissa, A)
+    A = _matrices(A)
+    with _finite_input():
+        if A.ndim < 3:
+            return _abscissa(A[None])[0]
+        if not dedup:
+            return _abscissa(A.reshape((-1,) + A.shape[-2:])).reshape(A.shape[:-2])
+        return on_distinct(_abscissa, A)
 
 
 #: Spectral-norm methods: singular values (the reference) and the largest
@@ -233,22 +262,60 @@ def exp_sup_norm(A, alpha=None, n_grid=1200):
     im = np.abs(lam.imag[lam.real > a0 - 1e-9 * max(1.0, abs(a0))])
     if im.size and im.max() > 0:
         T = max(T, 6 * np.pi / im[im > 0].min())
-    t = np.unique(np.concatenate([[0.0], T * np.logspace(-7, 0, n_grid // 2), np.linspace(0, T, n_grid // 2)]))
-    norms = spectral_norm(scipy.linalg.expm(B[None] * t[:, None, None]))
+    t, E = _exp_on_grid(B, T, n_grid)
+    norms = spectral_norm(E)
     best = float(norms.max())
-
-    def neg(tt):
-        return -float(np.linalg.norm(scipy.linalg.expm(B * tt), 2))
-
-    from scipy.optimize import minimize_scalar
-
-    for i in np.argsort(norms)[-4:]:
-        lo = t[max(i - 1, 0)]
-        hi = t[min(i + 1, t.size - 1)]
-        if hi > lo:
-            res = minimize_scalar(neg, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10 * max(1.0, hi)})
-            best = max(best, -res.fun)
+    # Refine around the largest local maxima of the samples (persisting oscillations give many
+    # peaks of nearly equal height): three rounds of a finer grid between the neighbours.
+    padded = np.concatenate([[-np.inf], norms, [-np.inf]])
+    peaks = np.nonzero((norms >= padded[:-2]) & (norms >= padded[2:]))[0]
+    for i in peaks[np.argsort(norms[peaks])[-8:]]:
+        lo, hi, E_lo = t[max(i - 1, 0)], t[min(i + 1, t.size - 1)], E[max(i - 1, 0)]
+        for _ in range(3):
+            if not hi > lo:
+                break
+            ts, Es = _exp_powers(B, E_lo, lo, (hi - lo) / 32, 32)
+            nrm = spectral_norm(Es)
+            j = int(np.argmax(nrm))
+            best = max(best, float(nrm[j]))
+            lo, hi, E_lo = ts[max(j - 1, 0)], ts[min(j + 1, ts.size - 1)], Es[max(j - 1, 0)]
     return max(best, 1.0)
+
+
+def _exp_powers(B, E0, t0, h, k):
+    """``exp(B t)`` at ``t0 + j h`` (j = 0..k) from ``E0 = exp(B t0)`` and powers of ``exp(B h)``.
+
+    One ``expm`` per call: scipy's costs up to ~10 ms for a stiff non-normal
+    4 x 4 matrix, and the products are microseconds. The rounding error grows
+    linearly in k (each product's error is carried by powers of norm <= M).
+    """
+    step = scipy.linalg.expm(B * h)
+    out = np.empty((k + 1,) + B.shape)
+    out[0] = E0
+    for j in range(1, k + 1):  # k small matrix products on a fallback path (nearly defective A only)
+        out[j] = out[j - 1] @ step
+    return t0 + h * np.arange(k + 1), out
+
+
+def _exp_on_grid(B, T, n_grid):
+    """``exp(B t)`` on a grid of [0, T] that is linear on [0, T] and on each of 7 decades below T."""
+    k_lin = max(8, n_grid // 3)
+    k_dec = max(8, (n_grid - k_lin) // 7)
+    ts, Es = [], []
+    for d in range(7, 0, -1):
+        top = T * 10.0**-d
+        t_d, E_d = _exp_powers(B, np.eye(B.shape[0]), 0.0, top / k_dec, k_dec)
+        ts.append(t_d[1:])
+        Es.append(E_d[1:])
+    t_l, E_l = _exp_powers(B, np.eye(B.shape[0]), 0.0, T / k_lin, k_lin)
+    ts.insert(0, t_l[:1])
+    Es.insert(0, E_l[:1])
+    ts.append(t_l[1:])
+    Es.append(E_l[1:])
+    t = np.concatenate(ts)
+    E = np.concatenate(Es)
+    order = np.argsort(t, kind="stable")
+    return t[order], E[order]
 
 
 def transient_constant(A, method="auto", kappa_threshold=KAPPA_EXACT_THRESHOLD):
@@ -270,10 +337,12 @@ def transient_constant(A, method="auto", kappa_threshold=KAPPA_EXACT_THRESHOLD):
     methods : ndarray of str (...)
         The method used for each matrix.
     """
-    A = np.asarray(A, dtype=float)
+    A = _matrices(A)
     batch = A.shape[:-2]
     if method not in M_METHODS:
         raise ValueError(f"m_method: must be one of {', '.join(M_METHODS)}; got {method!r}")
+    if not np.isfinite(A).all():
+        raise ValueError("A: contains NaN or inf")
     if method == "last":
         return eigenvector_condition(A, "last"), np.full(batch, "last", dtype=object)
     flat = A.reshape((-1,) + A.shape[-2:])

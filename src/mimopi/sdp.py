@@ -16,7 +16,11 @@ would be tighter but adds a q x q block per vertex (ten times slower).
 The solver's answer is never trusted: :func:`verify_storage` re-checks the
 inequalities in numpy with a margin that covers the rounding of forming and
 factoring the matrices, and a failed check enlarges gamma (or shrinks the
-residual-free margin by scaling P) until it passes, or reports failure.
+residual-free margin by scaling P) until it passes, or reports failure. The
+margin follows the magnitudes of the entries (an entry-wise rounding bound),
+and the perturbations around the hull may be given entry-wise too
+(:func:`perturbation_bound`), so the check does not degrade when states,
+rates or gains differ by many orders of magnitude.
 """
 
 from __future__ import annotations
@@ -109,25 +113,177 @@ class LMIResult:
 
 
 # ------------------------------------------------------------------ checking
-def _lmi_blocks(P, gamma, vertices, G):
-    """Stack of the LMI matrices in the congruent form [[A^T P + P A + I, P G / g], [G^T P / g, -I]].
+def perturbation_bound(P, residual=0.0, residual_matrix=None):
+    """Upper bound ``w`` with ``dA^T P + P dA <= w I`` for every admissible ``dA``, batched.
 
-    The congruence ``diag(I, I / gamma)`` of ``[[., P G], [G^T P, -gamma^2 I]]``
-    has the same sign and keeps the blocks on one scale (gamma may be tiny).
+    ``dA`` is any matrix with ``||dA||_2 <= residual`` and, when
+    ``residual_matrix`` ``E`` is given, also ``|dA| <= E`` entry by entry (the
+    polytope's rounding and absorbed entries: :attr:`mimopi.bounds.Polytope.residual_matrix`).
+    Two sound bounds, the smaller is taken: Weyl's ``2 residual ||P||`` and
+    ``lambda_max(|P| E + E^T |P|)`` (``x^T (dA^T P + P dA) x <= 2 |x|^T |P| E |x|``, a
+    nonnegative quadratic form maximised by a nonnegative vector). The second does not
+    grow with ``||P||`` where ``E`` is small, so it stays tight for badly scaled
+    matrices (states and gains of very different magnitudes).
+
+    Parameters
+    ----------
+    P : array (N, q, q) symmetric
+    residual : array (N,) or float
+    residual_matrix : array (N, q, q) or None
+
+    Returns
+    -------
+    ndarray (N,)
     """
-    nv, q, _ = vertices.shape
-    l = G.shape[1]
-    PGg = (P @ G) / gamma
-    M = np.zeros((nv, q + l, q + l))
-    M[:, :q, :q] = np.swapaxes(vertices, 1, 2) @ P + P @ vertices + np.eye(q)
-    M[:, :q, q:] = PGg
-    M[:, q:, :q] = PGg.T
-    M[:, q:, q:] = -np.eye(l)
-    return 0.5 * (M + np.swapaxes(M, 1, 2))
+    P = np.asarray(P, dtype=float)
+    normP = np.abs(np.linalg.eigvalsh(P)).max(axis=-1)
+    w = 2.0 * np.broadcast_to(np.asarray(residual, dtype=float), normP.shape) * normP
+    if residual_matrix is not None:
+        w = np.minimum(w, _entrywise_bound(P, np.broadcast_to(np.asarray(residual_matrix, dtype=float), P.shape)))
+    return w
 
 
-def verify_storage(P, gamma, vertices, G, residual=0.0):
+def _entrywise_bound(P, E):
+    """``lambda_max(|P| E + E^T |P|)`` rounded up (P, E stacks (N, q, q), E >= 0)."""
+    q = P.shape[-1]
+    S = np.abs(P) @ E
+    S = S + np.swapaxes(S, -1, -2)
+    lam = np.linalg.eigvalsh(S)[..., -1]
+    # Rounding: |P| E has relative error <= q eps entrywise (all terms >= 0), eigvalsh <= c eps ||S||.
+    return (np.maximum(lam, 0.0) + 8 * q * _EPS * np.linalg.norm(S, axis=(-2, -1))) * (1 + 4 * q * _EPS)
+
+
+def _balancing(P):
+    """Powers of two ``d`` with ``d_i^2 P_ii ~ 1`` (a diagonal congruence ``D P D`` with unit-scale diagonal).
+
+    Scaling by powers of two is exact in floating point (barring under- or
+    overflow, checked by the caller), so the check in the balanced coordinates
+    is the same inequality, with rounding errors relative to the balanced
+    magnitudes instead of the largest state's.
+    """
+    diag = np.diagonal(P, axis1=-2, axis2=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.where((diag > 0) & np.isfinite(diag), np.round(-0.5 * np.log2(diag)), 0.0)
+    return np.ldexp(1.0, np.clip(k, -400, 400).astype(int))
+
+
+def _exact_scaling(X, Y):
+    """True where the power-of-two scaling ``Y`` of ``X`` lost nothing (no entry went subnormal or infinite)."""
+    tiny = np.finfo(float).tiny
+    bad = (~np.isfinite(Y)) | ((Y != 0) & (np.abs(Y) < tiny)) | ((X != 0) & (Y == 0))
+    return ~bad.reshape(bad.shape[0], -1).any(axis=1)
+
+
+class _Prepared:
+    """The gamma-independent parts of the storage check for a stack of candidates (see :func:`_check_rung`).
+
+    The inequality is checked in the coordinates ``s = D s^`` with ``D = diag(d)``
+    from :func:`_balancing`: the congruence ``diag(D, I)`` turns
+    ``[[A^T P + P A + I + dA-term, P G], [G^T P, -gamma^2 I]]`` into the same
+    matrix for ``A^ = D^-1 A D``, ``P^ = D P D``, ``G^ = D^-1 G`` and weight ``D^2``
+    instead of ``I``: negative definite if and only if the original is.
+    """
+
+    def __init__(self, P, V, G, residual, residual_matrix):
+        # P (N, q, q) symmetric, V (N, nv, q, q), G (q, l), residual (N,), residual_matrix (N, q, q) or None.
+        self.N, self.nv, self.q, _ = V.shape
+        self.l = G.shape[1]
+        q = self.q
+        d = _balancing(P)
+        Pb = d[:, :, None] * P * d[:, None, :]
+        Vb = (1.0 / d)[:, None, :, None] * V * d[:, None, None, :]
+        Gb = (1.0 / d)[:, :, None] * G[None]
+        exact = _exact_scaling(P, Pb) & _exact_scaling(V, Vb) & _exact_scaling(np.broadcast_to(G, Gb.shape), Gb)
+        if not exact.all():  # extreme magnitudes: check those candidates unscaled
+            d[~exact] = 1.0
+            Pb[~exact], Vb[~exact], Gb[~exact] = P[~exact], V[~exact], G
+        self.d = d
+        p_eigs = np.linalg.eigvalsh(Pb)
+        normPb = np.abs(p_eigs).max(axis=-1)
+        self.p_ok = p_eigs[:, 0] > 8.0 * q * _EPS * normPb
+        weight = d * d  # the identity of "+ I", congruent
+        # Perturbations dA around the hull: D (dA^T P + P dA) D <= W for any of three sound bounds,
+        # w D^2 with w from perturbation_bound (Weyl's 2 r ||P||, or the entry-wise bound, in the
+        # original coordinates), or lambda_max(|P^| E^ + E^^T |P^|) I with E^ = D^-1 E D. The margin
+        # of the top-left block scales with the weight D^2, so the one smallest relative to it is used.
+        w = perturbation_bound(P, residual, residual_matrix)
+        W = w[:, None] * weight
+        if residual_matrix is not None:
+            Eb = (1.0 / d)[:, :, None] * np.asarray(residual_matrix, dtype=float) * d[:, None, :]
+            w_ent = _entrywise_bound(Pb, Eb)
+            use = w_ent / weight.min(axis=-1) < w
+            W = np.where(use[:, None], w_ent[:, None] * np.ones(q), W)
+        Pbb = Pb[:, None]
+        aP, aV = np.abs(Pbb), np.abs(Vb)
+        D2 = weight[:, None, :, None] * np.eye(q)
+        self.top = np.swapaxes(Vb, -1, -2) @ Pbb + Pbb @ Vb + D2
+        # Entry-wise bound of the rounding of forming top (q-term dot products, two sums):
+        # |fl(X) - X| <= (q + 3) eps (|V|^T |P| + |P| |V| + D^2). It follows the magnitudes of the
+        # entries, not ||V|| ||P|| (which a badly scaled state inflates).
+        self.top_err = (q + 3) * _EPS * (np.swapaxes(aV, -1, -2) @ aP + aP @ aV + D2)
+        self.PG = Pb @ Gb
+        self.PG_err = (q + 2) * _EPS * (np.abs(Pb) @ np.abs(Gb))
+        self.W = W
+        # Jacobi scaling of the assembled matrix (a second exact congruence, powers of two): unit
+        # diagonal, so the margin of each block is measured against that block's own magnitude.
+        diag = -(np.diagonal(self.top, axis1=-2, axis2=-1) + W[:, None, :])  # (N, nv, q)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            k = np.where(diag > 0, np.round(-0.5 * np.log2(diag)), 0.0)
+        j = np.ldexp(1.0, np.clip(k, -400, 400).astype(int))
+        self.jacobi = np.concatenate([j, np.ones(j.shape[:-1] + (self.l,))], axis=-1)  # (N, nv, q + l)
+
+
+def _check_rung(prep, idx, g):
+    """Largest eigenvalue of the LMI matrices and its rounding tolerance, for candidates ``idx`` at gamma ``g``.
+
+    The matrix is the congruent form ``[[A^T P + P A + D^2 + W, P G / g], [G^T P / g, -I]]``
+    (balanced coordinates, see :class:`_Prepared`; ``diag(I, I / gamma)`` keeps the
+    blocks on one scale); ``ok`` means ``worst <= -tolerance``, where the tolerance
+    bounds, in the 2-norm, the entry-wise rounding of forming the matrix (Frobenius
+    norm of its bound, doubled for second-order terms) plus the backward error of
+    ``eigvalsh``. The exact matrix is then negative definite.
+    """
+    q, l, nv = prep.q, prep.l, prep.nv
+    k = idx.size
+    gi = g[:, None, None]
+    PGg = prep.PG[idx] / gi
+    M = np.zeros((k, nv, q + l, q + l))
+    M[..., :q, :q] = prep.top[idx]
+    M[..., :q, q:] = PGg[:, None]
+    M[..., q:, :q] = np.swapaxes(PGg, -1, -2)[:, None]
+    M[..., q:, q:] = -np.eye(l)
+    M = 0.5 * (M + np.swapaxes(M, -1, -2))
+    Wd = prep.W[idx][:, None, :, None] * np.eye(q)
+    M[..., :q, :q] += Wd
+    F = np.zeros_like(M)
+    F[..., :q, :q] = prep.top_err[idx] + _EPS * Wd
+    Fo = prep.PG_err[idx] / gi + 2 * _EPS * np.abs(PGg)
+    F[..., :q, q:] = Fo[:, None]
+    F[..., q:, :q] = np.swapaxes(Fo, -1, -2)[:, None]
+    F += 2 * _EPS * np.abs(M)
+    J = prep.jacobi[idx]
+    JJ = J[..., :, None] * J[..., None, :]
+    M = M * JJ
+    F = F * JJ
+    eig = np.linalg.eigvalsh(M)
+    worst = eig[..., -1].max(axis=-1)
+    tolerance = (2.0 * np.linalg.norm(F, axis=(-2, -1)).max(axis=-1)
+                 + 8.0 * (q + l) * _EPS * np.abs(eig).max(axis=(-2, -1)))
+    return worst, tolerance
+
+
+def _as_stack(P, vertices, G):
+    P = np.asarray(P, dtype=float)
+    P = 0.5 * (P + np.swapaxes(P, -1, -2))
+    return P, np.asarray(vertices, dtype=float), np.asarray(G, dtype=float)
+
+
+def verify_storage(P, gamma, vertices, G, residual=0.0, residual_matrix=None):
     """Check ``(P, gamma)`` on every vertex, rigorously up to a rounding margin.
+
+    The check runs in state coordinates balanced by a power-of-two diagonal
+    congruence (exact in floating point), so it does not degrade when the
+    states have very different scales.
 
     Parameters
     ----------
@@ -137,60 +293,56 @@ def verify_storage(P, gamma, vertices, G, residual=0.0):
     G : array (q, l)
     residual : float
         Spectral-norm radius of the matrices around the hull that must be
-        covered too: Weyl's bound ``2 residual ||P|| I`` is added to the
-        top-left block.
+        covered too (Weyl's bound ``2 residual ||P||``).
+    residual_matrix : array (q, q), optional
+        Entry-wise bound of the same perturbations (tighter for badly scaled
+        matrices); see :func:`perturbation_bound`.
 
     Returns
     -------
     StorageCheck
+        ``worst_eig`` and ``tolerance`` in the balanced coordinates.
     """
-    P = 0.5 * (np.asarray(P, dtype=float) + np.asarray(P, dtype=float).T)
-    V = np.asarray(vertices, dtype=float)
-    G = np.asarray(G, dtype=float)
+    P, V, G = _as_stack(P, vertices, G)
     gamma = float(gamma)
-    q = P.shape[0]
-    l = G.shape[1]
-    p_eigs = np.linalg.eigvalsh(P)
-    normP = float(np.abs(p_eigs).max())
-    normA = float(np.linalg.norm(V, 2, axis=(1, 2)).max())
-    if not (gamma > 0 and np.isfinite(gamma)):
-        return StorageCheck(ok=False, worst_eig=np.inf, tolerance=0.0, p_min_eig=float(p_eigs[0]), detail="gamma <= 0")
-    M = _lmi_blocks(P, gamma, V, G)
-    M[:, :q, :q] += 2.0 * residual * normP * np.eye(q)
-    scale = 2 * normA * normP + 1 + float(np.linalg.norm(P @ G, 2)) / gamma + 1 + 2.0 * residual * normP
-    # Forming A^T P + P A costs q products per entry; eigvalsh is backward stable.
-    tolerance = 8.0 * (2 * q + l) * _EPS * scale
-    worst = float(np.linalg.eigvalsh(M)[:, -1].max())
-    p_tol = 8.0 * q * _EPS * normP
-    ok = bool(worst <= -tolerance and p_eigs[0] > p_tol)
-    return StorageCheck(ok=ok, worst_eig=worst, tolerance=tolerance, p_min_eig=float(p_eigs[0]))
+    p_min = float(np.linalg.eigvalsh(P)[0]) if np.isfinite(P).all() else float("nan")
+    if not (gamma > 0 and np.isfinite(gamma)) or not np.isfinite(P).all():
+        return StorageCheck(ok=False, worst_eig=np.inf, tolerance=0.0, p_min_eig=p_min,
+                            detail="gamma <= 0" if not gamma > 0 else "not finite")
+    E = None if residual_matrix is None else np.asarray(residual_matrix, dtype=float)[None]
+    prep = _Prepared(P[None], V[None], G, np.array([float(residual)]), E)
+    worst, tol = _check_rung(prep, np.array([0]), np.array([gamma]))
+    worst, tol = float(worst[0]), float(tol[0])
+    ok = bool(worst <= -tol and prep.p_ok[0])
+    return StorageCheck(ok=ok, worst_eig=worst, tolerance=tol, p_min_eig=p_min)
 
 
-def _gamma_for(P, vertices, G, residual):
+def _gamma_for(P, vertices, G, residual, residual_matrix=None):
     """Smallest gamma that passes :func:`verify_storage` for this P (None if none does)."""
     q = P.shape[0]
-    normP = float(np.abs(np.linalg.eigvalsh(P)).max())
+    E = None if residual_matrix is None else np.asarray(residual_matrix, dtype=float)[None]
+    w = float(perturbation_bound(P[None], np.array([float(residual)]), E)[0])
     t_need = 0.0
     for A in vertices:
-        Q = A.T @ P + P @ A + (1.0 + 2.0 * residual * normP) * np.eye(q)
+        Q = A.T @ P + P @ A + (1.0 + w) * np.eye(q)
         Q = 0.5 * (Q + Q.T)
-        w, U = np.linalg.eigh(Q)
-        if w[-1] >= 0:
+        ev, U = np.linalg.eigh(Q)
+        if ev[-1] >= 0:
             return None
         # Schur complement: t >= lambda_max(G^T P (-Q)^-1 P G).
-        X = (U.T @ P @ G) / np.sqrt(-w)[:, None]
+        X = (U.T @ P @ G) / np.sqrt(-ev)[:, None]
         t_need = max(t_need, float(np.linalg.eigvalsh(X.T @ X)[-1]) if X.size else 0.0)
     gamma = np.sqrt(t_need) if t_need > 0 else 1e-300
     for bump in (1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2):
         g = float(np.nextafter(gamma * (1 + bump), np.inf))
-        chk = verify_storage(P, g, vertices, G, residual)
+        chk = verify_storage(P, g, vertices, G, residual, residual_matrix)
         if chk.ok:
             return g, chk
     return None
 
 
 def certify_storage(P, vertices, G, residual=0.0, reference=None,
-                    inflate=(0.0, 1e-9, 1e-7, 1e-5, 1e-3), mix=(1e-10, 1e-8, 1e-6, 1e-4, 1e-2)):
+                    inflate=(0.0, 1e-9, 1e-7, 1e-5, 1e-3), mix=(1e-10, 1e-8, 1e-6, 1e-4, 1e-2), residual_matrix=None):
     """The smallest verified gamma for ``P`` repaired slightly, if needed.
 
     A solver's P sits on the boundary of ``A^T P + P A + I <= 0`` (and may
@@ -202,13 +354,15 @@ def certify_storage(P, vertices, G, residual=0.0, reference=None,
     order ``lam``). Returns ``(gamma, P_used, check, repair)`` or ``None``.
     """
     P = 0.5 * (np.asarray(P, dtype=float) + np.asarray(P, dtype=float).T)
+    if not np.isfinite(P).all():
+        return None
     trials = [((1.0 + eta) * P, f"P scaled by 1 + {eta:g}") for eta in inflate]
     if reference is not None:
         R = 0.5 * (np.asarray(reference, dtype=float) + np.asarray(reference, dtype=float).T)
         trials += [((1.0 - lam) * P + lam * R, f"P mixed with {lam:g} of the reference") for lam in mix]
     best = None
     for Pe, how in trials:
-        out = _gamma_for(Pe, vertices, G, residual)
+        out = _gamma_for(Pe, vertices, G, residual, residual_matrix)
         if out is None:
             continue
         g, chk = out
@@ -221,7 +375,7 @@ def certify_storage(P, vertices, G, residual=0.0, reference=None,
 GAMMA_BUMPS = (0.0, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-6)
 
 
-def verified_gamma(P, gamma, vertices, G, residual=0.0, bumps=GAMMA_BUMPS):
+def verified_gamma(P, gamma, vertices, G, residual=0.0, bumps=GAMMA_BUMPS, *, residual_matrix=None):
     """The smallest ``gamma (1 + b)`` over ``bumps`` that :func:`verify_storage` accepts for ``P``.
 
     A level's closed-form gamma lies exactly on the boundary of the inequality
@@ -231,22 +385,22 @@ def verified_gamma(P, gamma, vertices, G, residual=0.0, bumps=GAMMA_BUMPS):
     chk = None
     for b in bumps:
         g = float(np.nextafter(gamma * (1.0 + b), np.inf))
-        chk = verify_storage(P, g, vertices, G, residual)
+        chk = verify_storage(P, g, vertices, G, residual, residual_matrix)
         if chk.ok:
             return g, chk
     return None, chk
 
 
-def verified_gamma_many(P, gamma, vertices, G, residual, bumps=GAMMA_BUMPS):
+def verified_gamma_many(P, gamma, vertices, G, residual, bumps=GAMMA_BUMPS, residual_matrix=None):
     """:func:`verified_gamma` for a stack of storages, bit for bit.
 
     Each candidate ``i`` gets exactly what ``verified_gamma(P[i], gamma[i],
-    vertices[i], G, residual[i], bumps)`` returns: the same floating-point
-    operations, batched over candidates and vertices (the per-candidate
-    ``verify_storage`` is the reference; a test keeps them equal). The
-    gamma-independent parts (``P``'s eigenvalues, ``||A||``, ``A^T P + P A``)
-    are formed once; each rung of the ladder re-checks only the candidates
-    that failed the rungs before.
+    vertices[i], G, residual[i], bumps, residual_matrix=residual_matrix[i])``
+    returns: both run the same batched kernel (:func:`_check_rung`), here over
+    many candidates at once. The gamma-independent parts (``P``'s eigenvalues,
+    the perturbation bound, ``A^T P + P A`` and its rounding bound) are formed
+    once; each rung of the ladder re-checks only the candidates that failed the
+    rungs before.
 
     Parameters
     ----------
@@ -255,34 +409,26 @@ def verified_gamma_many(P, gamma, vertices, G, residual, bumps=GAMMA_BUMPS):
     vertices : array (N, nv, q, q)
     G : array (q, l)
     residual : array (N,)
+    residual_matrix : array (N, q, q), optional
 
     Returns
     -------
     gamma : ndarray (N,)
         The verified gamma; NaN where no bump passes.
     """
-    P = np.asarray(P, dtype=float)
-    P = 0.5 * (P + np.swapaxes(P, -1, -2))
-    V = np.asarray(vertices, dtype=float)
-    G = np.asarray(G, dtype=float)
+    P, V, G = _as_stack(P, vertices, G)
     gamma = np.asarray(gamma, dtype=float)
     residual = np.asarray(residual, dtype=float)
-    N, nv, q, _ = V.shape
-    l = G.shape[1]
+    N = V.shape[0]
     out = np.full(N, np.nan)
     if N == 0:
         return out
-    p_eigs = np.linalg.eigvalsh(P)
-    normP = np.abs(p_eigs).max(axis=-1)
-    # np.linalg.norm(V, 2, axis=(1, 2)).max() per candidate: the largest singular value of each vertex.
-    normA = np.linalg.svd(V, compute_uv=False).max(axis=-1, initial=0).max(axis=-1)
-    Pb = P[:, None]
-    top = np.swapaxes(V, -1, -2) @ Pb + Pb @ V + np.eye(q)
-    PG = P @ G
-    normPG = np.linalg.svd(PG, compute_uv=False).max(axis=-1, initial=0)
-    diag = (2.0 * residual * normP)[:, None, None, None] * np.eye(q)
-    p_ok = p_eigs[:, 0] > 8.0 * q * _EPS * normP
-    active = p_ok.copy()
+    E = None if residual_matrix is None else np.asarray(residual_matrix, dtype=float)
+    finite = np.isfinite(P).reshape(N, -1).all(axis=1)
+    if not finite.all():
+        P = np.where(finite[:, None, None], P, np.eye(P.shape[-1]))
+    prep = _Prepared(P, V, G, np.broadcast_to(residual, (N,)), E)
+    active = prep.p_ok & finite
     for b in bumps:
         if not active.any():
             break
@@ -291,17 +437,7 @@ def verified_gamma_many(P, gamma, vertices, G, residual, bumps=GAMMA_BUMPS):
         if idx.size == 0:
             continue
         gi = g[idx]
-        PGg = PG[idx] / gi[:, None, None]
-        M = np.zeros((idx.size, nv, q + l, q + l))
-        M[..., :q, :q] = top[idx]
-        M[..., :q, q:] = PGg[:, None]
-        M[..., q:, :q] = np.swapaxes(PGg, -1, -2)[:, None]
-        M[..., q:, q:] = -np.eye(l)
-        M = 0.5 * (M + np.swapaxes(M, -1, -2))
-        M[..., :q, :q] += diag[idx]
-        scale = 2 * normA[idx] * normP[idx] + 1 + normPG[idx] / gi + 1 + 2.0 * residual[idx] * normP[idx]
-        tolerance = 8.0 * (2 * q + l) * _EPS * scale
-        worst = np.linalg.eigvalsh(M)[..., -1].max(axis=-1)
+        worst, tolerance = _check_rung(prep, idx, gi)
         ok = worst <= -tolerance
         out[idx[ok]] = gi[ok]
         active[idx[ok]] = False
@@ -310,7 +446,19 @@ def verified_gamma_many(P, gamma, vertices, G, residual, bumps=GAMMA_BUMPS):
 
 # ------------------------------------------------------------------ solving
 #: Formulations tried in turn until one is solved to "optimal" and verified.
-SCALINGS = ("raw", "normalised", "balanced")
+SCALINGS = ("raw", "normalised", "balanced", "balanced-normalised")
+
+
+def _normalised(V, G, W, residual, P_guess):
+    """A = tau A^, G = g G^, P = sigma P^, t = (sigma g^2 / tau) t^ (a congruence of the LMI); weight W / (sigma tau)."""
+    tau = max(float(np.linalg.norm(V, 2, axis=(1, 2)).max()), 1e-300)
+    g = max(float(np.linalg.norm(G, 2)), 1e-300)
+    if P_guess is not None and np.all(np.isfinite(P_guess)):
+        sigma = max(float(np.linalg.eigvalsh(0.5 * (P_guess + P_guess.T))[-1]), 1e-300)
+    else:
+        sigma = 1.0 / tau
+    return V / tau, G / g, W / (sigma * tau), residual / tau, (lambda P, t: (sigma * P, t * sigma * g**2 / tau)), {
+        "tau": tau, "sigma": sigma, "g": g}
 
 
 def _scaled_problem(V, G, residual, scaling, P_guess):
@@ -324,16 +472,14 @@ def _scaled_problem(V, G, residual, scaling, P_guess):
     if scaling == "raw":
         return V, G, np.eye(q), residual, lambda P, t: (P, t), {}
     if scaling == "normalised":
-        # A = tau A^, G = g G^, P = sigma P^, t = (sigma g^2 / tau) t^ (a congruence of the LMI).
-        tau = max(float(np.linalg.norm(V, 2, axis=(1, 2)).max()), 1e-300)
-        g = max(float(np.linalg.norm(G, 2)), 1e-300)
-        if P_guess is not None and np.all(np.isfinite(P_guess)):
-            sigma = max(float(np.linalg.eigvalsh(0.5 * (P_guess + P_guess.T))[-1]), 1e-300)
-        else:
-            sigma = 1.0 / tau
-        W = np.eye(q) / (sigma * tau)
-        return V / tau, G / g, W, residual / tau, (lambda P, t: (sigma * P, t * sigma * g**2 / tau)), {
-            "tau": tau, "sigma": sigma, "g": g}
+        return _normalised(V, G, np.eye(q), residual, P_guess)
+    if scaling == "balanced-normalised":
+        # Both: balance the states, then normalise the balanced data (badly scaled plants need the two).
+        Vb, Gb, Wb, rb, back_b, info_b = _scaled_problem(V, G, residual, "balanced", None)
+        d = np.asarray(info_b["D"])
+        guess = None if P_guess is None else d[:, None] * P_guess * d[None, :]
+        Vn, Gn, Wn, rn, back_n, info_n = _normalised(Vb, Gb, Wb, rb, guess)
+        return Vn, Gn, Wn, rn, (lambda P, t: back_b(*back_n(P, t))), {**info_b, **info_n}
     # "balanced": the state similarity s = D s^ that balances the vertices' magnitudes
     # (D^-1 A D, D^-1 G, weight D^2, P = D^-1 P^ D^-1); the residual grows by cond(D).
     from scipy.linalg import matrix_balance
@@ -389,7 +535,7 @@ def _solve_once(cp, Vs, Gs, W, r_s, solver, solver_params):
 
 
 def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, candidates=(), scalings=SCALINGS,
-                     **solver_params):
+                     residual_matrix=None, **solver_params):
     """Minimise gamma over quadratic storages valid at every vertex (see module docstring).
 
     The problem is posed in the formulations ``scalings`` in turn (as given;
@@ -413,7 +559,10 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
         solver's; the smallest verified gamma is returned, but only if a solve
         itself was accepted. The first also serves as the strictly feasible
         reference of :func:`certify_storage`.
-    scalings : sequence of {"raw", "normalised", "balanced"}
+    scalings : sequence of {"raw", "normalised", "balanced", "balanced-normalised"}
+    residual_matrix : array (q, q), optional
+        Entry-wise bound of the perturbations around the hull (used by the
+        floating-point check, see :func:`perturbation_bound`).
 
     Returns
     -------
@@ -441,7 +590,7 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
         P, t = back(0.5 * (Ps + Ps.T), ts)
         solver_gamma = float(np.sqrt(max(t, 0.0)))
         reference = candidates[0] if len(candidates) else None
-        found = certify_storage(P, V, G, residual, reference=reference)
+        found = certify_storage(P, V, G, residual, reference=reference, residual_matrix=residual_matrix)
         attempt["verified"] = found is not None
         if found is None:
             continue
@@ -449,7 +598,7 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
         for k, Pc in enumerate(candidates):
             if Pc is None:
                 continue
-            c = certify_storage(Pc, V, G, residual)
+            c = certify_storage(Pc, V, G, residual, residual_matrix=residual_matrix)
             if c is not None and c[0] < best[0]:
                 best = c + (f"candidate {k}",)
         gamma, P_used, chk, repair, source = best
@@ -469,4 +618,4 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
 
 
 __all__ = ["SCALINGS", "LMIResult", "StorageCheck", "min_gain_storage", "verify_storage", "certify_storage", "verified_gamma",
-           "verified_gamma_many", "GAMMA_BUMPS"]
+           "verified_gamma_many", "GAMMA_BUMPS", "perturbation_bound"]
