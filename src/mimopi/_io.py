@@ -74,11 +74,37 @@ def atomic_write_json(path, obj):
     atomic_write_text(path, dumps(obj) + "\n")
 
 
+def check_figure_format(path, name="path"):
+    """The figure format of ``path``'s extension (png when none); ValueError naming ``name`` if matplotlib cannot write it."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    fmt = os.path.splitext(os.fspath(path))[1].lstrip(".").lower() or "png"
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if fmt not in formats:
+        raise ValueError(f"{name}: cannot write a figure as .{fmt}; use one of {', '.join(sorted(formats))}")
+    return fmt
+
+
 def atomic_savefig(fig, path, **kwargs):
     """Save a matplotlib figure atomically (format from the extension)."""
     import io
 
-    fmt = os.path.splitext(os.fspath(path))[1].lstrip(".").lower() or "png"
+    fmt = check_figure_format(path)
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, **kwargs)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def read_json(path, what):
+    """Parse a JSON file; one-line ValueError starting with ``what`` when it cannot be read or parsed."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return json.load(fh)
+    except OSError as exc:
+        raise ValueError(f"{what}: cannot read {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{what}: {path} is not a text (UTF-8) file") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{what}: {path} is not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    except RecursionError:
+        raise ValueError(f"{what}: {path} is nested too deeply to be a mimopi file") from None

@@ -150,6 +150,8 @@ class CertificateBatch:
     def gains(self, i, n=None):
         """Candidate ``i`` as :class:`PIGains` (``n``: columns of K_P; default the region's dimension)."""
         n = self.region.n if n is None else n
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not -len(self) <= i < len(self):
+            raise ValueError(f"i: expected a candidate index in 0..{len(self) - 1}, got {i!r}")
         return PIGains.from_stacked(self.K[int(i)], n)
 
     def best(self, objective="gamma"):

@@ -585,6 +585,35 @@ def _sampled_bounds(V, grid_shape, h, V_fd, safety, names):
     return lo, hi, method, "; ".join(parts), C
 
 
+def check_partition(partition):
+    """``partition`` as an int >= 1 or a tuple of ints >= 1 (one per axis; the length is checked later)."""
+    if isinstance(partition, bool):
+        raise TypeError(f"partition: expected an int or one int per axis, got {partition!r}")
+    if isinstance(partition, (int, np.integer)):
+        return as_positive_int(int(partition), "partition")
+    if isinstance(partition, (str, bytes)) or not hasattr(partition, "__iter__"):
+        raise TypeError(f"partition: expected an int or one int per axis, got {partition!r}")
+    out = []
+    for x in partition:
+        if isinstance(x, bool) or not isinstance(x, (int, np.integer)):
+            raise TypeError(f"partition: expected integers (cells per axis), got {x!r}")
+        out.append(as_positive_int(int(x), "partition"))
+    if not out:
+        raise ValueError("partition: expected at least one count")
+    return tuple(out)
+
+
+def check_bound_options(partition=1, u_samples=DEFAULT_U_SAMPLES, safety=2.0, interval_budget=DEFAULT_INTERVAL_BUDGET):
+    """Validate the options of :func:`jacobian_bounds` (one-line errors naming the option)."""
+    partition = check_partition(partition)
+    u_samples = as_positive_int(u_samples, "u_samples", minimum=2)
+    safety = as_positive_float(safety, "safety")
+    if safety < 1:
+        raise ValueError(f"safety: must be >= 1, got {safety}")
+    interval_budget = as_positive_int(interval_budget, "interval_budget")
+    return {"partition": partition, "u_samples": u_samples, "safety": safety, "interval_budget": interval_budget}
+
+
 def _cell_partition(partition, grid_shape, vals, axes):
     """Cells per axis and the grid-index boundaries of the cells."""
     d = len(grid_shape)
@@ -657,11 +686,9 @@ def jacobian_bounds(
         raise TypeError(f"region: expected a mimopi.Box, got {type(region).__name__}")
     region.check_fits(plant)
     check_choice(method, "method", BOUND_METHODS)
-    u_samples = as_positive_int(u_samples, "u_samples", minimum=2)
-    safety = as_positive_float(safety, "safety")
-    if safety < 1:
-        raise ValueError(f"safety: must be >= 1, got {safety}")
-    interval_budget = as_positive_int(interval_budget, "interval_budget")
+    opts = check_bound_options(partition, u_samples, safety, interval_budget)
+    partition, u_samples, safety, interval_budget = (opts[k] for k in ("partition", "u_samples", "safety", "interval_budget"))
+    max_samples = as_positive_int(max_samples, "max_samples")
     t0 = time.perf_counter()
     n, m = plant.n, plant.m
     n_e = int(np.prod(region.samples))

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ._validation import as_positive_int, check_choice
+from ._validation import as_bool, as_positive_int, check_choice
 from .bounds import (
     BOUND_METHODS,
     DEFAULT_INTERVAL_BUDGET,
@@ -38,6 +38,7 @@ from .bounds import (
     JacobianBounds,
     Polytope,
     _compose,
+    check_bound_options,
     jacobian_bounds,
 )
 from .closedloop import closed_loop_at_origin, compose, disturbance_matrix, velocity_form
@@ -161,7 +162,7 @@ class Certificate:
         """JSON-ready dict (NaN and inf become null)."""
 
         def arr(a):
-            return None if a is None else np.asarray(a).tolist()
+            return None if a is None else _jsonable(np.asarray(a, dtype=float))
 
         return {
             "feasible": bool(self.feasible),
@@ -193,7 +194,7 @@ class Certificate:
         }
 
     def to_json(self, path=None):
-        text = json.dumps(self.to_dict(), indent=2)
+        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
         if path is None:
             return text
         from ._io import atomic_write_text
@@ -211,51 +212,86 @@ class Certificate:
         if missing:
             raise ValueError(f"certificate: missing key(s) {', '.join(missing)}")
 
-        def num(x):
-            return float("nan") if x is None else float(x)
+        def num(key, none=float("nan")):
+            x = d.get(key)
+            if x is None:
+                return none
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                raise ValueError(f"certificate: {key}: expected a number or null, got {x!r}"[:200])
+            return float(x)
 
-        def mat(x):
-            return None if x is None else np.asarray(x, dtype=float)
+        def mat(key, ndim):
+            x = d.get(key)
+            if x is None:
+                return None
+            try:
+                a = np.array(x, dtype=float)  # null entries (NaN, inf in to_dict) read back as NaN
+            except (TypeError, ValueError):
+                raise ValueError(f"certificate: {key}: expected a numeric array") from None
+            if a.ndim != ndim or a.shape[-1] != a.shape[-2]:
+                raise ValueError(f"certificate: {key}: expected {'a square matrix' if ndim == 2 else 'square matrices'}, "
+                                 f"got shape {a.shape}")
+            return a
 
+        def text(key, default=None):
+            x = d.get(key, default)
+            if not isinstance(x, str):
+                raise ValueError(f"certificate: {key}: expected a string, got {type(x).__name__}")
+            return x
+
+        def seq(key):
+            x = d.get(key, ())
+            if x is None:
+                return ()
+            if not isinstance(x, (list, tuple)):
+                raise ValueError(f"certificate: {key}: expected a list, got {type(x).__name__}")
+            return tuple(x)
+
+        def mapping(key, default):
+            x = d.get(key, default)
+            if x is not None and not isinstance(x, dict):
+                raise ValueError(f"certificate: {key}: expected a mapping, got {type(x).__name__}")
+            return x
+
+        if not isinstance(d["feasible"], bool):
+            raise ValueError(f"certificate: feasible: expected true or false, got {d['feasible']!r}")
+        n_points = d.get("n_points", 0)
+        if isinstance(n_points, bool) or not isinstance(n_points, int):
+            raise ValueError(f"certificate: n_points: expected an integer, got {n_points!r}")
         return cls(
-            feasible=bool(d["feasible"]),
-            gamma=None if d["gamma"] is None else float(d["gamma"]),
-            L=num(d["L"]),
-            S=num(d["S"]),
-            M=num(d["M"]),
-            R=num(d["R"]),
-            P=mat(d["P"]),
-            eps=None if d["eps"] is None else float(d["eps"]),
-            level=d["level"],
-            convention=d["convention"],
-            reason=d["reason"],
-            alpha0=num(d.get("alpha0")),
-            alpha_sup=num(d.get("alpha_sup")),
-            M_method=d.get("M_method", ""),
-            P_tilde=mat(d.get("P_tilde")),
-            closed_form_gamma=d.get("closed_form_gamma"),
-            K=None if d.get("K") is None else PIGains.from_dict(d["K"]),
-            region=None if d.get("region") is None else Box.from_dict(d["region"]),
-            plant=d.get("plant", ""),
-            u_ref=tuple(d.get("u_ref", ())),
-            n_points=int(d.get("n_points", 0)),
-            assumptions=tuple(d.get("assumptions", ())),
-            details=d.get("details", {}) or {},
+            feasible=d["feasible"],
+            gamma=num("gamma", None),
+            L=num("L"),
+            S=num("S"),
+            M=num("M"),
+            R=num("R"),
+            P=mat("P", 2),
+            eps=num("eps", None),
+            level=text("level"),
+            convention=text("convention"),
+            reason=text("reason"),
+            alpha0=num("alpha0"),
+            alpha_sup=num("alpha_sup"),
+            M_method=text("M_method", ""),
+            P_tilde=mat("P_tilde", 2),
+            closed_form_gamma=num("closed_form_gamma", None),
+            K=None if d.get("K") is None else PIGains.from_dict(d["K"], name="certificate: K"),
+            region=None if d.get("region") is None else Box.from_dict(d["region"], name="certificate: region"),
+            plant=text("plant", ""),
+            u_ref=tuple(float(x) for x in seq("u_ref")),
+            n_points=n_points,
+            assumptions=seq("assumptions"),
+            details=mapping("details", {}) or {},
             validity=_validity_from(d),
-            vertices=mat(d.get("vertices")),
-            solver=d.get("solver"),
+            vertices=mat("vertices", 3),
+            solver=mapping("solver", None),
         )
 
     @classmethod
     def from_json(cls, path):
-        try:
-            with open(path, encoding="utf-8") as fh:
-                data = json.load(fh)
-        except OSError as exc:
-            raise ValueError(f"certificate: cannot read {path}: {exc.strerror or exc}") from None
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"certificate: {path} is not valid JSON ({exc.msg} at line {exc.lineno})") from None
-        return cls.from_dict(data)
+        from ._io import read_json
+
+        return cls.from_dict(read_json(path, "certificate"))
 
     def summary(self):
         """A readable multi-line summary (what the CLI prints)."""
@@ -324,7 +360,12 @@ def _validity_from(d):
     v = d.get("validity")
     if not v or d.get("P") is None or d.get("gamma") is None:
         return None
-    return ValidityRegion.from_dict(v, np.asarray(d["P"], dtype=float), float(d["gamma"]))
+    if not isinstance(v, dict):
+        raise ValueError(f"certificate: validity: expected a mapping, got {type(v).__name__}")
+    try:
+        return ValidityRegion.from_dict(v, np.asarray(d["P"], dtype=float), float(d["gamma"]))
+    except (TypeError, ValueError, KeyError) as exc:
+        raise ValueError(f"certificate: validity: malformed ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
 
 
 def _jsonable(obj):
@@ -421,7 +462,9 @@ class _SoundLevel(CertificateLevel):
             check_choice(bounds, "bounds", BOUND_METHODS)
         self.bounds = bounds
         self.max_vertices = as_positive_int(max_vertices, "max_vertices")
-        self.include_rates = bool(include_rates)
+        self.include_rates = as_bool(include_rates, "include_rates")
+        # Validated here (one-line errors before any work); passed on as given (the bounds cache keys on them).
+        check_bound_options(partition, u_samples, safety, interval_budget)
         self.bound_options = {"partition": partition, "u_samples": u_samples, "safety": safety,
                               "interval_budget": interval_budget}
 
@@ -838,6 +881,10 @@ class LMILevel(_SoundLevel):
                          u_samples=u_samples, safety=safety, interval_budget=interval_budget)
         if solver is not None and not isinstance(solver, str):
             raise TypeError(f"solver: expected a cvxpy solver name, got {type(solver).__name__}")
+        if solver is not None:
+            from .lmi import check_solver
+
+            solver = check_solver(solver)
         if solver_params is not None and not isinstance(solver_params, dict):
             raise TypeError(f"solver_params: expected a dict, got {type(solver_params).__name__}")
         self.solver = solver

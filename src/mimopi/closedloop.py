@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._distinct import distinct
-from ._validation import points_2d
+from ._validation import check_plant, points_2d
 from .gains import as_gains
 
 
@@ -22,6 +22,7 @@ def velocity_form(plant, e, u=None):
 
     ``u=None`` takes ``J_u`` at the plant's ``u_ref``.
     """
+    check_plant(plant)
     Je, Ju = plant.jacobians(e, u)
     N, n, p, m = Je.shape[0], plant.n, plant.p, plant.m
     q = n + p
@@ -55,6 +56,7 @@ def distinct_velocity_form(D1, D2):
 
 def disturbance_matrix(plant):
     """``G = [[Gamma], [0]]``, shape (q, l)."""
+    check_plant(plant)
     G = np.zeros((plant.q, plant.l))
     G[: plant.n] = plant.Gamma
     return G
@@ -85,6 +87,7 @@ def closed_loop_matrix(plant, K, e, u=None):
     u : array_like (N, m) or (m,), optional
         Inputs at which ``J_u`` is taken; default the plant's ``u_ref``.
     """
+    check_plant(plant)
     gains = as_gains(K, plant)
     e = points_2d(e, "e", plant.n)
     D1, D2 = velocity_form(plant, e, u)

@@ -105,6 +105,8 @@ class Zero(Disturbance):
     """No disturbance."""
 
     def __init__(self, l=None):
+        if l is not None and (isinstance(l, bool) or not isinstance(l, numbers.Integral) or l < 1):
+            raise ValueError(f"l: expected a positive number of channels, got {l!r}")
         self.l = None if l is None else int(l)
 
     def bind(self, l):
@@ -298,6 +300,8 @@ class BandLimitedNoise(Disturbance):
         self.bandwidth = _nonnegative(bandwidth, "bandwidth", strict=True)
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
             raise TypeError(f"seed: expected an integer, got {seed!r}")
+        if seed < 0:
+            raise ValueError(f"seed: must be >= 0, got {seed}")
         self.seed = int(seed)
         if isinstance(n_components, bool) or not isinstance(n_components, numbers.Integral) or n_components < 1:
             raise ValueError(f"n_components: expected a positive integer, got {n_components!r}")
@@ -373,7 +377,15 @@ class FromCallable(Disturbance):
             raise TypeError(f"derivative: expected a callable dw/dt(t), got {type(derivative).__name__}")
         self.fun, self._deriv = fun, derivative
         self.analytic_derivative = derivative is not None
-        self.breakpoints = tuple(float(b) for b in breakpoints)
+        if not isinstance(breakpoints, (str, bytes, np.ndarray)):
+            try:
+                breakpoints = list(breakpoints)
+            except TypeError:
+                raise TypeError(f"breakpoints: expected a sequence of times, got {type(breakpoints).__name__}") from None
+        bp = np.atleast_1d(as_float_array(breakpoints, "breakpoints")).astype(float)
+        if bp.ndim != 1:
+            raise ValueError(f"breakpoints: expected a sequence of times, got shape {bp.shape}")
+        self.breakpoints = tuple(float(b) for b in bp)
         self.name = name or getattr(fun, "__name__", "callable")
         self.l = None
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -108,14 +107,9 @@ class PIGains:
         A certificate or tuning result JSON (which stores the gains under ``"K"``)
         is accepted too.
         """
-        try:
-            with open(path, encoding="utf-8") as fh:
-                data = json.load(fh)
-        except OSError as exc:
-            raise ValueError(f"gains: cannot read {path}: {exc.strerror or exc}") from None
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"gains: {path} is not valid JSON ({exc.msg} at line {exc.lineno})") from None
-        return cls.from_dict(data, name="gains")
+        from ._io import read_json
+
+        return cls.from_dict(read_json(path, "gains"), name="gains")
 
     def __eq__(self, other):
         if not isinstance(other, PIGains):

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
-from ._validation import as_float_array, check_choice
+from ._validation import as_finite_float, as_float_array, as_positive_float, as_vector, check_choice, check_plant
 from .closedloop import closed_loop_at_origin, compose, distinct_velocity_form, velocity_form
 from .gains import as_gains
 from .linalg import (
@@ -128,8 +128,10 @@ def pointwise_index(plant, K, axes, convention="theorem", u=None, m_method=None)
     -------
     Field
     """
+    check_plant(plant)
     gains = as_gains(K, plant)
     check_choice(convention, "convention", CONVENTIONS)
+    u = None if u is None else as_vector(u, "u", plant.m)
     if isinstance(axes, np.ndarray) and axes.ndim == 1 and plant.n == 1:
         axes = [axes]
     try:
@@ -141,6 +143,11 @@ def pointwise_index(plant, K, axes, convention="theorem", u=None, m_method=None)
     for i, a in enumerate(axes):
         if a.ndim != 1 or a.size == 0:
             raise ValueError(f"axes[{i}]: expected a non-empty 1-d array, got shape {a.shape}")
+    from .region import MAX_GRID_POINTS
+
+    total = float(np.prod([float(a.size) for a in axes]))
+    if total > MAX_GRID_POINTS:
+        raise ValueError(f"axes: the grid would have {total:.3g} points (more than {MAX_GRID_POINTS:,})")
     mesh = np.meshgrid(*axes, indexing="ij")
     pts = np.stack([m.reshape(-1) for m in mesh], axis=-1)
     A0 = closed_loop_at_origin(plant, gains, None if u is None else np.asarray(u, dtype=float)[None])
@@ -199,6 +206,8 @@ def dissipativity_width(field, axis, rule="theorem", tol=0.01, offset=0.01):
     if isinstance(axis, bool) or not isinstance(axis, (int, np.integer)) or not 0 <= axis < len(field.axes):
         raise ValueError(f"axis: must be an integer in 0..{len(field.axes) - 1}, got {axis!r}")
     check_choice(rule, "rule", ("theorem", "paper-code"))
+    tol = as_positive_float(tol, "tol", strict=False)
+    offset = as_finite_float(offset, "offset")
     coords = field.axes[axis]
     if rule == "paper-code":
         mask = np.abs(field.values + offset) <= tol
@@ -228,7 +237,9 @@ def dissipativity_width(field, axis, rule="theorem", tol=0.01, offset=0.01):
 
 
 def _origin_lyapunov(plant, K, u=None):
+    check_plant(plant)
     gains = as_gains(K, plant)
+    u = None if u is None else as_vector(u, "u", plant.m)
     A0 = closed_loop_at_origin(plant, gains, None if u is None else np.atleast_2d(u))
     return A0, solve_lyapunov(A0)
 

@@ -37,6 +37,8 @@ class Limits:
         for name, sign in (("u_min", -1), ("u_max", 1), ("du_min", -1), ("du_max", 1)):
             v = getattr(self, name)
             arr = np.full(m, sign * np.inf) if v is None else np.atleast_1d(as_float_array(v, f"limits.{name}", allow_inf=True)).copy()
+            if arr.ndim != 1:
+                raise ValueError(f"limits.{name}: expected a vector (one bound per input), got shape {arr.shape}")
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         if np.any(self.u_min >= self.u_max):
@@ -79,6 +81,9 @@ class Limits:
 
     @classmethod
     def from_dict(cls, d):
+        if not isinstance(d, dict):
+            raise TypeError(f"limits: expected a mapping, got {type(d).__name__}")
+
         def dec(a, sign):
             return None if a is None else [sign * np.inf if x is None else x for x in a]
 

@@ -94,3 +94,15 @@ def certificate_evp(certificate, plant, **kwargs):
         raise ValueError("certificate: not feasible, the EVP has no meaning (L_K(Omega) >= 0)")
     factor = 1.0 - certificate.S / certificate.L
     return paper_evp(certificate.P_tilde, disturbance_matrix(plant), factor, **kwargs)
+
+
+def check_solver(solver, name="solver"):
+    """An installed cvxpy solver's name (upper case), or a one-line ValueError listing the installed ones."""
+    import cvxpy as cp
+
+    if not isinstance(solver, str):
+        raise TypeError(f"{name}: expected a cvxpy solver name, got {type(solver).__name__}")
+    installed = cp.installed_solvers()
+    if solver.upper() not in installed:
+        raise ValueError(f"{name}: {solver!r} is not installed; available: {', '.join(installed)}")
+    return solver.upper()

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import as_positive_int, check_choice
+from ._validation import as_float_array, as_positive_int, check_choice
 from .batch import BatchCertifier, CertificateBatch, _by_eigen_type, as_gain_stack
 from .certify import resolve_region
 from .closedloop import compose, velocity_form
@@ -171,7 +171,12 @@ def _width_axes(plant, region, width_axis, width_axes, rule):
             width_axes = [np.asarray(a, dtype=float) for a in hm]
         else:
             width_axes = [np.linspace(a, b, 201) for a, b in zip(region.lo, region.hi)]
-    axes = [np.atleast_1d(np.asarray(a, dtype=float)) for a in width_axes]
+    try:
+        axes = [np.atleast_1d(as_float_array(a, f"width_axes[{i}]")) for i, a in enumerate(width_axes)]
+    except TypeError:
+        raise TypeError("width_axes: expected a sequence of 1-d coordinate arrays, one per error axis") from None
+    if any(a.ndim != 1 or a.size == 0 for a in axes):
+        raise ValueError("width_axes: expected non-empty 1-d coordinate arrays")
     if len(axes) != plant.n:
         raise ValueError(f"width_axes: expected {plant.n} coordinate arrays, got {len(axes)}")
     if rule == "theorem":
@@ -215,7 +220,7 @@ def _candidates(plant, candidates, eps, max_candidates):
     if candidates is None:
         if plant.reference_gains is None:
             raise ValueError(f"candidates: plant '{plant.name}' has no reference gains to perturb; pass candidates")
-        eps = np.linspace(-4.0, 1.0, 26) if eps is None else np.asarray(eps, dtype=float).reshape(-1)
+        eps = np.linspace(-4.0, 1.0, 26) if eps is None else as_float_array(eps, "eps", allow_inf=True).reshape(-1)
         if eps.size == 0 or not np.isfinite(eps).all():
             raise ValueError("eps: expected finite perturbations")
         K = np.stack([plant.reference_gains.perturbed(e).K for e in eps])

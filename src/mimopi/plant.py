@@ -128,6 +128,13 @@ class Plant:
             raise ValueError(f"limits: expected bounds for {self.m} inputs, got {limits.m}")
         self.limits = limits
         self.reference_gains = reference_gains
+        if default_region is not None:
+            from .region import Box
+
+            if not isinstance(default_region, Box):
+                raise TypeError(f"default_region: expected a mimopi.Box, got {type(default_region).__name__}")
+            if default_region.n != self.n:
+                raise ValueError(f"default_region: has {default_region.n} axes, plant '{self.name}' has {self.n} states")
         self.default_region = default_region
         self.state_names = tuple(state_names) if state_names else tuple(f"e{i + 1}" for i in range(self.n))
         self.input_names = tuple(input_names) if input_names else tuple(f"u{i + 1}" for i in range(self.m))

@@ -12,6 +12,9 @@ from ._validation import as_vector
 #: Target number of grid points of the default sample of a box.
 DEFAULT_SAMPLE_BUDGET = 4096
 
+#: Largest sample grid a box accepts (the grid is materialised by every level).
+MAX_GRID_POINTS = 10_000_000
+
 
 def default_samples(n):
     """Points per axis for an n-dimensional box: odd (so 0 is a sample), at least 3."""
@@ -70,6 +73,12 @@ class Box:
                 raise ValueError(f"samples: expected {n} entries (one per axis), got {len(samples)}")
         if any(s < 2 for s in samples):
             raise ValueError(f"samples: need at least 2 points per axis (the box's edges), got {samples}")
+        total = int(np.prod([float(s) for s in samples]))
+        if total > MAX_GRID_POINTS:
+            raise ValueError(f"samples: {samples} makes a grid of {total:.3g} points (more than {MAX_GRID_POINTS:,}); "
+                             "use fewer points per axis")
+        if self.name is not None and not isinstance(self.name, str):
+            raise TypeError(f"name: expected a string, got {type(self.name).__name__}")
         u_box = self.u_box
         if u_box is not None:
             try:
@@ -152,7 +161,12 @@ class Box:
         return d
 
     @classmethod
-    def from_dict(cls, d):
+    def from_dict(cls, d, name="region"):
+        if not isinstance(d, dict):
+            raise TypeError(f"{name}: expected a mapping with keys lo and hi, got {type(d).__name__}")
+        missing = [k for k in ("lo", "hi") if k not in d]
+        if missing:
+            raise ValueError(f"{name}: missing key(s) {', '.join(missing)}")
         return cls(d["lo"], d["hi"], samples=d.get("samples"), u_box=d.get("u_box"), name=d.get("name"))
 
     def __repr__(self):

@@ -57,7 +57,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_float_array, as_positive_float, as_vector, check_choice
+from ._validation import as_bool, as_float_array, as_positive_float, as_positive_int, as_vector, check_choice
 from .disturbances import as_disturbance
 from .gains import PIGains, as_gains
 from .limits import Limits
@@ -160,13 +160,20 @@ class _Loop:
         act, side = modes[:, 0], modes[:, 1]
         sl = self.sl
         e, u_int, y = X[:, sl["e"]], X[:, sl["u_int"]], X[:, sl["y"]]
+        if not np.isfinite(X).all():
+            bad = int(np.nonzero(~np.isfinite(X).all(axis=1))[0][0])
+            raise ValueError(f"simulate: the state is not finite at t = {_fmt_time(t[bad:bad + 1])} s "
+                             f"(e = {X[bad, self.sl['e']].tolist()}): the integration diverged")
         w = self.dist.value(t)
         w_dot = self.dist.derivative(t)
         u_cmd = e @ self.KP.T + u_int
         r = np.clip(u_cmd, self.u_min, self.u_max)
         slewing = act != TRACKING
         u = np.where(slewing, np.clip(y, self.u_min, self.u_max), r)
-        e_dot = self.plant.f(e, u) + w @ self.Gamma.T
+        try:
+            e_dot = self.plant.f(e, u) + w @ self.Gamma.T
+        except ValueError as exc:  # the plant's own message names the point; add the time
+            raise ValueError(f"simulate: at t = {_fmt_time(t)} s: {str(exc).splitlines()[0]}") from exc
         ce = e @ self.C.T
         u_int_dot = ce @ self.KI.T
         if self.anti_windup == "back-calculation":
@@ -307,6 +314,11 @@ class _Loop:
             modes[0, j] = TRACKING
             modes[1, j] = self.side_of(sig["u_cmd"][0])[j]
         return self.settle_modes(t, x, modes)
+
+
+def _fmt_time(t):
+    t = np.atleast_1d(t)
+    return f"{float(t[0]):.6g}" if t.size == 1 else f"{float(t[0]):.6g}..{float(t[-1]):.6g}"
 
 
 # ----------------------------------------------------------------- integrators
@@ -506,6 +518,10 @@ def simulate(plant, K=None, e0=None, t_end=_UNSET, disturbance="plant", limits=_
         max_step = np.inf
     else:
         max_step = as_positive_float(max_step, "max_step")
+    max_events = as_positive_int(max_events, "max_events")
+    progress = as_bool(progress, "progress")
+    if label is not None and not isinstance(label, str):
+        raise TypeError(f"label: expected a string, got {type(label).__name__}")
     lim = _resolve_limits(plant, limits)
     dist = as_disturbance(disturbance, plant.l, plant)
     if tracking_time is None:
@@ -872,10 +888,56 @@ class Trajectory:
         lines += [",".join(_fmt_csv(v) for v in row) for row in data]
         atomic_write_text(path, "\n".join(lines) + "\n")
 
+    @classmethod
+    def from_dict(cls, d):
+        """Rebuild a trajectory from :meth:`to_dict` output (with its arrays).
+
+        The plant itself is not stored (``plant`` is None): metrics, the
+        dissipation check and the time plots work; the phase portrait needs a
+        ``field``.
+        """
+        if not isinstance(d, dict):
+            raise TypeError(f"trajectory: expected a mapping, got {type(d).__name__}")
+        if "arrays" not in d or "integrals" not in d:
+            raise ValueError("trajectory: the JSON has no arrays (written with arrays=False?)")
+        arrays, integrals, meta = d["arrays"], d["integrals"], d.get("metadata") or {}
+        if not isinstance(arrays, dict) or not isinstance(integrals, dict) or not isinstance(meta, dict):
+            raise ValueError("trajectory: arrays, integrals and metadata must be mappings")
+        missing = [k for k in cls.ARRAYS if k not in arrays]
+        if missing:
+            raise ValueError(f"trajectory: missing array(s) {', '.join(missing)}")
+
+        def arr(name, x, inf_for_null=False):
+            try:
+                a = np.array(x, dtype=float)  # nulls (non-finite values in to_dict) read back as NaN
+            except (TypeError, ValueError):
+                raise ValueError(f"trajectory: {name}: expected a numeric array") from None
+            if inf_for_null:  # the only non-finite values a run stores: int ||dw/dt||^2 after a jump
+                a[np.isnan(a)] = np.inf
+            return a
+
+        out = {name: arr(name, arrays[name]) for name in cls.ARRAYS}
+        N = out["t"].shape[0]
+        for name in cls.ARRAYS:
+            if out[name].shape[:1] != (N,):
+                raise ValueError(f"trajectory: {name}: expected {N} rows (one per output time), got shape {out[name].shape}")
+        for name in ("saturated", "rate_limited"):
+            out[name] = out[name].astype(bool)
+        ints = {k: arr(f"integrals.{k}", v, inf_for_null=(k == "omega_dot_sq")) for k, v in integrals.items()}
+        gains = PIGains.from_dict(meta["K"], name="trajectory: K") if isinstance(meta.get("K"), dict) else None
+        return cls(**out, integrals=ints, metadata=dict(meta), gains=gains, plant=None)
+
+    @classmethod
+    def from_json(cls, path):
+        """Read a trajectory written by :meth:`to_json` (``mimopi simulate --out run.json``)."""
+        from ._io import read_json
+
+        return cls.from_dict(read_json(path, "trajectory"))
+
     def to_json(self, path=None, arrays=True):
         import json
 
-        text = json.dumps(self.to_dict(arrays=arrays), indent=2)
+        text = json.dumps(self.to_dict(arrays=arrays), indent=2, allow_nan=False)
         if path is not None:
             from ._io import atomic_write_text
 

@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_positive_float, as_positive_int, check_choice
+from ._validation import as_bool, as_optional_bool, as_positive_float, as_positive_int, as_seed, check_choice
 from .batch import BatchCertifier, CertificateBatch
 from .certify import LEVELS, Certificate, certify, resolve_region
 from .closedloop import disturbance_matrix, velocity_form
@@ -238,14 +238,9 @@ class TuneResult:
 
     @classmethod
     def from_json(cls, path):
-        try:
-            with open(path, encoding="utf-8") as fh:
-                data = json.load(fh)
-        except OSError as exc:
-            raise ValueError(f"tune result: cannot read {path}: {exc.strerror or exc}") from None
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"tune result: {path} is not valid JSON ({exc.msg} at line {exc.lineno})") from None
-        return cls.from_dict(data)
+        from ._io import read_json
+
+        return cls.from_dict(read_json(path, "tune result"))
 
     def summary(self):
         """Readable multi-line summary (what the CLI prints)."""
@@ -486,8 +481,10 @@ def default_bounds(plant, structure, reference=None):
 
 
 def _check_bounds(bounds, structure):
+    from ._validation import as_float_array
+
     d = structure.n_params
-    b = np.asarray(bounds, dtype=float)
+    b = as_float_array(bounds, "bounds", allow_inf=True)
     if b.shape == (2,) and d != 2:
         b = np.tile(b, (d, 1))
     if b.shape != (d, 2):
@@ -589,9 +586,24 @@ def _global_samples(bounds, n, x0, seed):
     return pts
 
 
+def _check_grid_points(grid_points):
+    """An int >= 2 or a sequence of them (one per parameter; the length is checked by the grid)."""
+    if isinstance(grid_points, (int, np.integer)) and not isinstance(grid_points, bool):
+        return as_positive_int(int(grid_points), "grid_points", minimum=2)
+    if isinstance(grid_points, (str, bytes, bool)) or not hasattr(grid_points, "__iter__"):
+        raise TypeError(f"grid_points: expected an int or one int per parameter, got {grid_points!r}")
+    out = []
+    for c in grid_points:
+        if isinstance(c, bool) or not isinstance(c, (int, np.integer)):
+            raise TypeError(f"grid_points: expected integers (points per parameter), got {c!r}")
+        out.append(as_positive_int(int(c), "grid_points", minimum=2))
+    return out
+
+
 def _global_grid(tracker, bounds, grid_points, bar):
     d = bounds.shape[0]
-    if isinstance(grid_points, (int, np.integer)):
+    grid_points = _check_grid_points(grid_points)
+    if isinstance(grid_points, int):
         counts = [int(grid_points)] * d
     else:
         counts = [int(c) for c in grid_points]
@@ -932,7 +944,9 @@ def _lmi(plant, region, *, limits, gain_bound, initial_states, refine, refine_to
         cons += [X >> t * I_q, cp.bmat([[gain_bound * t * np.eye(m), Y], [Y.T, gain_bound * t * I_q]]) >> 0]
         imposed.append(f"gain bound ||K||_2 <= {gain_bound:g}")
     if initial_states is not None:
-        S0 = np.atleast_2d(np.asarray(initial_states, dtype=float))
+        from ._validation import as_float_array
+
+        S0 = np.atleast_2d(as_float_array(initial_states, "initial_states"))
         if S0.shape[1] != q:
             raise ValueError(f"initial_states: expected velocity-form states of length {q}, got shape {S0.shape}")
         for s0 in S0:
@@ -950,6 +964,8 @@ def _lmi(plant, region, *, limits, gain_bound, initial_states, refine, refine_to
                 problem.solve(solver=solver, **params)
         except cp.error.SolverError as exc:
             return f"solver_error: {str(exc).splitlines()[0]}"
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"solver_params: {solver} rejected them ({str(exc).splitlines()[0]})") from None
         return problem.status
 
     status = solve(cp.Problem(cp.Maximize(zeta), cons))
@@ -1125,11 +1141,20 @@ def tune(
     popsize = as_positive_int(popsize, "popsize")
     n_starts = as_positive_int(n_starts, "n_starts")
     tol = as_positive_float(tol, "tol", strict=False)
-    if seed is not None:
-        seed = as_positive_int(seed, "seed", minimum=0)
+    seed = as_seed(seed)
     if callback is not None and not callable(callback):
         raise TypeError(f"callback: expected a callable, got {type(callback).__name__}")
     _resolve_limits(plant, limits)
+    progress = as_optional_bool(progress, "progress")
+    local = as_bool(local, "local")
+    if max_workers is not None:
+        max_workers = as_positive_int(max_workers, "max_workers")
+    if chunk_size is not None:
+        chunk_size = as_positive_int(chunk_size, "chunk_size")
+    if isinstance(executor, str) and executor not in ("process", "in-process"):
+        raise ValueError(f"executor: must be None, 'process' or an executor object; got {executor!r}")
+    if strategy == "grid":
+        _check_grid_points(grid_points)
 
     if method == "search":
         s = make_structure(structure, plant)
@@ -1180,6 +1205,12 @@ def tune(
     u_samples = as_positive_int(u_samples, "u_samples", minimum=2)
     if vertices is not None and not callable(vertices):
         raise TypeError(f"vertices: expected a callable (plant, region) -> JacobianVertices, got {type(vertices).__name__}")
+    if solver is not None:
+        from .lmi import check_solver
+
+        solver = check_solver(solver)
+    if solver_params is not None and not isinstance(solver_params, dict):
+        raise TypeError(f"solver_params: expected a dict, got {type(solver_params).__name__}")
     t = time.perf_counter()
     syn = _lmi(
         plant, region, limits=limits, gain_bound=gain_bound, initial_states=initial_states, refine=refine,

@@ -213,10 +213,19 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
     -------
     ValidityRegion
     """
+    from ._validation import as_bool, as_float_array, as_positive_float, check_plant
     from .gains import as_gains
+    from .region import Box
 
+    check_plant(plant)
     Km = as_gains(K, plant).K
-    P = 0.5 * (np.asarray(P, dtype=float) + np.asarray(P, dtype=float).T)
+    if not isinstance(region, Box):
+        raise TypeError(f"region: expected a mimopi.Box, got {type(region).__name__}")
+    region.check_fits(plant)
+    P = as_float_array(P, "P", shape=(plant.q, plant.q))
+    P = 0.5 * (P + P.T)
+    gamma = as_positive_float(gamma, "gamma")
+    include_rates = as_bool(include_rates, "include_rates")
     n, q = plant.n, plant.q
     try:
         L = np.linalg.cholesky(P)

@@ -2,13 +2,17 @@
 
 Every bad argument ends as one line on stderr naming the argument, with exit
 code 2 and no traceback. A plant or gain that is simply not certified is a
-normal answer (exit 0; ``--strict`` makes it exit 1).
+normal answer (exit 0; ``--strict`` makes it exit 1). A computation that
+cannot finish (an integration that fails, a chattering actuator) exits 1 with
+one line; anything else is a bug: one line and exit 3 (set ``MIMOPI_TRACEBACK=1``
+to see the traceback).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import re
 import sys
 
@@ -74,11 +78,31 @@ def main(argv=None):
         print(str(exc), file=sys.stderr)
         return 2
     except (ValueError, TypeError) as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"mimopi: error: {msg}", file=sys.stderr)
+        print(f"mimopi: error: {_first_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("mimopi: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:  # the file system said no (a full disk, a vanished directory)
+        print(f"mimopi: error: {exc.strerror or _first_line(exc)}"
+              + (f": {exc.filename}" if getattr(exc, "filename", None) else ""), file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("mimopi: error: out of memory (use fewer samples, candidates or a smaller grid)", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:  # the computation could not finish (e.g. a failed integration)
+        print(f"mimopi: error: {_first_line(exc)}", file=sys.stderr)
+        return 1
+    except Exception as exc:
+        if os.environ.get("MIMOPI_TRACEBACK"):
+            raise
+        print(f"mimopi: internal error (a bug, please report it): {type(exc).__name__}: {_first_line(exc)} "
+              "(MIMOPI_TRACEBACK=1 shows the traceback)", file=sys.stderr)
+        return 3
+
+
+def _first_line(exc):
+    text = str(exc)
+    return text.splitlines()[0] if text.strip() else type(exc).__name__

@@ -125,6 +125,9 @@ def load_plant(spec):
         module = importlib.util.module_from_spec(spec_obj)
         sys.modules[mod_name] = module
         spec_obj.loader.exec_module(module)
+    except SystemExit as exc:
+        sys.modules.pop(mod_name, None)
+        raise ValueError(f"--plant: loading {path!r} called sys.exit({exc.code!r}); a plant file must only define functions") from None
     except Exception as exc:
         sys.modules.pop(mod_name, None)
         raise ValueError(f"--plant: cannot load {path!r}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
@@ -133,8 +136,10 @@ def load_plant(spec):
         raise ValueError(f"--plant: {path!r} has no function {factory!r}")
     try:
         plant = fn()
+    except SystemExit as exc:
+        raise ValueError(f"--plant: {factory}() called sys.exit({exc.code!r})") from None
     except (ValueError, TypeError) as exc:
-        raise ValueError(f"--plant: {factory}() failed: {exc}") from None
+        raise ValueError(f"--plant: {factory}() failed: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
     except Exception as exc:
         raise ValueError(f"--plant: {factory}() raised {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
     if not isinstance(plant, Plant):
@@ -167,11 +172,24 @@ def parse_gains(args, plant):
 
 
 def add_plant_args(parser, gains=True):
-    parser.add_argument("--plant", default="uav", help="built-in plant (uav, attitude) or path/to/file.py:factory [uav]")
+    parser.add_argument("--plant", default="uav",
+                        help="built-in plant (uav, attitude) or path/to/file.py:factory, a function of no arguments "
+                             "returning a mimopi.Plant; loading the file runs its code, so only load files you trust [uav]")
     if gains:
         parser.add_argument("--kp", help='proportional gain K_P, rows separated by ";", e.g. "1.7,0.59;-0.59,1.96"')
         parser.add_argument("--ki", help="integral gain K_I, same format")
         parser.add_argument("--gains", metavar="FILE", help="read K_P and K_I from a JSON file (e.g. from mimopi tune)")
+
+
+def check_figure_path(path, name):
+    """:func:`check_output_path` plus: the extension is a format matplotlib can write."""
+    if path is None:
+        return None
+    check_output_path(path, name)
+    from .._io import check_figure_format
+
+    check_figure_format(path, name)
+    return path
 
 
 def check_output_path(path, name):

@@ -72,6 +72,8 @@ def run(args):
         raise ValueError(f"--level: must be one of {', '.join(LEVELS)}; got {args.level!r}")
     if args.convention not in CONVENTIONS:
         raise ValueError(f"--convention: must be one of {', '.join(CONVENTIONS)}; got {args.convention!r}")
+    if args.level != "paper" and args.convention != "theorem":
+        raise ValueError(f"--convention: level {args.level!r} has only the 'theorem' convention, got {args.convention!r}")
     if args.bounds not in BOUND_METHODS:
         raise ValueError(f"--bounds: must be one of {', '.join(BOUND_METHODS)}; got {args.bounds!r}")
     if args.max_vertices is not None and args.max_vertices < 1:

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._common import add_plant_args, check_output_path, load_plant, parse_gains
+from ._common import add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains
 
 
 def parse_axes(text, plant):
     """``"lo:hi:num,..."`` per axis; a single number fixes that coordinate."""
-    axes = []
+    from ..region import MAX_GRID_POINTS
+
+    specs = []
     parts = [p.strip() for p in str(text).split(",")]
     if len(parts) != plant.n:
         raise ValueError(f"--axes: expected {plant.n} entries (one per state), got {len(parts)} in {text!r}")
@@ -17,17 +19,22 @@ def parse_axes(text, plant):
         bits = part.split(":")
         try:
             if len(bits) == 1:
-                axes.append(np.array([float(bits[0])]))
+                spec = (float(bits[0]),)
+                ok = np.isfinite(spec[0])
             elif len(bits) == 3:
-                lo, hi, num = float(bits[0]), float(bits[1]), int(bits[2])
-                if not (np.isfinite(lo) and np.isfinite(hi)) or lo >= hi or num < 2:
-                    raise ValueError
-                axes.append(np.linspace(lo, hi, num))
+                spec = (float(bits[0]), float(bits[1]), int(bits[2]))
+                ok = np.isfinite(spec[0]) and np.isfinite(spec[1]) and spec[0] < spec[1] and spec[2] >= 2
             else:
-                raise ValueError
+                ok = False
         except ValueError:
-            raise ValueError(f"--axes: malformed entry {part!r}: expected lo:hi:num (lo < hi, num >= 2) or a number") from None
-    return axes
+            ok = False
+        if not ok:
+            raise ValueError(f"--axes: malformed entry {part!r}: expected lo:hi:num (lo < hi, num >= 2) or a finite number")
+        specs.append(spec)
+    total = float(np.prod([float(s[2]) if len(s) == 3 else 1.0 for s in specs]))
+    if total > MAX_GRID_POINTS:
+        raise ValueError(f"--axes: the grid would have {total:.3g} points (more than {MAX_GRID_POINTS:,})")
+    return [np.linspace(*s) if len(s) == 3 else np.array([s[0]]) for s in specs]
 
 
 def default_axes(plant):
@@ -60,7 +67,7 @@ def run(args):
     if args.convention not in CONVENTIONS:
         raise ValueError(f"--convention: must be one of {', '.join(CONVENTIONS)}; got {args.convention!r}")
     out = check_output_path(args.out, "--out")
-    png = check_output_path(args.plot, "--plot")
+    png = check_figure_path(args.plot, "--plot")
     plant = load_plant(args.plant)
     gains = parse_gains(args, plant)
     axes = parse_axes(args.axes, plant) if args.axes else default_axes(plant)

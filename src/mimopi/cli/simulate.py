@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 
-from ._common import add_plant_args, check_output_path, load_plant, parse_gains, parse_vector
+from ._common import add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains, parse_vector
 
 DISTURBANCE_HELP = (
     'plant (the plant\'s own; the paper\'s sinusoids for uav) | none | sin:A:W[:PHASE] | step:A:T0[:RISE] | '
@@ -158,7 +158,7 @@ def run(args):
     from ..simulate import check_dissipation, simulate
 
     out = check_output_path(args.out, "--out")
-    png = check_output_path(args.plot, "--plot")
+    png = check_figure_path(args.plot, "--plot")
     plant = load_plant(args.plant)
     cert = Certificate.from_json(args.certificate) if args.certificate else None
     gains_given = args.kp is not None or args.ki is not None or getattr(args, "gains", None) is not None

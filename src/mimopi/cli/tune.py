@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from ._common import add_plant_args, check_output_path, load_plant, parse_intervals, parse_region, parse_samples
+from ._common import add_plant_args, check_figure_path, check_output_path, load_plant, parse_intervals, parse_region, parse_samples
 
 
 def register(sub):
@@ -62,6 +62,8 @@ def run(args):
     ):
         if value not in choices:
             raise ValueError(f"{name}: must be one of {', '.join(choices)}; got {value!r}")
+    if args.level != "paper" and args.convention != "theorem":
+        raise ValueError(f"--convention: level {args.level!r} has only the 'theorem' convention, got {args.convention!r}")
     if args.executor not in (None, "process"):
         raise ValueError(f"--executor: must be 'process' (or absent for in-process); got {args.executor!r}")
     _check_int(args.seed, "--seed", 0)
@@ -77,7 +79,7 @@ def run(args):
             if given:
                 raise ValueError(f"{flag}: not used by --method lmi (it synthesises a full K minimising gamma)")
     out = check_output_path(args.out, "--out")
-    png = check_output_path(args.plot, "--plot")
+    png = check_figure_path(args.plot, "--plot")
     plant = load_plant(args.plant)
     region = parse_region(args.region, plant, parse_samples(args.samples))
     bounds = None
