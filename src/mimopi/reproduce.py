@@ -17,6 +17,7 @@ import json
 import os
 import platform
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 
@@ -356,10 +357,9 @@ def check_writable(out_dir):
         raise ValueError(f"--out: cannot create directory {out_dir!r}: {exc.strerror or exc}") from None
     if not os.access(out_dir, os.W_OK | os.X_OK):
         raise ValueError(f"--out: directory {out_dir!r} is not writable")
-    probe = os.path.join(out_dir, ".mimopi-write-test")
     try:
-        with open(probe, "w") as fh:
-            fh.write("")
+        fd, probe = tempfile.mkstemp(prefix=".mimopi-write-test-", dir=out_dir)
+        os.close(fd)
         os.unlink(probe)
     except OSError as exc:
         raise ValueError(f"--out: directory {out_dir!r} is not writable: {exc.strerror or exc}") from None

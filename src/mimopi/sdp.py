@@ -342,7 +342,7 @@ def _gamma_for(P, vertices, G, residual, residual_matrix=None):
 
 
 def certify_storage(P, vertices, G, residual=0.0, reference=None,
-                    inflate=(0.0, 1e-9, 1e-7, 1e-5, 1e-3), mix=(1e-10, 1e-8, 1e-6, 1e-4, 1e-2), residual_matrix=None):
+                    inflate=(0.0, 1e-9, 1e-7, 1e-5, 1e-3), mix=(1e-10, 1e-8, 1e-6, 1e-4, 1e-3, 1e-2), residual_matrix=None):
     """The smallest verified gamma for ``P`` repaired slightly, if needed.
 
     A solver's P sits on the boundary of ``A^T P + P A + I <= 0`` (and may
@@ -449,6 +449,18 @@ def verified_gamma_many(P, gamma, vertices, G, residual, bumps=GAMMA_BUMPS, resi
 SCALINGS = ("raw", "normalised", "balanced", "balanced-normalised")
 
 
+#: Spread ``max d / min d`` of the balancing similarity above which the vertex data count as badly scaled.
+BADLY_SCALED = 64.0
+
+
+def _balance_spread(V):
+    from scipy.linalg import matrix_balance
+
+    _, T = matrix_balance(np.abs(V).max(axis=0) + 1e-300, permute=False, separate=True)
+    d = np.asarray(T[0], dtype=float)
+    return float(d.max() / d.min())
+
+
 def _normalised(V, G, W, residual, P_guess):
     """A = tau A^, G = g G^, P = sigma P^, t = (sigma g^2 / tau) t^ (a congruence of the LMI); weight W / (sigma tau)."""
     tau = max(float(np.linalg.norm(V, 2, axis=(1, 2)).max()), 1e-300)
@@ -461,7 +473,7 @@ def _normalised(V, G, W, residual, P_guess):
         "tau": tau, "sigma": sigma, "g": g}
 
 
-def _scaled_problem(V, G, residual, scaling, P_guess):
+def _scaled_problem(V, G, residual, scaling, P_guess, residual_matrix=None):
     """The vertex data in the coordinates of one formulation, and the map back.
 
     Every formulation is a congruence or similarity of the original LMI, so a
@@ -475,13 +487,14 @@ def _scaled_problem(V, G, residual, scaling, P_guess):
         return _normalised(V, G, np.eye(q), residual, P_guess)
     if scaling == "balanced-normalised":
         # Both: balance the states, then normalise the balanced data (badly scaled plants need the two).
-        Vb, Gb, Wb, rb, back_b, info_b = _scaled_problem(V, G, residual, "balanced", None)
+        Vb, Gb, Wb, rb, back_b, info_b = _scaled_problem(V, G, residual, "balanced", None, residual_matrix)
         d = np.asarray(info_b["D"])
         guess = None if P_guess is None else d[:, None] * P_guess * d[None, :]
         Vn, Gn, Wn, rn, back_n, info_n = _normalised(Vb, Gb, Wb, rb, guess)
         return Vn, Gn, Wn, rn, (lambda P, t: back_b(*back_n(P, t))), {**info_b, **info_n}
     # "balanced": the state similarity s = D s^ that balances the vertices' magnitudes
-    # (D^-1 A D, D^-1 G, weight D^2, P = D^-1 P^ D^-1); the residual grows by cond(D).
+    # (D^-1 A D, D^-1 G, weight D^2, P = D^-1 P^ D^-1); the residual grows by at most cond(D), and
+    # an entry-wise bound E transforms exactly (|D^-1 dA D| <= D^-1 E D).
     from scipy.linalg import matrix_balance
 
     _, T = matrix_balance(np.abs(V).max(axis=0) + 1e-300, permute=False, separate=True)
@@ -490,8 +503,11 @@ def _scaled_problem(V, G, residual, scaling, P_guess):
     Vb = Dinv[None, :, None] * V * d[None, None, :]
     Gb = Dinv[:, None] * G
     W = np.diag(d * d)
-    return Vb, Gb, W, residual * float(d.max() / d.min()), (lambda P, t: (Dinv[:, None] * P * Dinv[None, :], t)), {
-        "D": d.tolist()}
+    r_b = residual * float(d.max() / d.min())
+    if residual_matrix is not None:
+        E_b = Dinv[:, None] * np.asarray(residual_matrix, dtype=float) * d[None, :]
+        r_b = min(r_b, float(np.nextafter(np.linalg.norm(E_b) * (1 + 4 * E_b.size * _EPS), np.inf)))
+    return Vb, Gb, W, r_b, (lambda P, t: (Dinv[:, None] * P * Dinv[None, :], t)), {"D": d.tolist()}
 
 
 def _solve_once(cp, Vs, Gs, W, r_s, solver, solver_params):
@@ -540,8 +556,10 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
 
     The problem is posed in the formulations ``scalings`` in turn (as given;
     normalised by ``||A||``, ``||G||`` and the scale of ``P_guess``; state-
-    balanced) until one is solved with status ``"optimal"`` *and* its answer
-    passes :func:`verify_storage` in the original coordinates.
+    balanced; both) until one is solved with status ``"optimal"`` *and* its
+    answer passes :func:`verify_storage` in the original coordinates. When the
+    first to pass is not the raw problem (badly scaled data), the remaining
+    ones are solved too and the smallest verified gamma is kept.
 
     Parameters
     ----------
@@ -579,8 +597,14 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
     attempts = []
     total = 0.0
     details = {"n_vertices": int(nv), "residual": float(residual)}
+    won = None
+    # Badly scaled data (states or rates many orders of magnitude apart): the raw problem's "optimal"
+    # can be visibly suboptimal, so the rescaled formulations are solved as well.
+    badly_scaled = _balance_spread(V) > BADLY_SCALED
     for sc in scalings:
-        Vs, Gs, W, r_s, back, info = _scaled_problem(V, G, residual, sc, P_guess)
+        if won is not None and won["scaling"] == "raw" and not badly_scaled:
+            break
+        Vs, Gs, W, r_s, back, info = _scaled_problem(V, G, residual, sc, P_guess, residual_matrix)
         status, Ps, ts, elapsed, iters, norm_bound = _solve_once(cp, Vs, Gs, W, r_s, solver, solver_params)
         total += elapsed
         attempt = {"scaling": sc, "status": status, "seconds": elapsed, "iterations": iters, **info}
@@ -594,7 +618,15 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
         attempt["verified"] = found is not None
         if found is None:
             continue
-        best = found + ("solver",)
+        attempt["verified_gamma"] = found[0]
+        # The raw problem solved: done. A rescaled one solved where the raw one did not: the data are
+        # badly scaled and an "optimal" answer may still be far from the optimum, so the remaining
+        # formulations are tried too and the smallest verified gamma is kept.
+        if won is None or found[0] < won["found"][0]:
+            won = {"scaling": sc, "found": found, "status": status, "solver_gamma": solver_gamma, "iters": iters,
+                   "norm_bound": norm_bound}
+    if won is not None:
+        best = won["found"] + ("solver",)
         for k, Pc in enumerate(candidates):
             if Pc is None:
                 continue
@@ -603,11 +635,12 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
                 best = c + (f"candidate {k}",)
         gamma, P_used, chk, repair, source = best
         details.update(
-            attempts=attempts, scaling=sc, norm_bound=bool(norm_bound), iterations=iters,
+            attempts=attempts, scaling=won["scaling"], norm_bound=bool(won["norm_bound"]), iterations=won["iters"],
             verification=f"passed ({source}, {repair})", storage_from=source,
         )
+        solver_gamma = won["solver_gamma"]
         inflation = gamma / solver_gamma - 1.0 if solver_gamma else 0.0
-        return LMIResult(gamma, P_used, status, solver, solver_gamma, True, chk, float(inflation), total, details)
+        return LMIResult(gamma, P_used, won["status"], solver, solver_gamma, True, chk, float(inflation), total, details)
     details["attempts"] = attempts
     statuses = [a["status"] for a in attempts]
     accepted = [a for a in attempts if a["status"] in ACCEPTED_STATUSES]
