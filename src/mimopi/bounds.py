@@ -142,6 +142,7 @@ class Polytope:
             "vertex_entries": list(self.vertex_entries),
             "absorbed": [{"entry": a, "norm_bound": float(w), "why": why} for a, w, why in self.absorbed],
             "residual": float(self.residual),
+            "residual_matrix": None if self.residual_matrix is None else self.residual_matrix.tolist(),
         }
 
 

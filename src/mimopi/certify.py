@@ -612,6 +612,17 @@ def _cached_bounds(plant, region, method, options):
     return jb
 
 
+def _m_note(M, M_method, A0):
+    """Say so when M_K is the exact sup because A_K(0) is nearly defective (kappa(V) unusable)."""
+    if M_method != "exact":
+        return ""
+    from .linalg import eigenvector_condition
+
+    kappa = float(eigenvector_condition(A0, "unit"))
+    return (f"; M_K = {M:.4g} is the exact sup_t ||exp((A_K(0) - alpha I) t)||: A_K(0) is nearly defective "
+            f"(eigenvector condition kappa(V) = {kappa:.3g})")
+
+
 def _check_failed_reason(what, check, P_tilde):
     """Why a storage failed :func:`mimopi.sdp.verify_storage`: the numbers, and whether P~ was on shaky ground."""
     cond = float(np.linalg.cond(P_tilde)) if np.isfinite(P_tilde).all() else float("inf")
@@ -726,7 +737,7 @@ class PaperLevel(_SoundLevel):
             return self._result(
                 plant, gains, region, ctx, feasible=False,
                 reason=(f"L_K(Omega) = {L:.4g} >= 0: Theorem 1's condition fails on the region "
-                        f"(sup alpha = {alpha_sup:.4g}, S_K = {S:.4g})"),
+                        f"(sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}){_m_note(M, M_method, A0)}"),
                 **fields,
             )
         P = 2.0 * factor * P_tilde
@@ -737,7 +748,8 @@ class PaperLevel(_SoundLevel):
                                 reason=_check_failed_reason("P = 2 (1 - S/L) P~", check, P_tilde), **fields)
         return self._result(
             plant, gains, region, ctx, feasible=True, P=P, gamma=gamma, validity=validity, eps=2.0,
-            reason=f"L_K(Omega) = {L:.4g} < 0 (sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}, {_bound_word(self)})",
+            reason=(f"L_K(Omega) = {L:.4g} < 0 (sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}, {_bound_word(self)})"
+                    f"{_m_note(M, M_method, A0)}"),
             **fields,
         )
 

@@ -271,7 +271,7 @@ def exp_sup_norm(A, alpha=None, n_grid=1200):
     peaks = np.nonzero((norms >= padded[:-2]) & (norms >= padded[2:]))[0]
     for i in peaks[np.argsort(norms[peaks])[-8:]]:
         lo, hi, E_lo = t[max(i - 1, 0)], t[min(i + 1, t.size - 1)], E[max(i - 1, 0)]
-        for _ in range(3):
+        for _ in range(4):
             if not hi > lo:
                 break
             ts, Es = _exp_powers(B, E_lo, lo, (hi - lo) / 32, 32)
@@ -279,6 +279,16 @@ def exp_sup_norm(A, alpha=None, n_grid=1200):
             j = int(np.argmax(nrm))
             best = max(best, float(nrm[j]))
             lo, hi, E_lo = ts[max(j - 1, 0)], ts[min(j + 1, ts.size - 1)], Es[max(j - 1, 0)]
+    # A simple real rightmost eigenvalue: exp(B t) tends to its spectral projector, whose norm
+    # (the eigenvalue's condition number) is a lower bound of the sup that no sampling can miss.
+    right = np.nonzero(lam.real > a0 - 1e-9 * max(1.0, abs(a0)))[0]
+    if right.size == 1 and lam[right[0]].imag == 0 and alpha <= a0 + 1e-12 * max(1.0, abs(a0)):
+        w_l, W_l, V_r = scipy.linalg.eig(A, left=True, right=True)
+        i = int(np.argmax(w_l.real))
+        v, w = V_r[:, i], W_l[:, i]
+        denom = abs(np.vdot(w, v))
+        if denom > 0:
+            best = max(best, float(np.linalg.norm(v) * np.linalg.norm(w) / denom))
     return max(best, 1.0)
 
 
@@ -353,7 +363,10 @@ def transient_constant(A, method="auto", kappa_threshold=KAPPA_EXACT_THRESHOLD):
     methods = np.full(kappa.shape, "unit", dtype=object)
     if method == "auto":
         for i in np.nonzero(~(kappa <= kappa_threshold))[0]:
-            kappa[i] = exp_sup_norm(flat[i])  # <= kappa mathematically; inf when defective
+            # The sup is <= kappa(V) mathematically (inf when defective); for a nearly defective matrix the
+            # sampled sup at large t can carry a large rounding error upwards, so the smaller is kept.
+            exact = exp_sup_norm(flat[i])
+            kappa[i] = min(exact, kappa[i]) if np.isfinite(exact) else exact
             methods[i] = "exact"
     return kappa.reshape(batch), methods.reshape(batch)
 
