@@ -372,7 +372,7 @@ def certify_storage(P, vertices, G, residual=0.0, reference=None,
 
 
 #: Relative enlargements of a closed-form gamma tried by :func:`verified_gamma`, in order.
-GAMMA_BUMPS = (0.0, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-6)
+GAMMA_BUMPS = (0.0, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6)
 
 
 def verified_gamma(P, gamma, vertices, G, residual=0.0, bumps=GAMMA_BUMPS, *, residual_matrix=None):
