@@ -75,7 +75,10 @@ def parse_region(text, plant, samples=None, name="--region"):
         if plant.default_region is None:
             raise ValueError(f"{name}: plant '{plant.name}' has no default region; give one, e.g. --region -0.1:0.1,...")
         region = plant.default_region
-        return region if samples is None else region.with_samples(samples)
+        try:
+            return region if samples is None else region.with_samples(samples)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(_renamed(exc, {"samples": "--samples"})) from None
     lo, hi = parse_intervals(text, name)
     if lo.size != plant.n:
         raise ValueError(f"{name}: has {lo.size} intervals, plant '{plant.name}' has {plant.n} states")
@@ -83,7 +86,26 @@ def parse_region(text, plant, samples=None, name="--region"):
         return Box(lo, hi, samples=samples)
     except (ValueError, TypeError) as exc:
         msg = str(exc)
+        if msg.startswith("samples:"):
+            raise ValueError(_renamed(exc, {"samples": "--samples"})) from None
         raise ValueError(f"{name}: {msg[len('region: '):] if msg.startswith('region: ') else msg}") from None
+
+
+def _renamed(exc, mapping):
+    """The first line of a library error with its leading argument name replaced by the CLI option."""
+    msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    head, sep, rest = msg.partition(":")
+    return f"{mapping[head]}:{rest}" if sep and head in mapping else msg
+
+
+def read_certificate(path, name="--certificate"):
+    """A certificate JSON file, with errors named after the option."""
+    from ..certify import Certificate
+
+    try:
+        return Certificate.from_json(path)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(_renamed(exc, {"certificate": name})) from None
 
 
 def parse_samples(text, name="--samples"):
@@ -153,7 +175,10 @@ def parse_gains(args, plant):
     if gains_file is not None:
         if args.kp is not None or args.ki is not None:
             raise ValueError("--gains: give either --gains or --kp/--ki, not both")
-        gains = PIGains.from_json(gains_file)
+        try:
+            gains = PIGains.from_json(gains_file)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(_renamed(exc, {"gains": "--gains"})) from None
     elif args.kp is not None or args.ki is not None:
         if args.kp is None or args.ki is None:
             raise ValueError(f"{'--ki' if args.ki is None else '--kp'}: give both --kp and --ki")

@@ -13,7 +13,8 @@ import sys
 
 import numpy as np
 
-from ._common import add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains, parse_vector
+from ._common import (add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains, parse_vector,
+                      read_certificate)
 
 DISTURBANCE_HELP = (
     'plant (the plant\'s own; the paper\'s sinusoids for uav) | none | sin:A:W[:PHASE] | step:A:T0[:RISE] | '
@@ -154,13 +155,12 @@ def _rename(exc, mapping):
 
 
 def run(args):
-    from ..certify import Certificate
     from ..simulate import check_dissipation, simulate
 
     out = check_output_path(args.out, "--out")
     png = check_figure_path(args.plot, "--plot")
     plant = load_plant(args.plant)
-    cert = Certificate.from_json(args.certificate) if args.certificate else None
+    cert = read_certificate(args.certificate) if args.certificate else None
     gains_given = args.kp is not None or args.ki is not None or getattr(args, "gains", None) is not None
     if cert is not None and cert.K is not None and not gains_given:
         gains = cert.K.check_fits(plant, "--certificate")
