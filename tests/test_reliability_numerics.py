@@ -229,3 +229,23 @@ def test_storage_check_decides_badly_scaled_problems():
             g = float(np.sqrt(np.linalg.eigvalsh(Gs.T @ Ps @ np.linalg.solve(Q, Ps @ Gs))[-1]))
             assert verify_storage(Ps, g * (1 + 1e-6), Vs, Gs).ok, (trial, k)
             assert not verify_storage(Ps, g * (1 - 1e-6), Vs, Gs).ok, (trial, k)
+
+
+# ------------------------------------------------------------------ simulation
+@pytest.mark.parametrize("method", ["RK45", "RK4"])
+def test_rate_limiter_does_not_stall_on_a_surface_it_starts_on(method):
+    """Found by hypothesis: after a catch the rate limiter slews on (the command is faster than the limit), and
+    y - r starts at 0 and dips below 0 within the first step. Both integrators took the start itself for the next
+    catch, 20000 times at t = 0.9217 s ("chattering"); the event is the next zero after the value has been
+    positive."""
+    from mimopi.disturbances import Sinusoid
+
+    plant = linear_plant([[0.0, 1.0], [-2.0, -0.5]], np.eye(2), Gamma=np.eye(2))
+    K = mp.PIGains([[-2.0, 0.3], [-0.3, -2.5]], [[-1.5, 0.0], [0.0, -1.5]])
+    lim = mp.Limits.symmetric([0.7464068343675596] * 2, [0.2, 0.2])
+    tr = mp.simulate(plant, K, (0.2991700637361272, 0.0), 6.0, disturbance=Sinusoid([0.5, 0.3], [2.0, 3.0]),
+                     limits=lim, method=method, dt=0.02, max_events=200)
+    assert tr.metadata["status"] == "completed"
+    assert 5 <= len(tr.metadata["rate_limiter_switches"]) <= 50
+    dq = np.diff(tr.u, axis=0) / np.diff(tr.t)[:, None]
+    assert np.all(np.abs(dq) <= 0.2 * (1 + 1e-9)) and np.all(np.abs(tr.u) <= 0.7464068343675596)

@@ -98,6 +98,9 @@ _UNSET = object()
 # Actuator modes of a channel.
 TRACKING, SLEW_UP, SLEW_DOWN = 0, 1, -1
 _HUGE_ATOL = 1e30  # tolerance that takes a component out of the step-size control
+_TINY = np.finfo(float).tiny
+#: Relative time after a segment's start in which an event that starts on its surface is not taken.
+START_WINDOW = 1e-9
 
 
 # ---------------------------------------------------------------- the loop
@@ -326,10 +329,18 @@ def _segment_solve_ivp(loop, modes, t0, t1, x0, t_out, method, rtol, atol, max_s
     from scipy.integrate import solve_ivp
 
     specs = loop.events(modes)
+    # A surface the segment starts on (y = r right after a catch, u_cmd = u_max right after crossing
+    # it) is left with a positive value by construction of the new mode: the event is its *next* zero.
+    # The value is rounding noise for a few ulps of t, and scipy's root search would "find" the start
+    # again, event after event (a stalled run): within START_WINDOW of t0 such an event counts as
+    # positive (it is located at most that late).
+    on_surface = loop.event_values(t0, x0, modes, specs) == 0.0 if specs else np.zeros(0, dtype=bool)
+    window = START_WINDOW * max(1.0, abs(t0))
     fns = []
     for i in range(len(specs)):
         def g(t, x, i=i):
-            return loop.event_values(t, x, modes, specs)[i]
+            v = loop.event_values(t, x, modes, specs)[i]
+            return _TINY if (on_surface[i] and v <= 0.0 and t - t0 <= window) else v
 
         g.terminal = True
         g.direction = -1
@@ -387,14 +398,20 @@ def _segment_rk4(loop, modes, t0, t1, x0, t_out, h):
                 dt = t_new - t
                 best = None
                 for i in fired:
+                    def along(th, i=i, t=t, x=x, dt=dt):
+                        xt = _rk4_step(loop, modes, t, x, th * dt) if th > 0 else x
+                        return loop.event_values(t + th * dt, xt, modes, specs)[i]
+
+                    lo = 0.0
                     if g_prev[i] == 0:
+                        # Starting on the surface (see _segment_solve_ivp): the event is the next zero,
+                        # after the value has been positive; a value that never is, is an event at once.
+                        lo = next((th for th in 0.5 ** np.arange(1, 41) if along(th) > 0), None)
+                    if lo is None:
                         theta = 0.0
                     else:
-                        def along(th, i=i, t=t, x=x, dt=dt):
-                            xt = _rk4_step(loop, modes, t, x, th * dt) if th > 0 else x
-                            return loop.event_values(t + th * dt, xt, modes, specs)[i]
-
-                        theta = brentq(along, 0.0, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+                        theta = brentq(along, lo, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps) if lo > 0 else \
+                            brentq(along, 0.0, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps)
                     if best is None or theta < best[0]:
                         best = (theta, i)
                 theta, i = best
