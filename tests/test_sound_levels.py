@@ -129,11 +129,20 @@ def test_lmi_equals_hinf_norm_for_linear_plant(seed):
 
 
 def test_failed_or_inaccurate_solve_is_never_certified():
+    # K0 - 0.8 [I, I] on Omega4 with an input box: the lyapunov level fails, only the SDP could certify.
+    region = REGIONS["Omega4"].with_u_box(SMALL_U)
+    assert not certify(UAV, K0.perturbed(0.8), region, level="lyapunov").feasible
     for kw in ({"max_iter": 1}, {"solver": "SCS", "max_iters": 5}):
-        c = certify(UAV, K_STAR, REGIONS["Omega1"], level="lmi", **kw)
+        c = certify(UAV, K0.perturbed(0.8), region, level="lmi", **kw)
         assert not c.feasible and c.gamma is None and c.P is None and c.validity is None
         assert c.solver["status"] != "optimal"
-        assert "never reported as certified" in c.reason
+        assert "never used" in c.reason and "not certified" in c.reason
+        # Where the lyapunov level certifies, its storage (a feasible point of the same LMI) is used instead.
+        c = certify(UAV, K_STAR, REGIONS["Omega1"], level="lmi", **kw)
+        y = certify(UAV, K_STAR, REGIONS["Omega1"], level="lyapunov")
+        assert c.feasible and c.gamma == y.gamma and np.array_equal(c.P, y.P)
+        assert c.solver["status"] != "optimal" and c.solver["storage_from"].startswith("lyapunov")
+        assert "never used" in c.reason and "lyapunov level's storage" in c.reason
     # A bad solver parameter is the user's error, reported as such.
     with pytest.raises(ValueError, match="^solver_params"):
         certify(UAV, K_STAR, REGIONS["Omega1"], level="lmi", no_such_option=3)
@@ -236,6 +245,22 @@ def test_assumptions_name_what_is_covered():
     assert any("interval arithmetic" in a for a in boxed.assumptions)
     grid = certify(UAV, K_STAR, REGIONS["Omega1"], level="lyapunov", bounds="grid")
     assert any("NOT bounded" in a for a in grid.assumptions)
+
+
+def test_frozen_ju_warning_only_where_ju_varies_with_u():
+    # The UAV's J_u depends on u (cos/sin of the bank angle): without an input box every level
+    # must say it certifies the frozen-J_u model; a linear plant's J_u is constant, so no warning.
+    warn = "J_u of this plant varies with u"
+    for level in ("paper", "lyapunov", "lmi"):
+        c = certify(UAV, K_STAR, REGIONS["Omega4"], level=level)
+        assert c.feasible and any(warn in a for a in c.assumptions), level
+    paper_code = certify(UAV, K_STAR, REGIONS["Omega4"], convention="paper-code")
+    assert any(warn in a for a in paper_code.assumptions)
+    boxed = certify(UAV, K_STAR, REGIONS["Omega4"].with_u_box(SMALL_U), level="lmi")
+    assert not any(warn in a for a in boxed.assumptions)
+    lin = linear_plant([[-1.0, 0.5], [0.0, -2.0]], [[1.0, 0.0], [0.2, 1.0]])
+    c = certify(lin, lqr_gains(lin), Box([-1.0, -1.0], [1.0, 1.0]), level="lyapunov")
+    assert c.feasible and not any(warn in a for a in c.assumptions)
 
 
 def test_precomputed_bounds_are_reused_and_checked():

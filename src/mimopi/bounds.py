@@ -117,8 +117,10 @@ class Polytope:
     """A polytope of closed-loop matrices containing every ``A_K(e, u)`` on the box.
 
     Every ``A_K(e, u)`` equals a convex combination of ``vertices`` plus a
-    matrix of spectral norm at most ``residual`` (the entries absorbed into a
-    norm bound instead of being vertex coordinates, and rounding).
+    matrix ``dA`` of spectral norm at most ``residual`` (the entries absorbed
+    into a norm bound instead of being vertex coordinates, and rounding) and,
+    entry by entry, ``|dA| <= residual_matrix`` (the same perturbations bounded
+    per entry: much tighter for badly scaled matrices; None when not known).
     """
 
     vertices: np.ndarray
@@ -127,6 +129,7 @@ class Polytope:
     absorbed: tuple
     center: np.ndarray
     n_cells: int = 1
+    residual_matrix: np.ndarray | None = None
 
     @property
     def n_vertices(self):
@@ -139,6 +142,7 @@ class Polytope:
             "vertex_entries": list(self.vertex_entries),
             "absorbed": [{"entry": a, "norm_bound": float(w), "why": why} for a, w, why in self.absorbed],
             "residual": float(self.residual),
+            "residual_matrix": None if self.residual_matrix is None else self.residual_matrix.tolist(),
         }
 
 
@@ -259,6 +263,8 @@ class JacobianBounds:
         row_norm = np.linalg.norm(K, axis=1)
         direction = np.array([1.0] * (n * n) + [row_norm[j] for i in range(n) for j in range(m)])
         all_V, residual, absorbed, vertex_labels = [], 0.0, {}, set()
+        E_all = None
+        p = C.shape[0]
         centers = []
         for c in range(n_cells):
             lo, hi = self.cell_lo[c], self.cell_hi[c]
@@ -299,6 +305,9 @@ class JacobianBounds:
             rounding = (m + 2) * _EPS * float(np.linalg.norm(D2K_abs, axis=(-2, -1)).max(initial=0.0))
             rounding += 2 * _EPS * float(np.linalg.norm(Je, axis=(-2, -1)).max(initial=0.0))
             residual = max(residual, res_c + rounding)
+            absorbed_c = (hi > lo) & ~np.isin(np.arange(lo.size), chosen)
+            E_c = residual_matrix(K[None], absorbed_c, rad, Je, Ju, p)[0]
+            E_all = E_c if E_all is None else np.maximum(E_all, E_c)
         return Polytope(
             vertices=np.concatenate(all_V, axis=0),
             residual=float(np.nextafter(residual, np.inf)),
@@ -306,6 +315,7 @@ class JacobianBounds:
             absorbed=tuple((lb, w, why) for lb, (w, why) in absorbed.items()),
             center=np.mean(centers, axis=0),
             n_cells=n_cells,
+            residual_matrix=np.nextafter(E_all, np.inf),
         )
 
     def to_dict(self):
@@ -335,6 +345,43 @@ class JacobianBounds:
         if self.failed:
             lines.append(f"  FAILED midpoint check: {', '.join(self.failed)}")
         return "\n".join(lines)
+
+
+def residual_matrix(K, absorbed, rad, Je, Ju, p):
+    """Entry-wise bound of ``A_K(e, u)`` minus its point of the vertex hull, for a stack of gains.
+
+    Parameters
+    ----------
+    K : array (NK, m, q)
+    absorbed : bool array (n*n + n*m,)
+        Entries bounded in norm instead of as vertex coordinates (fixed at their midpoint).
+    rad : array (n*n + n*m,)
+        Their radii.
+    Je, Ju : arrays (nv, n, n), (nv, n, m)
+        The cell's vertex Jacobians (for the rounding of ``D1 + D2 K``).
+    p : int
+        Rows of the integral outputs.
+
+    Returns
+    -------
+    ndarray (NK, q, q)
+        An absorbed ``J_e[i, j]`` moves ``A[i, j]`` by at most its radius, an absorbed
+        ``J_u[i, j]`` moves row i by at most its radius times ``|K[j, :]|``; forming
+        ``D1 + D2 K`` rounds each entry by at most ``(m + 2) eps (|J_u| |K|) + 2 eps |J_e|``.
+    """
+    NK, m, q = K.shape
+    n = Je.shape[-1]
+    nn = n * n
+    dJe = np.where(absorbed[:nn], rad[:nn], 0.0).reshape(n, n)
+    dJu = np.where(absorbed[nn:], rad[nn:], 0.0).reshape(n, m)
+    absK = np.abs(K)
+    top = dJu[None] @ absK
+    top[:, :, :n] += dJe
+    rnd = (m + 2) * _EPS * (np.abs(Ju)[None] @ absK[:, None]).max(axis=1, initial=0.0)
+    rnd[:, :, :n] += 2 * _EPS * np.abs(Je).max(axis=0, initial=0.0)
+    E = np.zeros((NK, n + p, q))
+    E[:, :n, :] = top + rnd
+    return E
 
 
 def _labels(n, m):
@@ -539,6 +586,35 @@ def _sampled_bounds(V, grid_shape, h, V_fd, safety, names):
     return lo, hi, method, "; ".join(parts), C
 
 
+def check_partition(partition):
+    """``partition`` as an int >= 1 or a tuple of ints >= 1 (one per axis; the length is checked later)."""
+    if isinstance(partition, bool):
+        raise TypeError(f"partition: expected an int or one int per axis, got {partition!r}")
+    if isinstance(partition, (int, np.integer)):
+        return as_positive_int(int(partition), "partition")
+    if isinstance(partition, (str, bytes)) or not hasattr(partition, "__iter__"):
+        raise TypeError(f"partition: expected an int or one int per axis, got {partition!r}")
+    out = []
+    for x in partition:
+        if isinstance(x, bool) or not isinstance(x, (int, np.integer)):
+            raise TypeError(f"partition: expected integers (cells per axis), got {x!r}")
+        out.append(as_positive_int(int(x), "partition"))
+    if not out:
+        raise ValueError("partition: expected at least one count")
+    return tuple(out)
+
+
+def check_bound_options(partition=1, u_samples=DEFAULT_U_SAMPLES, safety=2.0, interval_budget=DEFAULT_INTERVAL_BUDGET):
+    """Validate the options of :func:`jacobian_bounds` (one-line errors naming the option)."""
+    partition = check_partition(partition)
+    u_samples = as_positive_int(u_samples, "u_samples", minimum=2)
+    safety = as_positive_float(safety, "safety")
+    if safety < 1:
+        raise ValueError(f"safety: must be >= 1, got {safety}")
+    interval_budget = as_positive_int(interval_budget, "interval_budget")
+    return {"partition": partition, "u_samples": u_samples, "safety": safety, "interval_budget": interval_budget}
+
+
 def _cell_partition(partition, grid_shape, vals, axes):
     """Cells per axis and the grid-index boundaries of the cells."""
     d = len(grid_shape)
@@ -611,11 +687,9 @@ def jacobian_bounds(
         raise TypeError(f"region: expected a mimopi.Box, got {type(region).__name__}")
     region.check_fits(plant)
     check_choice(method, "method", BOUND_METHODS)
-    u_samples = as_positive_int(u_samples, "u_samples", minimum=2)
-    safety = as_positive_float(safety, "safety")
-    if safety < 1:
-        raise ValueError(f"safety: must be >= 1, got {safety}")
-    interval_budget = as_positive_int(interval_budget, "interval_budget")
+    opts = check_bound_options(partition, u_samples, safety, interval_budget)
+    partition, u_samples, safety, interval_budget = (opts[k] for k in ("partition", "u_samples", "safety", "interval_budget"))
+    max_samples = as_positive_int(max_samples, "max_samples")
     t0 = time.perf_counter()
     n, m = plant.n, plant.m
     n_e = int(np.prod(region.samples))
@@ -797,6 +871,7 @@ def jacobian_bounds(
 
 
 __all__ = [
+    "residual_matrix",
     "BOUND_METHODS",
     "EntryBound",
     "JacobianBounds",

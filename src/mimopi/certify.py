@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ._validation import as_positive_int, check_choice
+from ._validation import as_bool, as_positive_int, check_choice
 from .bounds import (
     BOUND_METHODS,
     DEFAULT_INTERVAL_BUDGET,
@@ -38,6 +38,7 @@ from .bounds import (
     JacobianBounds,
     Polytope,
     _compose,
+    check_bound_options,
     jacobian_bounds,
 )
 from .closedloop import closed_loop_at_origin, compose, disturbance_matrix, velocity_form
@@ -53,7 +54,7 @@ from .linalg import (
 )
 from .lmi import ACCEPTED_STATUSES, DEFAULT_SOLVER
 from .region import Box
-from .sdp import min_gain_storage, verified_gamma
+from .sdp import min_gain_storage, perturbation_bound, verified_gamma
 from .validity import ValidityRegion, validity_region
 
 
@@ -161,7 +162,7 @@ class Certificate:
         """JSON-ready dict (NaN and inf become null)."""
 
         def arr(a):
-            return None if a is None else np.asarray(a).tolist()
+            return None if a is None else _jsonable(np.asarray(a, dtype=float))
 
         return {
             "feasible": bool(self.feasible),
@@ -193,7 +194,7 @@ class Certificate:
         }
 
     def to_json(self, path=None):
-        text = json.dumps(self.to_dict(), indent=2)
+        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
         if path is None:
             return text
         from ._io import atomic_write_text
@@ -211,51 +212,86 @@ class Certificate:
         if missing:
             raise ValueError(f"certificate: missing key(s) {', '.join(missing)}")
 
-        def num(x):
-            return float("nan") if x is None else float(x)
+        def num(key, none=float("nan")):
+            x = d.get(key)
+            if x is None:
+                return none
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                raise ValueError(f"certificate: {key}: expected a number or null, got {x!r}"[:200])
+            return float(x)
 
-        def mat(x):
-            return None if x is None else np.asarray(x, dtype=float)
+        def mat(key, ndim):
+            x = d.get(key)
+            if x is None:
+                return None
+            try:
+                a = np.array(x, dtype=float)  # null entries (NaN, inf in to_dict) read back as NaN
+            except (TypeError, ValueError):
+                raise ValueError(f"certificate: {key}: expected a numeric array") from None
+            if a.ndim != ndim or a.shape[-1] != a.shape[-2]:
+                raise ValueError(f"certificate: {key}: expected {'a square matrix' if ndim == 2 else 'square matrices'}, "
+                                 f"got shape {a.shape}")
+            return a
 
+        def text(key, default=None):
+            x = d.get(key, default)
+            if not isinstance(x, str):
+                raise ValueError(f"certificate: {key}: expected a string, got {type(x).__name__}")
+            return x
+
+        def seq(key):
+            x = d.get(key, ())
+            if x is None:
+                return ()
+            if not isinstance(x, (list, tuple)):
+                raise ValueError(f"certificate: {key}: expected a list, got {type(x).__name__}")
+            return tuple(x)
+
+        def mapping(key, default):
+            x = d.get(key, default)
+            if x is not None and not isinstance(x, dict):
+                raise ValueError(f"certificate: {key}: expected a mapping, got {type(x).__name__}")
+            return x
+
+        if not isinstance(d["feasible"], bool):
+            raise ValueError(f"certificate: feasible: expected true or false, got {d['feasible']!r}")
+        n_points = d.get("n_points", 0)
+        if isinstance(n_points, bool) or not isinstance(n_points, int):
+            raise ValueError(f"certificate: n_points: expected an integer, got {n_points!r}")
         return cls(
-            feasible=bool(d["feasible"]),
-            gamma=None if d["gamma"] is None else float(d["gamma"]),
-            L=num(d["L"]),
-            S=num(d["S"]),
-            M=num(d["M"]),
-            R=num(d["R"]),
-            P=mat(d["P"]),
-            eps=None if d["eps"] is None else float(d["eps"]),
-            level=d["level"],
-            convention=d["convention"],
-            reason=d["reason"],
-            alpha0=num(d.get("alpha0")),
-            alpha_sup=num(d.get("alpha_sup")),
-            M_method=d.get("M_method", ""),
-            P_tilde=mat(d.get("P_tilde")),
-            closed_form_gamma=d.get("closed_form_gamma"),
-            K=None if d.get("K") is None else PIGains.from_dict(d["K"]),
-            region=None if d.get("region") is None else Box.from_dict(d["region"]),
-            plant=d.get("plant", ""),
-            u_ref=tuple(d.get("u_ref", ())),
-            n_points=int(d.get("n_points", 0)),
-            assumptions=tuple(d.get("assumptions", ())),
-            details=d.get("details", {}) or {},
+            feasible=d["feasible"],
+            gamma=num("gamma", None),
+            L=num("L"),
+            S=num("S"),
+            M=num("M"),
+            R=num("R"),
+            P=mat("P", 2),
+            eps=num("eps", None),
+            level=text("level"),
+            convention=text("convention"),
+            reason=text("reason"),
+            alpha0=num("alpha0"),
+            alpha_sup=num("alpha_sup"),
+            M_method=text("M_method", ""),
+            P_tilde=mat("P_tilde", 2),
+            closed_form_gamma=num("closed_form_gamma", None),
+            K=None if d.get("K") is None else PIGains.from_dict(d["K"], name="certificate: K"),
+            region=None if d.get("region") is None else Box.from_dict(d["region"], name="certificate: region"),
+            plant=text("plant", ""),
+            u_ref=tuple(float(x) for x in seq("u_ref")),
+            n_points=n_points,
+            assumptions=seq("assumptions"),
+            details=mapping("details", {}) or {},
             validity=_validity_from(d),
-            vertices=mat(d.get("vertices")),
-            solver=d.get("solver"),
+            vertices=mat("vertices", 3),
+            solver=mapping("solver", None),
         )
 
     @classmethod
     def from_json(cls, path):
-        try:
-            with open(path, encoding="utf-8") as fh:
-                data = json.load(fh)
-        except OSError as exc:
-            raise ValueError(f"certificate: cannot read {path}: {exc.strerror or exc}") from None
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"certificate: {path} is not valid JSON ({exc.msg} at line {exc.lineno})") from None
-        return cls.from_dict(data)
+        from ._io import read_json
+
+        return cls.from_dict(read_json(path, "certificate"))
 
     def summary(self):
         """A readable multi-line summary (what the CLI prints)."""
@@ -324,7 +360,12 @@ def _validity_from(d):
     v = d.get("validity")
     if not v or d.get("P") is None or d.get("gamma") is None:
         return None
-    return ValidityRegion.from_dict(v, np.asarray(d["P"], dtype=float), float(d["gamma"]))
+    if not isinstance(v, dict):
+        raise ValueError(f"certificate: validity: expected a mapping, got {type(v).__name__}")
+    try:
+        return ValidityRegion.from_dict(v, np.asarray(d["P"], dtype=float), float(d["gamma"]))
+    except (TypeError, ValueError, KeyError) as exc:
+        raise ValueError(f"certificate: validity: malformed ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
 
 
 def _jsonable(obj):
@@ -362,10 +403,36 @@ def _common(plant, gains, region, convention):
     return pts, A, A0
 
 
+def _ju_varies_with_u(plant, region):
+    """Whether J_u changes when u moves away from u_ref, on a few points of the region.
+
+    A cheap probe, not a proof: it decides whether the frozen-J_u assumption deserves a
+    warning, never whether a certificate is issued.
+    """
+    lim = plant.limits
+    if lim is not None and np.all(np.isfinite(lim.u_min)) and np.all(np.isfinite(lim.u_max)):
+        span = 0.5 * (np.asarray(lim.u_max, dtype=float) - np.asarray(lim.u_min, dtype=float))
+    else:
+        span = np.maximum(1.0, np.abs(plant.u_ref))
+    e = np.array([np.zeros(plant.n), region.lo, region.hi, 0.5 * (region.lo + region.hi)])
+    rng = np.random.default_rng(0)
+    du = span * rng.uniform(-0.5, 0.5, size=(e.shape[0], plant.m))
+    try:
+        with np.errstate(all="ignore"):
+            j0 = plant.jac_u(e, np.tile(plant.u_ref, (e.shape[0], 1)))
+            j1 = plant.jac_u(e, plant.u_ref + du)
+    except ValueError:
+        return True  # J_u does not even exist off u_ref: certainly not constant in u
+    scale = max(1.0, float(np.max(np.abs(j0))))
+    return bool(np.max(np.abs(j1 - j0)) > 1e-9 * scale)
+
+
 def _base_assumptions(plant, region, n_points):
     return (
         f"the sup over the region is taken on {n_points} sampled points, not bounded over the continuous box",
-        f"J_u is frozen at u_ref = {np.round(plant.u_ref, 6).tolist()} while u moves",
+        f"J_u is frozen at u_ref = {np.round(plant.u_ref, 6).tolist()} while u moves"
+        + ("; J_u of this plant varies with u, so this is a statement about the frozen-J_u model, not the plant"
+           if _ju_varies_with_u(plant, region) else ""),
         "the trajectory stays in the region",
         "no actuator magnitude or rate limit is active",
     )
@@ -421,7 +488,9 @@ class _SoundLevel(CertificateLevel):
             check_choice(bounds, "bounds", BOUND_METHODS)
         self.bounds = bounds
         self.max_vertices = as_positive_int(max_vertices, "max_vertices")
-        self.include_rates = bool(include_rates)
+        self.include_rates = as_bool(include_rates, "include_rates")
+        # Validated here (one-line errors before any work); passed on as given (the bounds cache keys on them).
+        check_bound_options(partition, u_samples, safety, interval_budget)
         self.bound_options = {"partition": partition, "u_samples": u_samples, "safety": safety,
                               "interval_budget": interval_budget}
 
@@ -467,7 +536,7 @@ class _SoundLevel(CertificateLevel):
         ctx = {
             "jb": jb, "poly": poly, "A_grid": A_grid, "A0": A0, "G": disturbance_matrix(plant),
             "alpha0": float(spectral_abscissa(A0)), "n_points": int(A_grid.shape[0]), "t0": t0,
-            "alpha_grid": spectral_abscissa(A_grid),
+            "alpha_grid": spectral_abscissa(A_grid), "region": region,
         }
         return ctx
 
@@ -480,10 +549,13 @@ class _SoundLevel(CertificateLevel):
             and bool(np.all(jb.u_box[0] >= lim.u_min)) and bool(np.all(jb.u_box[1] <= lim.u_max))
         )
         if jb.u_box is None:
-            out.append(
-                f"J_u is frozen at u_ref = {np.round(plant.u_ref, 6).tolist()} while u moves "
-                "(no input box: region.u_box is None)"
-            )
+            note = (f"J_u is frozen at u_ref = {np.round(plant.u_ref, 6).tolist()} while u moves "
+                    "(no input box: region.u_box is None)")
+            if _ju_varies_with_u(plant, ctx["region"]):
+                note += ("; J_u of this plant varies with u, so this certifies the frozen-J_u model "
+                         "f(e, u_ref) + J_u(u_ref)(u - u_ref), not the plant itself: give an input box (u_box) "
+                         "to cover the plant")
+            out.append(note)
         else:
             ub = " x ".join(f"[{a:.6g}, {b:.6g}]" for a, b in zip(*jb.u_box))
             out.append(
@@ -532,7 +604,7 @@ class _SoundLevel(CertificateLevel):
     def _storage(self, plant, gains, region, ctx, P, gamma):
         """Verify (P, gamma) on the polytope and compute the validity region."""
         poly = ctx["poly"]
-        g, chk = verified_gamma(P, gamma, poly.vertices, ctx["G"], poly.residual)
+        g, chk = verified_gamma(P, gamma, poly.vertices, ctx["G"], poly.residual, residual_matrix=poly.residual_matrix)
         check = {"ok": bool(chk.ok), "worst_eig": chk.worst_eig, "tolerance": chk.tolerance, "p_min_eig": chk.p_min_eig}
         if g is None:
             return None, None, check
@@ -567,6 +639,36 @@ def _cached_bounds(plant, region, method, options):
             per_plant.pop(next(iter(per_plant)))
         per_plant[key] = jb
     return jb
+
+
+def _m_note(M, M_method, A0):
+    """Say so when M_K is the exact sup because A_K(0) is nearly defective (kappa(V) unusable)."""
+    if M_method != "exact":
+        return ""
+    from .linalg import eigenvector_condition
+
+    kappa = float(eigenvector_condition(A0, "unit"))
+    return (f"; M_K = {M:.4g} is the exact sup_t ||exp((A_K(0) - alpha I) t)||: A_K(0) is nearly defective "
+            f"(eigenvector condition kappa(V) = {kappa:.3g})")
+
+
+def _check_failed_reason(what, check, P_tilde):
+    """Why a storage failed :func:`mimopi.sdp.verify_storage`: the numbers, and whether P~ was on shaky ground."""
+    cond = float(np.linalg.cond(P_tilde)) if np.isfinite(P_tilde).all() else float("inf")
+    text = (f"the storage {what} fails the direct check on the polytope: the dissipation LMI's largest eigenvalue "
+            f"{check['worst_eig']:.3g} is not below -{check['tolerance']:.3g} (its rounding tolerance)")
+    if check.get("p_min_eig") is not None and not check["p_min_eig"] > 0:
+        text += "; P is not positive definite"
+    if cond > 1e8:
+        text += (f"; P~ is ill-conditioned (condition number {cond:.3g}): the Lyapunov solution is too inaccurate "
+                 "to certify in floating point (level lmi may still succeed)")
+    return text
+
+
+def _perturbation(P, poly):
+    """Bound of ``dA^T P + P dA`` over the polytope's perturbations (:func:`mimopi.sdp.perturbation_bound`)."""
+    E = None if poly.residual_matrix is None else poly.residual_matrix[None]
+    return float(perturbation_bound(P[None], np.array([poly.residual]), E)[0])
 
 
 def _grid_failed_reason(jb):
@@ -664,7 +766,7 @@ class PaperLevel(_SoundLevel):
             return self._result(
                 plant, gains, region, ctx, feasible=False,
                 reason=(f"L_K(Omega) = {L:.4g} >= 0: Theorem 1's condition fails on the region "
-                        f"(sup alpha = {alpha_sup:.4g}, S_K = {S:.4g})"),
+                        f"(sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}){_m_note(M, M_method, A0)}"),
                 **fields,
             )
         P = 2.0 * factor * P_tilde
@@ -672,10 +774,11 @@ class PaperLevel(_SoundLevel):
         details["storage_check"] = check
         if gamma is None:
             return self._result(plant, gains, region, ctx, feasible=False,
-                                reason="the storage P = 2 (1 - S/L) P~ fails the direct check on the polytope", **fields)
+                                reason=_check_failed_reason("P = 2 (1 - S/L) P~", check, P_tilde), **fields)
         return self._result(
             plant, gains, region, ctx, feasible=True, P=P, gamma=gamma, validity=validity, eps=2.0,
-            reason=f"L_K(Omega) = {L:.4g} < 0 (sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}, {_bound_word(self)})",
+            reason=(f"L_K(Omega) = {L:.4g} < 0 (sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}, {_bound_word(self)})"
+                    f"{_m_note(M, M_method, A0)}"),
             **fields,
         )
 
@@ -766,7 +869,7 @@ class LyapunovLevel(_SoundLevel):
         else:
             V = poly.vertices
             mu = float(-lambda_max_sym(np.swapaxes(V, -1, -2) @ P_tilde + P_tilde @ V).max())
-            mu -= 2.0 * float(lambda_max_sym(P_tilde)) * poly.residual
+            mu -= _perturbation(P_tilde, poly)
         closed = 2.0 * float(spectral_norm(P_tilde @ G)) / mu if mu > 0 else None
         details = {"mu": mu, "mu_sampled": mu_grid}
         fields = dict(L=-mu, R=R, P_tilde=P_tilde, closed_form_gamma=closed, details=details)
@@ -781,7 +884,7 @@ class LyapunovLevel(_SoundLevel):
         details["storage_check"] = check
         if gamma is None:
             return self._result(plant, gains, region, ctx, feasible=False,
-                                reason="the storage (2/mu) P~ fails the direct check on the polytope (rounding)", **fields)
+                                reason=_check_failed_reason("(2/mu) P~", check, P_tilde), **fields)
         return self._result(
             plant, gains, region, ctx, feasible=True, P=P, gamma=gamma, validity=validity, eps=2.0,
             reason=f"mu(Omega) = {mu:.4g} > 0: P~ decreases along every A_K on the region ({_bound_word(self)})",
@@ -819,6 +922,10 @@ class LMILevel(_SoundLevel):
                          u_samples=u_samples, safety=safety, interval_budget=interval_budget)
         if solver is not None and not isinstance(solver, str):
             raise TypeError(f"solver: expected a cvxpy solver name, got {type(solver).__name__}")
+        if solver is not None:
+            from .lmi import check_solver
+
+            solver = check_solver(solver)
         if solver_params is not None and not isinstance(solver_params, dict):
             raise TypeError(f"solver_params: expected a dict, got {type(solver_params).__name__}")
         self.solver = solver
@@ -853,28 +960,50 @@ class LMILevel(_SoundLevel):
                         "quadratic storage exists over it"),
                 **fields,
             )
-        # The lyapunov level's storage is a feasible point: verified alongside the solver's answer.
+        # The lyapunov level's storage (2/mu) P~ is a feasible point of the same LMI: it is checked
+        # exactly as LyapunovLevel checks it, so gamma_lmi <= gamma_lyapunov whenever that level certifies,
+        # and it still certifies when the solver fails (its answer is then not used at all).
         mu = float(-lambda_max_sym(np.swapaxes(V, -1, -2) @ P_tilde + P_tilde @ V).max())
-        mu -= 2.0 * float(lambda_max_sym(P_tilde)) * poly.residual
-        candidates = [(2.0 / mu) * P_tilde] if mu > 0 else []
+        mu -= _perturbation(P_tilde, poly)
+        candidates, lyap = [], None
+        if mu > 0:
+            P_y = (2.0 / mu) * P_tilde
+            candidates = [P_y]
+            g_y, _ = verified_gamma(P_y, 2.0 * float(spectral_norm(P_tilde @ G)) / mu, V, G, poly.residual,
+                                    residual_matrix=poly.residual_matrix)
+            if g_y is not None:
+                lyap = (g_y, P_y)
         res = min_gain_storage(V, G, poly.residual, solver=self.solver, P_guess=2.0 * P_tilde,
-                               candidates=candidates, **self.solver_params)
+                               candidates=candidates, residual_matrix=poly.residual_matrix, **self.solver_params)
         solver_info = res.to_dict()
-        details = {"lmi": solver_info}
-        if not res.ok:
-            if res.status not in ACCEPTED_STATUSES:
-                reason = (f"solver {res.solver} returned status '{res.status}': not certified "
-                          "(an inaccurate or failed solve is never reported as certified)")
-            else:
-                reason = f"the solver's storage fails the floating-point check ({res.details.get('verification', '')})"
-            return self._result(plant, gains, region, ctx, feasible=False, reason=reason, solver=solver_info,
-                                details=details, **fields)
-        validity = validity_region(plant, gains, region, res.P, res.gamma, include_rates=self.include_rates)
+        details = {"lmi": solver_info, "mu_lyapunov": mu}
+        if res.ok and (lyap is None or res.gamma <= lyap[0]):
+            validity = validity_region(plant, gains, region, res.P, res.gamma, include_rates=self.include_rates)
+            return self._result(
+                plant, gains, region, ctx, feasible=True, P=res.P, gamma=res.gamma, validity=validity,
+                reason=(f"LMI feasible at all {poly.n_vertices} vertices ({res.solver}: {res.status}, verified in "
+                        f"numpy; {_bound_word(self)})"),
+                closed_form_gamma=res.gamma, solver=solver_info, details=details, **fields,
+            )
+        if res.status not in ACCEPTED_STATUSES:
+            failure = (f"solver {res.solver} returned status '{res.status}' (an inaccurate or failed solve is never "
+                       "used)")
+        elif not res.ok:
+            failure = f"the solver's storage fails the floating-point check ({res.details.get('verification', '')})"
+        else:
+            failure = f"the solver's verified gamma {res.gamma:.6g} is larger"
+        if lyap is None:
+            return self._result(plant, gains, region, ctx, feasible=False, reason=f"{failure}: not certified",
+                                solver=solver_info, details=details, **fields)
+        g_y, P_y = lyap
+        solver_info = {**solver_info, "storage_from": "lyapunov storage (2/mu) P~", "gamma": g_y}
+        details["lmi"] = solver_info
+        validity = validity_region(plant, gains, region, P_y, g_y, include_rates=self.include_rates)
         return self._result(
-            plant, gains, region, ctx, feasible=True, P=res.P, gamma=res.gamma, validity=validity,
-            reason=(f"LMI feasible at all {poly.n_vertices} vertices ({res.solver}: {res.status}, verified in numpy; "
-                    f"{_bound_word(self)})"),
-            closed_form_gamma=res.gamma, solver=solver_info, details=details, **fields,
+            plant, gains, region, ctx, feasible=True, P=P_y, gamma=g_y, validity=validity,
+            reason=(f"{failure}; certified with the lyapunov level's storage (2/mu) P~ (mu = {mu:.4g}), a feasible "
+                    f"point of the same LMI, verified in numpy at all {poly.n_vertices} vertices ({_bound_word(self)})"),
+            closed_form_gamma=g_y, solver=solver_info, details=details, **fields,
         )
 
 

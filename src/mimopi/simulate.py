@@ -57,7 +57,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_float_array, as_positive_float, as_vector, check_choice
+from ._validation import as_bool, as_float_array, as_positive_float, as_positive_int, as_vector, check_choice
 from .disturbances import as_disturbance
 from .gains import PIGains, as_gains
 from .limits import Limits
@@ -98,6 +98,9 @@ _UNSET = object()
 # Actuator modes of a channel.
 TRACKING, SLEW_UP, SLEW_DOWN = 0, 1, -1
 _HUGE_ATOL = 1e30  # tolerance that takes a component out of the step-size control
+_TINY = np.finfo(float).tiny
+#: Relative time after a segment's start in which an event that starts on its surface is not taken.
+START_WINDOW = 1e-9
 
 
 # ---------------------------------------------------------------- the loop
@@ -160,13 +163,20 @@ class _Loop:
         act, side = modes[:, 0], modes[:, 1]
         sl = self.sl
         e, u_int, y = X[:, sl["e"]], X[:, sl["u_int"]], X[:, sl["y"]]
+        if not np.isfinite(X).all():
+            bad = int(np.nonzero(~np.isfinite(X).all(axis=1))[0][0])
+            raise ValueError(f"simulate: the state is not finite at t = {_fmt_time(t[bad:bad + 1])} s "
+                             f"(e = {X[bad, self.sl['e']].tolist()}): the integration diverged")
         w = self.dist.value(t)
         w_dot = self.dist.derivative(t)
         u_cmd = e @ self.KP.T + u_int
         r = np.clip(u_cmd, self.u_min, self.u_max)
         slewing = act != TRACKING
         u = np.where(slewing, np.clip(y, self.u_min, self.u_max), r)
-        e_dot = self.plant.f(e, u) + w @ self.Gamma.T
+        try:
+            e_dot = self.plant.f(e, u) + w @ self.Gamma.T
+        except ValueError as exc:  # the plant's own message names the point; add the time
+            raise ValueError(f"simulate: at t = {_fmt_time(t)} s: {str(exc).splitlines()[0]}") from exc
         ce = e @ self.C.T
         u_int_dot = ce @ self.KI.T
         if self.anti_windup == "back-calculation":
@@ -309,15 +319,28 @@ class _Loop:
         return self.settle_modes(t, x, modes)
 
 
+def _fmt_time(t):
+    t = np.atleast_1d(t)
+    return f"{float(t[0]):.6g}" if t.size == 1 else f"{float(t[0]):.6g}..{float(t[-1]):.6g}"
+
+
 # ----------------------------------------------------------------- integrators
 def _segment_solve_ivp(loop, modes, t0, t1, x0, t_out, method, rtol, atol, max_step):
     from scipy.integrate import solve_ivp
 
     specs = loop.events(modes)
+    # A surface the segment starts on (y = r right after a catch, u_cmd = u_max right after crossing
+    # it) is left with a positive value by construction of the new mode: the event is its *next* zero.
+    # The value is rounding noise for a few ulps of t, and scipy's root search would "find" the start
+    # again, event after event (a stalled run): within START_WINDOW of t0 such an event counts as
+    # positive (it is located at most that late).
+    on_surface = loop.event_values(t0, x0, modes, specs) == 0.0 if specs else np.zeros(0, dtype=bool)
+    window = START_WINDOW * max(1.0, abs(t0))
     fns = []
     for i in range(len(specs)):
         def g(t, x, i=i):
-            return loop.event_values(t, x, modes, specs)[i]
+            v = loop.event_values(t, x, modes, specs)[i]
+            return _TINY if (on_surface[i] and v <= 0.0 and t - t0 <= window) else v
 
         g.terminal = True
         g.direction = -1
@@ -375,14 +398,20 @@ def _segment_rk4(loop, modes, t0, t1, x0, t_out, h):
                 dt = t_new - t
                 best = None
                 for i in fired:
+                    def along(th, i=i, t=t, x=x, dt=dt):
+                        xt = _rk4_step(loop, modes, t, x, th * dt) if th > 0 else x
+                        return loop.event_values(t + th * dt, xt, modes, specs)[i]
+
+                    lo = 0.0
                     if g_prev[i] == 0:
+                        # Starting on the surface (see _segment_solve_ivp): the event is the next zero,
+                        # after the value has been positive; a value that never is, is an event at once.
+                        lo = next((th for th in 0.5 ** np.arange(1, 41) if along(th) > 0), None)
+                    if lo is None:
                         theta = 0.0
                     else:
-                        def along(th, i=i, t=t, x=x, dt=dt):
-                            xt = _rk4_step(loop, modes, t, x, th * dt) if th > 0 else x
-                            return loop.event_values(t + th * dt, xt, modes, specs)[i]
-
-                        theta = brentq(along, 0.0, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+                        theta = brentq(along, lo, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps) if lo > 0 else \
+                            brentq(along, 0.0, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps)
                     if best is None or theta < best[0]:
                         best = (theta, i)
                 theta, i = best
@@ -506,6 +535,10 @@ def simulate(plant, K=None, e0=None, t_end=_UNSET, disturbance="plant", limits=_
         max_step = np.inf
     else:
         max_step = as_positive_float(max_step, "max_step")
+    max_events = as_positive_int(max_events, "max_events")
+    progress = as_bool(progress, "progress")
+    if label is not None and not isinstance(label, str):
+        raise TypeError(f"label: expected a string, got {type(label).__name__}")
     lim = _resolve_limits(plant, limits)
     dist = as_disturbance(disturbance, plant.l, plant)
     if tracking_time is None:
@@ -872,10 +905,56 @@ class Trajectory:
         lines += [",".join(_fmt_csv(v) for v in row) for row in data]
         atomic_write_text(path, "\n".join(lines) + "\n")
 
+    @classmethod
+    def from_dict(cls, d):
+        """Rebuild a trajectory from :meth:`to_dict` output (with its arrays).
+
+        The plant itself is not stored (``plant`` is None): metrics, the
+        dissipation check and the time plots work; the phase portrait needs a
+        ``field``.
+        """
+        if not isinstance(d, dict):
+            raise TypeError(f"trajectory: expected a mapping, got {type(d).__name__}")
+        if "arrays" not in d or "integrals" not in d:
+            raise ValueError("trajectory: the JSON has no arrays (written with arrays=False?)")
+        arrays, integrals, meta = d["arrays"], d["integrals"], d.get("metadata") or {}
+        if not isinstance(arrays, dict) or not isinstance(integrals, dict) or not isinstance(meta, dict):
+            raise ValueError("trajectory: arrays, integrals and metadata must be mappings")
+        missing = [k for k in cls.ARRAYS if k not in arrays]
+        if missing:
+            raise ValueError(f"trajectory: missing array(s) {', '.join(missing)}")
+
+        def arr(name, x, inf_for_null=False):
+            try:
+                a = np.array(x, dtype=float)  # nulls (non-finite values in to_dict) read back as NaN
+            except (TypeError, ValueError):
+                raise ValueError(f"trajectory: {name}: expected a numeric array") from None
+            if inf_for_null:  # the only non-finite values a run stores: int ||dw/dt||^2 after a jump
+                a[np.isnan(a)] = np.inf
+            return a
+
+        out = {name: arr(name, arrays[name]) for name in cls.ARRAYS}
+        N = out["t"].shape[0]
+        for name in cls.ARRAYS:
+            if out[name].shape[:1] != (N,):
+                raise ValueError(f"trajectory: {name}: expected {N} rows (one per output time), got shape {out[name].shape}")
+        for name in ("saturated", "rate_limited"):
+            out[name] = out[name].astype(bool)
+        ints = {k: arr(f"integrals.{k}", v, inf_for_null=(k == "omega_dot_sq")) for k, v in integrals.items()}
+        gains = PIGains.from_dict(meta["K"], name="trajectory: K") if isinstance(meta.get("K"), dict) else None
+        return cls(**out, integrals=ints, metadata=dict(meta), gains=gains, plant=None)
+
+    @classmethod
+    def from_json(cls, path):
+        """Read a trajectory written by :meth:`to_json` (``mimopi simulate --out run.json``)."""
+        from ._io import read_json
+
+        return cls.from_dict(read_json(path, "trajectory"))
+
     def to_json(self, path=None, arrays=True):
         import json
 
-        text = json.dumps(self.to_dict(arrays=arrays), indent=2)
+        text = json.dumps(self.to_dict(arrays=arrays), indent=2, allow_nan=False)
         if path is not None:
             from ._io import atomic_write_text
 

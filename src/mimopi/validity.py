@@ -88,7 +88,12 @@ class ValidityRegion:
 
     def level(self, s0):
         """``s0^T P s0`` for one state (q,) or a batch (N, q)."""
-        s0 = np.asarray(s0, dtype=float)
+        from ._validation import as_float_array
+
+        s0 = as_float_array(s0, "s0")
+        q = self.P.shape[0]
+        if s0.ndim not in (1, 2) or s0.shape[-1] != q:
+            raise ValueError(f"s0: expected velocity-form states of length {q} (shape ({q},) or (N, {q})), got {s0.shape}")
         return np.einsum("...i,ij,...j->...", s0, self.P, s0)
 
     def energy_budget(self, s0):
@@ -213,10 +218,19 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
     -------
     ValidityRegion
     """
+    from ._validation import as_bool, as_float_array, as_positive_float, check_plant
     from .gains import as_gains
+    from .region import Box
 
+    check_plant(plant)
     Km = as_gains(K, plant).K
-    P = 0.5 * (np.asarray(P, dtype=float) + np.asarray(P, dtype=float).T)
+    if not isinstance(region, Box):
+        raise TypeError(f"region: expected a mimopi.Box, got {type(region).__name__}")
+    region.check_fits(plant)
+    P = as_float_array(P, "P", shape=(plant.q, plant.q))
+    P = 0.5 * (P + P.T)
+    gamma = as_positive_float(gamma, "gamma")
+    include_rates = as_bool(include_rates, "include_rates")
     n, q = plant.n, plant.q
     try:
         L = np.linalg.cholesky(P)

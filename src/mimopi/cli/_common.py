@@ -75,7 +75,10 @@ def parse_region(text, plant, samples=None, name="--region"):
         if plant.default_region is None:
             raise ValueError(f"{name}: plant '{plant.name}' has no default region; give one, e.g. --region -0.1:0.1,...")
         region = plant.default_region
-        return region if samples is None else region.with_samples(samples)
+        try:
+            return region if samples is None else region.with_samples(samples)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(_renamed(exc, {"samples": "--samples"})) from None
     lo, hi = parse_intervals(text, name)
     if lo.size != plant.n:
         raise ValueError(f"{name}: has {lo.size} intervals, plant '{plant.name}' has {plant.n} states")
@@ -83,7 +86,26 @@ def parse_region(text, plant, samples=None, name="--region"):
         return Box(lo, hi, samples=samples)
     except (ValueError, TypeError) as exc:
         msg = str(exc)
+        if msg.startswith("samples:"):
+            raise ValueError(_renamed(exc, {"samples": "--samples"})) from None
         raise ValueError(f"{name}: {msg[len('region: '):] if msg.startswith('region: ') else msg}") from None
+
+
+def _renamed(exc, mapping):
+    """The first line of a library error with its leading argument name replaced by the CLI option."""
+    msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    head, sep, rest = msg.partition(":")
+    return f"{mapping[head]}:{rest}" if sep and head in mapping else msg
+
+
+def read_certificate(path, name="--certificate"):
+    """A certificate JSON file, with errors named after the option."""
+    from ..certify import Certificate
+
+    try:
+        return Certificate.from_json(path)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(_renamed(exc, {"certificate": name})) from None
 
 
 def parse_samples(text, name="--samples"):
@@ -125,6 +147,9 @@ def load_plant(spec):
         module = importlib.util.module_from_spec(spec_obj)
         sys.modules[mod_name] = module
         spec_obj.loader.exec_module(module)
+    except SystemExit as exc:
+        sys.modules.pop(mod_name, None)
+        raise ValueError(f"--plant: loading {path!r} called sys.exit({exc.code!r}); a plant file must only define functions") from None
     except Exception as exc:
         sys.modules.pop(mod_name, None)
         raise ValueError(f"--plant: cannot load {path!r}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
@@ -133,8 +158,10 @@ def load_plant(spec):
         raise ValueError(f"--plant: {path!r} has no function {factory!r}")
     try:
         plant = fn()
+    except SystemExit as exc:
+        raise ValueError(f"--plant: {factory}() called sys.exit({exc.code!r})") from None
     except (ValueError, TypeError) as exc:
-        raise ValueError(f"--plant: {factory}() failed: {exc}") from None
+        raise ValueError(f"--plant: {factory}() failed: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
     except Exception as exc:
         raise ValueError(f"--plant: {factory}() raised {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
     if not isinstance(plant, Plant):
@@ -148,7 +175,10 @@ def parse_gains(args, plant):
     if gains_file is not None:
         if args.kp is not None or args.ki is not None:
             raise ValueError("--gains: give either --gains or --kp/--ki, not both")
-        gains = PIGains.from_json(gains_file)
+        try:
+            gains = PIGains.from_json(gains_file)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(_renamed(exc, {"gains": "--gains"})) from None
     elif args.kp is not None or args.ki is not None:
         if args.kp is None or args.ki is None:
             raise ValueError(f"{'--ki' if args.ki is None else '--kp'}: give both --kp and --ki")
@@ -167,11 +197,24 @@ def parse_gains(args, plant):
 
 
 def add_plant_args(parser, gains=True):
-    parser.add_argument("--plant", default="uav", help="built-in plant (uav, attitude) or path/to/file.py:factory [uav]")
+    parser.add_argument("--plant", default="uav",
+                        help="built-in plant (uav, attitude) or path/to/file.py:factory, a function of no arguments "
+                             "returning a mimopi.Plant; loading the file runs its code, so only load files you trust [uav]")
     if gains:
         parser.add_argument("--kp", help='proportional gain K_P, rows separated by ";", e.g. "1.7,0.59;-0.59,1.96"')
         parser.add_argument("--ki", help="integral gain K_I, same format")
         parser.add_argument("--gains", metavar="FILE", help="read K_P and K_I from a JSON file (e.g. from mimopi tune)")
+
+
+def check_figure_path(path, name):
+    """:func:`check_output_path` plus: the extension is a format matplotlib can write."""
+    if path is None:
+        return None
+    check_output_path(path, name)
+    from .._io import check_figure_format
+
+    check_figure_format(path, name)
+    return path
 
 
 def check_output_path(path, name):

@@ -11,8 +11,10 @@ falsify (exit 0; --strict: 1). --strict also exits 1 when a violation is found.
 from __future__ import annotations
 
 import json
+import math
 
-from ._common import add_plant_args, check_output_path, load_plant, parse_gains, parse_region, parse_samples
+from ._common import (add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains, parse_region,
+                      parse_samples)
 
 
 def register(sub):
@@ -61,18 +63,18 @@ def run(args):
     budget = DEFAULT_BUDGET if args.budget is None else args.budget
     if budget < 1:
         raise ValueError(f"--budget: must be >= 1, got {budget}")
-    if args.t_end is not None and not args.t_end > 0:
-        raise ValueError(f"--t-end: must be > 0, got {args.t_end}")
-    if not args.max_level > 0:
-        raise ValueError(f"--max-level: must be > 0, got {args.max_level}")
-    if args.gamma_scale is not None and not args.gamma_scale > 0:
-        raise ValueError(f"--gamma-scale: must be > 0, got {args.gamma_scale}")
+    if args.t_end is not None and not 0 < args.t_end < math.inf:
+        raise ValueError(f"--t-end: must be a finite number > 0, got {args.t_end}")
+    if not 0 < args.max_level < math.inf:
+        raise ValueError(f"--max-level: must be a finite number > 0, got {args.max_level}")
+    if args.gamma_scale is not None and not 0 < args.gamma_scale < math.inf:
+        raise ValueError(f"--gamma-scale: must be a finite number > 0, got {args.gamma_scale}")
     partition = _parse_partition(args.partition)
     sound = args.level != "paper" or args.convention == "theorem"
     if not sound and (args.u_box or partition != 1):
         raise ValueError("--convention: paper-code takes no --u-box/--partition")
     out = check_output_path(args.out, "--out")
-    fig_path = check_output_path(args.plot, "--plot")
+    fig_path = check_figure_path(args.plot, "--plot")
     plant = load_plant(args.plant)
     gains = parse_gains(args, plant)
     region = parse_region(args.region, plant, parse_samples(args.samples))
