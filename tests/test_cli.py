@@ -6,22 +6,9 @@ import sys
 import numpy as np
 import pytest
 
+from _plant_files import PLANT_FILE
 from mimopi.cli import main
 
-PLANT_FILE = '''
-import numpy as np
-import mimopi as mp
-
-def make():
-    return mp.examples.linear_plant([[-1.0]], [[1.0]], reference_gains=mp.PIGains([[-2.0]], [[-3.0]]),
-                                    default_region=mp.Box([-1.0], [1.0]))
-
-def not_a_plant():
-    return 42
-
-def broken():
-    raise RuntimeError("cannot build")
-'''
 
 
 def run(capsys, *argv):

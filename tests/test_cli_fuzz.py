@@ -15,6 +15,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from _plant_files import PLANT_FILE
 from mimopi.cli import main
 
 numbers = st.sampled_from(["1", "-2.5", "0", "nan", "inf", "-inf", "1e400", "x", "", "1.2.3", "3e-2", "+4", "0x10", "1_0"])
@@ -160,16 +161,6 @@ CHEAP = {
     "falsify": ["--budget", "2", "--t-end", "0.5", "--samples", "3"],
 }
 
-PLANT_FILE = '''
-import mimopi as mp
-
-def make():
-    return mp.examples.linear_plant([[-1.0]], [[1.0]], reference_gains=mp.PIGains([[-2.0]], [[-3.0]]),
-                                    default_region=mp.Box([-1.0], [1.0]))
-
-def not_a_plant():
-    return 42
-'''
 
 
 def _run(command, options):

@@ -3,8 +3,6 @@
 import os
 import re
 
-import pytest
-
 README = os.path.join(os.path.dirname(__file__), "..", "README.md")
 
 

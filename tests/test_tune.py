@@ -233,8 +233,7 @@ def test_lmi_independent_analysis_is_at_most_the_bound(uav, synthesised):
 
 
 def test_lmi_level_respects_synthesis_bound(synthesised):
-    if "lmi" not in LEVELS:
-        pytest.skip("certificate level 'lmi' is not registered on this branch")
+    assert "lmi" in LEVELS
     c = synthesised.certificates["lmi"]
     print(f"\ngamma_lmi {c.gamma} vs synthesis bound {synthesised.synthesis['gamma_bound']}")
     assert c.feasible and c.gamma <= synthesised.synthesis["gamma_bound"] * (1 + 1e-6)
