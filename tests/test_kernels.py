@@ -184,10 +184,28 @@ def test_field_chunking_is_invisible(monkeypatch):
 def test_certify_unchanged_by_dedup(monkeypatch):
     """certify with the duplicate search disabled gives the same certificate, bit for bit."""
     import mimopi._distinct as d
+    from mimopi import closedloop
+
+    real = d.distinct
+    merged = []
+
+    def counting(X):
+        first, inv = real(X)
+        merged.append(first.size < X.shape[0])
+        return first, inv
+
+    def identity(X):
+        n = np.asarray(X).shape[0]
+        return np.arange(n), np.arange(n)
 
     plant = uav_guidance()
+    monkeypatch.setattr(d, "distinct", counting)
     ref = {lvl: mimopi.certify(plant, K_STAR, REGIONS["Omega1"], level=lvl) for lvl in ("paper", "lyapunov")}
-    monkeypatch.setattr(d, "MIN_STACK", 10**9)
+    assert any(merged)  # the reference run did merge duplicates (Omega1: 800 points, 20 distinct A)
+    # on_distinct looks distinct up in its module at call time; closedloop imported the name. (Patching
+    # MIN_STACK would not do: it is on_distinct's default argument, bound when the module was imported.)
+    monkeypatch.setattr(d, "distinct", identity)
+    monkeypatch.setattr(closedloop, "distinct", identity)
     for lvl, c0 in ref.items():
         c = mimopi.certify(plant, K_STAR, REGIONS["Omega1"], level=lvl)
         for name in ("L", "S", "M", "R", "alpha_sup", "gamma"):
@@ -239,13 +257,14 @@ def _hard_stack(rng):
 
 
 def _check_against_lapack(fn, mats):
+    # No convergence would be reported as NaN (the caller then recomputes with LAPACK), but on this fixed
+    # stack the QR iteration converges everywhere: a NaN is a regression, not a pass. Measured error
+    # <= 7e-15 * scale (seeds 0 and 11), so 1e-12 leaves a margin of ~150 and still catches a wrong shift.
     for a in mats:
         ref = np.linalg.eigvals(a).real.max()
         got = fn(a[None])[0]
-        if np.isnan(got):
-            continue  # no convergence is reported as NaN; the caller recomputes with LAPACK
         scale = max(1.0, np.abs(a).max())
-        assert abs(got - ref) <= 1e-9 * scale, (a, got, ref)
+        assert abs(got - ref) <= 1e-12 * scale, (a, got, ref)
 
 
 def test_compiled_algorithm_matches_lapack_in_python():
