@@ -105,7 +105,8 @@ def test_linear_plant_scaled_by_c_every_level_certifies_soundly(c):
     for lvl, cert in certs.items():
         assert cert.feasible, (c, lvl, cert.reason)
         h = _assert_sound(p, K, cert)
-    assert certs["lmi"].gamma <= h * (1 + 1e-4)
+    # The bounded-real LMI at one vertex is the H-infinity norm up to the solver's accuracy (measured <= 1.2e-7).
+    assert certs["lmi"].gamma <= h * (1 + 1e-6)
     assert certs["lmi"].gamma <= certs["lyapunov"].gamma * (1 + 1e-9)
     assert certs["lyapunov"].gamma <= certs["paper"].gamma * (1 + 1e-9)
 
@@ -126,11 +127,15 @@ def test_time_scaling_changes_gamma_as_predicted(c):
     p = linear_plant(c * A, c * B)
     K = mp.PIGains(K1.KP, c * K1.KI)
     h = hinf_lower_bound(closed_loop_at_origin(p, K), disturbance_matrix(p))
-    assert min(c, 1) * h1 * (1 - 1e-6) <= c * c * h <= max(c, 1) * h1 * (1 + 1e-6)
+    # The sweep's grid follows the eigenvalues, so both loops are swept at the same relative frequencies;
+    # the upper bound is attained for c < 1 (measured to 6e-16).
+    assert min(c, 1) * h1 * (1 - 1e-9) <= c * c * h <= max(c, 1) * h1 * (1 + 1e-9)
     certs = _levels(p, K, BOX)
     lmi = certs["lmi"]
     assert lmi.feasible, lmi.reason
-    tol = 1e-4 if 1e-3 <= c <= 1e3 else 0.05  # the extremes strain the solver; the answer stays sound
+    # Solver accuracy in between (measured <= 3.1e-8); the extremes strain the solver (measured 4.0e-2 at
+    # c = 1e-6, 3.5e-3 at 1e6), where the answer stays sound but is only a few per cent from the norm.
+    tol = 1e-6 if 1e-3 <= c <= 1e3 else 0.05
     assert h * (1 - 1e-9) <= lmi.gamma <= h * (1 + tol)
     for cert in certs.values():
         if cert.feasible:
@@ -152,7 +157,10 @@ def test_states_of_very_different_scales(s):
     h = hinf_lower_bound(closed_loop_at_origin(p, K), disturbance_matrix(p))
     certs = _levels(p, K, box)
     assert certs["lmi"].feasible, certs["lmi"].reason
-    assert certs["lmi"].gamma <= h * 1.05
+    # As for time scaling: solver accuracy at s = 1e-3, 1e3 (measured <= 8.9e-9); at 1e-6 and 1e6 the SDP is
+    # strained (measured 1.1e-2, 2.4e-2 above the norm).
+    tol = 1e-6 if 1e-3 <= s <= 1e3 else 0.05
+    assert certs["lmi"].gamma <= h * (1 + tol)
     for cert in certs.values():
         if cert.feasible:
             _assert_sound(p, K, cert)

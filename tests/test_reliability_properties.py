@@ -146,5 +146,8 @@ def test_time_scaling_law_on_random_linear_loops(loop):
     h1 = hinf_lower_bound(closed_loop_at_origin(p1, K1), disturbance_matrix(p1))
     hc = hinf_lower_bound(closed_loop_at_origin(pc, Kc), disturbance_matrix(pc))
     assert g1.gamma >= h1 * (1 - 1e-9) and gc.gamma >= hc * (1 - 1e-9)
+    # Not the solver's 1e-8: where the solver's P fails the direct check it is mixed with the reference storage
+    # until it passes, which enlarges gamma. Measured: usually <= 1.5e-6, but 2.9e-4 on an ill-conditioned loop
+    # (c = 1e-3, gamma ~ 7e7, P mixed with 1 % of the reference).
     slack = 1e-3
     assert min(c, 1) * g1.gamma / (1 + slack) <= c * c * gc.gamma <= max(c, 1) * g1.gamma * (1 + slack)
