@@ -119,7 +119,9 @@ CASES = [
     ("pointwise_index", lambda: mp.pointwise_index(UAV, K_STAR, [np.zeros(10**4), np.zeros(10**4)]), ValueError, "axes:"),
     ("pointwise_index", lambda: mp.pointwise_index(UAV, K_STAR, [[0], [0]], u=[1, 2, 3]), ValueError, "u:"),
     ("pointwise_index", lambda: mp.pointwise_index(UAV, K_STAR, [[0], [0]], m_method="zz"), ValueError, "m_method:"),
-    ("Field", lambda: field().plot(dims=(0, 5)), (ValueError, IndexError), ""),
+    # Known gap (strict xfail: remove the mark once validated): a raw "tuple index out of range".
+    pytest.param("Field", lambda: field().plot(dims=(0, 5)), ValueError, "dims:",
+                 marks=pytest.mark.xfail(raises=IndexError, strict=True, reason="Field.plot does not check dims")),
     ("dissipativity_width", lambda: mp.dissipativity_width(None, 1), TypeError, "field:"),
     ("dissipativity_width", lambda: mp.dissipativity_width(field(), 7), ValueError, "axis:"),
     ("dissipativity_width", lambda: mp.dissipativity_width(field(), 1, rule="x"), ValueError, "rule:"),
@@ -164,7 +166,7 @@ CASES = [
     ("Certificate", lambda: mp.Certificate.from_dict({**cert().to_dict(), "P": [1, 2]}), ValueError, "certificate: P:"),
     ("Certificate", lambda: mp.Certificate.from_dict({**cert().to_dict(), "feasible": "yes"}), ValueError,
      "certificate: feasible:"),
-    ("Certificate", lambda: mp.Certificate.from_dict({**cert().to_dict(), "K": {"KP": "a"}}), (ValueError, TypeError),
+    ("Certificate", lambda: mp.Certificate.from_dict({**cert().to_dict(), "K": {"KP": "a"}}), ValueError,
      "certificate: K:"),
     ("Certificate", lambda: mp.Certificate.from_dict({**cert().to_dict(), "region": {"lo": [1]}}), ValueError,
      "certificate: region:"),
@@ -342,8 +344,10 @@ CASES = [
     ("pareto_sweep", lambda: mp.pareto_sweep(UAV, BOX, max_candidates=0), ValueError, "max_candidates:"),
     ("pareto_sweep", lambda: mp.pareto_sweep(UAV, BOX, width_rule="x"), ValueError, "width_rule:"),
     ("pareto_sweep", lambda: mp.pareto_sweep(UAV, BOX, convention="x"), ValueError, "convention:"),
-    ("ParetoSweep", lambda: mp.pareto_sweep(UAV, BOX, eps=[0.0, 0.5], level="paper", width_axes=[
-        np.linspace(-0.1, 0.1, 5), np.linspace(-0.1, 0.1, 5)]).plot(highlight=99), (ValueError, IndexError), ""),
+    # Known gap, as for Field.plot: numpy's "index 99 is out of bounds for axis 0 with size 2".
+    pytest.param("ParetoSweep", lambda: mp.pareto_sweep(UAV, BOX, eps=[0.0, 0.5], level="paper", width_axes=[
+        np.linspace(-0.1, 0.1, 5), np.linspace(-0.1, 0.1, 5)]).plot(highlight=99), ValueError, "highlight:",
+                 marks=pytest.mark.xfail(raises=IndexError, strict=True, reason="ParetoSweep.plot does not check highlight")),
     ("falsify", lambda: mp.falsify("uav", K_STAR, cert()), TypeError, "plant:"),
     ("falsify", lambda: mp.falsify(UAV, K_STAR, {"gamma": 1.0}), TypeError, "certificate:"),
     ("falsify", lambda: mp.falsify(UAV, K_STAR.perturbed(0.5), cert()), ValueError, "certificate:"),
@@ -362,7 +366,11 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("name,call,exc,prefix", CASES, ids=[f"{c[0]}-{i}" for i, c in enumerate(CASES)])
+def _row(c):
+    return c.values if hasattr(c, "values") else c
+
+
+@pytest.mark.parametrize("name,call,exc,prefix", CASES, ids=[f"{_row(c)[0]}-{i}" for i, c in enumerate(CASES)])
 def test_bad_input_gives_one_line_naming_the_argument(name, call, exc, prefix):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -376,7 +384,7 @@ def test_bad_input_gives_one_line_naming_the_argument(name, call, exc, prefix):
 
 
 def test_table_covers_every_public_name():
-    covered = {c[0] for c in CASES}
+    covered = {_row(c)[0] for c in CASES}
     # falsify's result types are built by falsify (rows above), not by users.
     skip = {"__version__", "FalsificationResult", "FalsificationRun"}
     missing = [n for n in mp.__all__ if n not in covered and n not in skip]

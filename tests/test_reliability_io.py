@@ -193,6 +193,7 @@ def test_pareto_and_batches_same_input_same_bits():
 def test_validity_boundary_points_take_a_seed():
     c = mp.certify(UAV, K_STAR, BOX, level="lyapunov")
     assert np.array_equal(c.validity.boundary_points(5, rng=1), c.validity.boundary_points(5, rng=1))
+    assert not np.array_equal(c.validity.boundary_points(5, rng=1), c.validity.boundary_points(5, rng=2))  # rng is used
 
 
 def test_cli_tune_same_seed_same_json(tmp_path):
