@@ -759,6 +759,31 @@ class JacobianVertices:
         return {"n_vertices": int(self.D1.shape[0]), "entries": list(self.entries), "sound": self.sound, "method": self.method}
 
 
+def _box_vertices(lo, hi, base, varying, max_entries):
+    """The ``2**k`` corners of the box of the ``k`` varying flat entries (the others at ``base``).
+
+    Vertex ``v`` takes ``hi`` at entry ``varying[b]`` where bit ``b`` of ``v`` is set, else ``lo``.
+    """
+    k = varying.size
+    if k > max_entries:
+        raise ValueError(
+            f"region: {k} Jacobian entries vary over the region ({2 ** k} vertices); at most {max_entries} are supported"
+        )
+    bits = (np.arange(2**k)[:, None] >> np.arange(k)[None, :]) & 1
+    verts = np.tile(base, (2**k, 1))
+    verts[:, varying] = np.where(bits == 1, hi[varying], lo[varying])
+    return verts
+
+
+def _entry_records(varying, lo, hi, c1, m):
+    """The :attr:`JacobianVertices.entries` of flat indices into ``[vec(D1 part) (c1 x c1), vec(D2 part) (. x m)]``."""
+    out = []
+    for idx in varying:
+        matrix, row, col = ("D1", idx // c1, idx % c1) if idx < c1 * c1 else ("D2", (idx - c1 * c1) // m, (idx - c1 * c1) % m)
+        out.append({"matrix": matrix, "row": int(row), "col": int(col), "lo": float(lo[idx]), "hi": float(hi[idx])})
+    return tuple(out)
+
+
 def jacobian_vertices(plant, region, u_samples=5, max_entries=12):
     """The box of the ranges of the varying entries of ``(D1, D2)``, as vertices.
 
@@ -797,26 +822,11 @@ def jacobian_vertices(plant, region, u_samples=5, max_entries=12):
     lo, hi = flat.min(axis=0), flat.max(axis=0)
     scale = max(1.0, float(np.abs(flat).max()))
     varying = np.nonzero(hi - lo > 1e-12 * scale)[0]
-    if varying.size > max_entries:
-        raise ValueError(
-            f"region: {varying.size} Jacobian entries vary over the region ({2 ** varying.size} vertices); "
-            f"at most {max_entries} are supported"
-        )
-    k = varying.size
-    bits = (np.arange(2**k)[:, None] >> np.arange(k)[None, :]) & 1
-    verts = np.tile(flat[0], (2**k, 1))
-    verts[:, varying] = np.where(bits == 1, hi[varying], lo[varying])
-    entries = []
-    for idx in varying:
-        if idx < q * q:
-            entries.append({"matrix": "D1", "row": int(idx // q), "col": int(idx % q), "lo": float(lo[idx]), "hi": float(hi[idx])})
-        else:
-            j = idx - q * q
-            entries.append({"matrix": "D2", "row": int(j // m), "col": int(j % m), "lo": float(lo[idx]), "hi": float(hi[idx])})
+    verts = _box_vertices(lo, hi, flat[0], varying, max_entries)
     return JacobianVertices(
         D1=verts[:, : q * q].reshape(-1, q, q),
         D2=verts[:, q * q:].reshape(-1, q, m),
-        entries=tuple(entries),
+        entries=_entry_records(varying, lo, hi, q, m),
         sound=False,
         method=f"sampled ranges on {where} ({e.shape[0]} error samples)",
     )
@@ -842,30 +852,15 @@ def sound_jacobian_vertices(plant, region, max_entries=12, **bound_options):
     lo = np.concatenate([jb.J_e_lo.reshape(-1), jb.J_u_lo.reshape(-1)])
     hi = np.concatenate([jb.J_e_hi.reshape(-1), jb.J_u_hi.reshape(-1)])
     varying = np.nonzero(hi > lo)[0]
-    if varying.size > max_entries:
-        raise ValueError(
-            f"region: {varying.size} Jacobian entries vary over the region ({2 ** varying.size} vertices); "
-            f"at most {max_entries} are supported"
-        )
-    k = varying.size
-    bits = (np.arange(2**k)[:, None] >> np.arange(k)[None, :]) & 1
-    vals = np.tile(0.5 * (lo + hi), (2**k, 1))
-    vals[:, varying] = np.where(bits == 1, hi[varying], lo[varying])
-    Je = vals[:, : n * n].reshape(-1, n, n)
-    Ju = vals[:, n * n:].reshape(-1, n, m)
-    D1 = np.zeros((2**k, q, q))
-    D1[:, :n, :n] = Je
+    vals = _box_vertices(lo, hi, 0.5 * (lo + hi), varying, max_entries)
+    nv = vals.shape[0]
+    D1 = np.zeros((nv, q, q))
+    D1[:, :n, :n] = vals[:, : n * n].reshape(-1, n, n)
     D1[:, n:, :n] = plant.integral_outputs
-    D2 = np.zeros((2**k, q, m))
-    D2[:, :n, :] = Ju
-    entries = []
-    for idx in varying:
-        if idx < n * n:
-            entries.append({"matrix": "D1", "row": int(idx // n), "col": int(idx % n), "lo": float(lo[idx]), "hi": float(hi[idx])})
-        else:
-            j = idx - n * n
-            entries.append({"matrix": "D2", "row": int(j // m), "col": int(j % m), "lo": float(lo[idx]), "hi": float(hi[idx])})
-    return JacobianVertices(D1=D1, D2=D2, entries=tuple(entries), sound=bool(jb.sound),
+    D2 = np.zeros((nv, q, m))
+    D2[:, :n, :] = vals[:, n * n:].reshape(-1, n, m)
+    # J_e / J_u entries sit at the same (row, col) in D1 / D2, so the records index by n.
+    return JacobianVertices(D1=D1, D2=D2, entries=_entry_records(varying, lo, hi, n, m), sound=bool(jb.sound),
                             method=f"sound ranges ({jb.method}) from mimopi.bounds.jacobian_bounds")
 
 
