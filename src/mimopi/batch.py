@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -174,12 +174,7 @@ class CertificateBatch:
     def select(self, index):
         """A batch with the candidates ``index`` (a boolean mask or integer indices)."""
         idx = np.asarray(index)
-        kw = {name: getattr(self, name)[idx] for name in ("K",) + ARRAY_FIELDS}
-        return CertificateBatch(
-            level=self.level, convention=self.convention, plant=self.plant, region=self.region,
-            n_points=self.n_points, n_distinct=self.n_distinct, route=self.route, chunk_size=self.chunk_size,
-            executor=self.executor, notes=self.notes, **kw,
-        )
+        return replace(self, **{name: getattr(self, name)[idx] for name in ("K",) + ARRAY_FIELDS})
 
     def to_dict(self):
         from ._io import to_jsonable
@@ -238,7 +233,6 @@ class _Static:
     D10: np.ndarray
     D20: np.ndarray
     G: np.ndarray
-    convention: str = "theorem"
     m_method: str = ""
     # paper-code: distinct (D1, D2) over the region samples.
     D1: np.ndarray | None = None
@@ -540,8 +534,7 @@ def _static_for(plant, region, level):
         pts = region.grid()
         D1, D2, _ = distinct_velocity_form(*velocity_form(plant, pts))
         base = _origin_static(plant)
-        static = _Static(kind="paper-code", D10=base.D10, D20=base.D20, G=base.G, convention="paper-code",
-                         m_method=level.m_method, D1=D1, D2=D2)
+        static = _Static(kind="paper-code", D10=base.D10, D20=base.D20, G=base.G, m_method=level.m_method, D1=D1, D2=D2)
         return static, pts.shape[0], D1.shape[0]
     if type(level) is PaperLevel:
         kind, m_method = "paper", level.m_method
@@ -574,7 +567,7 @@ def _static_for(plant, region, level):
         nv = int(sum(2 ** min(kmax, int(v.sum())) for v in varying))
     base = _origin_static(plant)
     static = _Static(
-        kind=kind, D10=base.D10, D20=base.D20, G=base.G, convention="theorem", m_method=m_method,
+        kind=kind, D10=base.D10, D20=base.D20, G=base.G, m_method=m_method,
         Je=Je, Ju=Ju, C=C, cells=cells, grid_vertices=grid, no_varying=not varying.any(),
         failed=bool(jb.failed), max_vertices_per_candidate=nv,
     )
@@ -620,6 +613,18 @@ def chunk_size_for(n_distinct, q, memory_budget=DEFAULT_MEMORY_BUDGET, n_vertice
     units = max(max(1, n_distinct) * q * q, n_vertices * (q + l) ** 2)
     per_candidate = units * 8 * _WORK_FACTOR
     return int(min(MAX_CHUNK, max(1, memory_budget // per_candidate)))
+
+
+def _check_executor(executor):
+    """``executor`` if it is None, "process", "in-process" or has ``submit``; else a one-line error."""
+    if isinstance(executor, str) and executor not in ("process", "in-process"):
+        raise ValueError(f"executor: must be None, 'process' or an executor object; got {executor!r}")
+    if executor is not None and not isinstance(executor, str) and not hasattr(executor, "submit"):
+        raise TypeError(
+            "executor: expected None, 'process', a concurrent.futures.Executor or a dask.distributed.Client, "
+            f"got {type(executor).__name__}"
+        )
+    return executor
 
 
 def _n_workers(executor, max_workers):
@@ -721,14 +726,7 @@ class BatchCertifier:
         self.chunk_size = None if chunk_size is None else as_positive_int(chunk_size, "chunk_size")
         self.memory_budget = as_positive_int(memory_budget, "memory_budget")
         self.max_workers = None if max_workers is None else as_positive_int(max_workers, "max_workers")
-        if isinstance(executor, str) and executor not in ("process", "in-process"):
-            raise ValueError(f"executor: must be None, 'process' or an executor object; got {executor!r}")
-        if executor is not None and not isinstance(executor, str) and not hasattr(executor, "submit"):
-            raise TypeError(
-                "executor: expected None, 'process', a concurrent.futures.Executor or a dask.distributed.Client, "
-                f"got {type(executor).__name__}"
-            )
-        self.executor = executor
+        self.executor = _check_executor(executor)
         self.level_name = getattr(self.level, "name", type(self.level).__name__)
         self.convention = getattr(self.level, "convention", convention)
         self._static, self.n_points, self.n_distinct = _static_for(plant, self.region, self.level)

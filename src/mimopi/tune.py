@@ -43,12 +43,12 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ._validation import as_bool, as_optional_bool, as_positive_float, as_positive_int, as_seed, check_choice
-from .batch import BatchCertifier, CertificateBatch
+from .batch import ARRAY_FIELDS, BatchCertifier, CertificateBatch, _check_executor
 from .certify import LEVELS, Certificate, certify, resolve_region
 from .closedloop import disturbance_matrix, velocity_form
 from .gains import PIGains, as_gains
@@ -720,17 +720,10 @@ def _search(plant, region, *, level, convention, objective, structure, bounds, s
 
 
 def _concat_batches(batches):
+    """One batch of every candidate of ``batches`` (one certifier's, so the metadata is the first's)."""
     if not batches:
         return None
-    from .batch import ARRAY_FIELDS
-
-    first = batches[0]
-    cols = {name: np.concatenate([getattr(b, name) for b in batches]) for name in ("K",) + ARRAY_FIELDS}
-    return CertificateBatch(
-        level=first.level, convention=first.convention, plant=first.plant, region=first.region,
-        n_points=first.n_points, n_distinct=first.n_distinct, route=first.route, chunk_size=first.chunk_size,
-        executor=first.executor, notes=first.notes, **cols,
-    )
+    return replace(batches[0], **{name: np.concatenate([getattr(b, name) for b in batches]) for name in ("K",) + ARRAY_FIELDS})
 
 
 # --------------------------------------------------------------------- LMI
@@ -1146,8 +1139,7 @@ def tune(
         max_workers = as_positive_int(max_workers, "max_workers")
     if chunk_size is not None:
         chunk_size = as_positive_int(chunk_size, "chunk_size")
-    if isinstance(executor, str) and executor not in ("process", "in-process"):
-        raise ValueError(f"executor: must be None, 'process' or an executor object; got {executor!r}")
+    _check_executor(executor)  # before the search starts a pool or sets up the region
     if strategy == "grid":
         _check_grid_points(grid_points)
 
