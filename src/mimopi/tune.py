@@ -168,7 +168,7 @@ class TuneResult:
             "certified": bool(self.certificate.feasible),
             "certificate": self.certificate.to_dict(),
             "certificates": {k: c.to_dict() for k, c in self.certificates.items()},
-            "elapsed": self.elapsed,
+            "elapsed": to_jsonable(self.elapsed),  # NaN after from_dict without it: null, not a bare NaN
             "timings": to_jsonable(self.timings),
             "n_evaluations": int(self.n_evaluations),
             "history": to_jsonable(list(self.history)),
@@ -189,7 +189,7 @@ class TuneResult:
 
     def to_json(self, path=None, include_evaluated=False):
         """The JSON text; with ``path``, also write it there (atomically)."""
-        text = json.dumps(self.to_dict(include_evaluated), indent=2)
+        text = json.dumps(self.to_dict(include_evaluated), indent=2, allow_nan=False)
         if path is not None:
             from ._io import atomic_write_text
 
@@ -601,16 +601,11 @@ def _check_grid_points(grid_points):
 
 
 def _global_grid(tracker, bounds, grid_points, bar):
+    """The exhaustive grid; ``grid_points`` as :func:`_check_grid_points` returns it (each count >= 2)."""
     d = bounds.shape[0]
-    grid_points = _check_grid_points(grid_points)
-    if isinstance(grid_points, int):
-        counts = [int(grid_points)] * d
-    else:
-        counts = [int(c) for c in grid_points]
-        if len(counts) != d:
-            raise ValueError(f"grid_points: expected {d} counts (one per parameter), got {len(counts)}")
-    if any(c < 2 for c in counts):
-        raise ValueError("grid_points: need at least 2 points per parameter")
+    counts = [grid_points] * d if isinstance(grid_points, int) else list(grid_points)
+    if len(counts) != d:
+        raise ValueError(f"grid_points: expected {d} counts (one per parameter), got {len(counts)}")
     total = int(np.prod(counts, dtype=np.int64))
     if total > MAX_GRID:
         raise ValueError(
@@ -656,7 +651,6 @@ def _search(plant, region, *, level, convention, objective, structure, bounds, s
             callback, level_options, t0):
     from ._progress import progress_bar
 
-    structure = make_structure(structure, plant)
     default_b, theta0 = default_bounds(plant, structure)
     bounds = default_b if bounds is None else _check_bounds(bounds, structure)
     x0 = theta0 if plant.reference_gains is not None and np.all((theta0 >= bounds[:, 0]) & (theta0 <= bounds[:, 1])) else None
@@ -1141,7 +1135,7 @@ def tune(
         chunk_size = as_positive_int(chunk_size, "chunk_size")
     _check_executor(executor)  # before the search starts a pool or sets up the region
     if strategy == "grid":
-        _check_grid_points(grid_points)
+        grid_points = _check_grid_points(grid_points)
 
     if method == "search":
         s = make_structure(structure, plant)
@@ -1213,9 +1207,9 @@ def tune(
     # The lmi level (best quadratic storage for this fixed K) can only do better than the
     # synthesis' storage on the same polytope; the other levels use P~ and are looser.
     lmi_cert = certs.get("lmi")
-    if lmi_cert is None:
+    if lmi_cert is None:  # the lmi level raised (noted by _recertify) or was unregistered
         syn["bound_respected"] = None
-        notes.append("level 'lmi' is not registered: the synthesis bound is re-verified at the vertices only")
+        notes.append("no certificate at level 'lmi': the synthesis bound is re-verified at the vertices only")
     else:
         syn["bound_respected"] = bool(lmi_cert.feasible and lmi_cert.gamma <= bound * (1 + 1e-6))
         if not syn["bound_respected"]:
