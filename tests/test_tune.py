@@ -100,7 +100,8 @@ def test_objectives_r_and_i(uav):
     assert r.objective_value > star.R  # K* is in the first population; the search only improves
     i = tune(uav, REGIONS["Omega1"], objective="I", structure="coupled", seed=1, **SMALL)
     assert i.certificate.feasible
-    assert i.objective_value == pytest.approx(attractor_index(uav, i.K), rel=1e-12)
+    # The result's I_K (attractor_index) is the one the search optimised (the batch kernel's), bit for bit.
+    assert i.objective_value == attractor_index(uav, i.K) == certify_many(uav, i.K, REGIONS["Omega1"]).I[0]
     assert i.objective_value <= attractor_index(uav, K_STAR)
 
 
@@ -191,7 +192,9 @@ def test_lmi_bound_verified_at_every_sample(uav, synthesised):
     syn = synthesised.synthesis
     print(f"\nLMI synthesis on Omega1: gamma bound {syn['gamma_bound']:.6g} (solver {syn['gamma_solver']:.6g})")
     assert syn["status"] == "optimal"
-    assert syn["gamma_bound"] == pytest.approx(syn["gamma_solver"], rel=1e-4)
+    # The exact vertex minimum for P = X^-1 differs from the solver's 1/sqrt(zeta) by the LMI margin
+    # (LMI_MARGIN) and the solver's tolerance: 7e-7 relative with CLARABEL.
+    assert syn["gamma_bound"] == pytest.approx(syn["gamma_solver"], rel=1e-5)
     P, K, gamma = np.asarray(syn["P"]), synthesised.K.K, syn["gamma_bound"]
     region = REGIONS["Omega1"]
     D1, D2 = velocity_form(uav, np.vstack([region.grid(), np.zeros((1, 2))]))
@@ -229,7 +232,7 @@ def test_lmi_independent_analysis_is_at_most_the_bound(uav, synthesised):
     assert gamma_analysis <= bound * (1 + 1e-6)
     # Exact check of the analysis storage too (no solver tolerance in the claim).
     g, _ = vertex_gamma(V.D1, V.D2, K, P.value, G)
-    assert g == pytest.approx(gamma_analysis, rel=1e-3)
+    assert g == pytest.approx(gamma_analysis, rel=1e-6)  # only the solver's tolerance on t: 1e-9 measured
 
 
 def test_lmi_level_respects_synthesis_bound(synthesised):
@@ -334,6 +337,10 @@ def test_json_roundtrip(tmp_path, searched, synthesised):
         assert back.certificates.keys() == res.certificates.keys()
         assert back.interrupted == res.interrupted
     assert "evaluated" in searched.to_dict(include_evaluated=True)
+    # A result read without "elapsed" (NaN) still writes strict JSON.
+    d = searched.to_dict()
+    del d["elapsed"]
+    assert json.loads(TuneResult.from_dict(d).to_json())["elapsed"] is None
 
 
 def test_convergence_plot(searched, tmp_path):
@@ -358,16 +365,16 @@ def test_search_with_process_pool_equals_in_process(uav, searched):
     assert r.K == searched.K and r.n_evaluations == searched.n_evaluations
 
 
-def test_lmi_synthesis_uses_sound_vertices_by_default(uav):
+def test_lmi_synthesis_uses_sound_vertices_by_default(uav, synthesised):
     from mimopi.tune import sound_jacobian_vertices
 
     V = sound_jacobian_vertices(uav, REGIONS["Omega1"])
     assert V.sound and V.D1.shape == (2, 4, 4)
+    assert synthesised.synthesis["vertices"] == V.to_dict()  # tune(method="lmi") used these
     (entry,) = V.entries
     k, gc = 9.81 / 25, np.pi / 12
     # the only varying entry, (g/V) sin(gamma_c - e_gamma) on |e_gamma| <= 0.3, enclosed by its sound range
     assert entry["lo"] <= k * np.sin(gc - 0.3) and entry["hi"] >= k * np.sin(gc + 0.3)
     assert entry["hi"] - entry["lo"] <= k * (np.sin(gc + 0.3) - np.sin(gc - 0.3)) * (1 + 1e-9)
-    res = tune(uav, REGIONS["Omega1"], method="lmi")
-    assert res.synthesis["vertices_sound"] is True
-    assert res.synthesis["bound_respected"]
+    assert synthesised.synthesis["vertices_sound"] is True
+    assert synthesised.synthesis["bound_respected"]
