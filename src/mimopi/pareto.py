@@ -16,7 +16,7 @@ import numpy as np
 from ._validation import as_float_array, as_positive_int, check_choice
 from .batch import BatchCertifier, CertificateBatch, _by_eigen_type, as_gain_stack
 from .certify import resolve_region
-from .closedloop import compose, velocity_form
+from .closedloop import compose, distinct_velocity_form, velocity_form
 from .indices import CONVENTIONS, Field, dissipativity_width, transient_method
 from .linalg import spectral_abscissa, spectral_norm, transient_constant
 
@@ -193,7 +193,9 @@ def widths(plant, K, axes, width_axis, convention="theorem", rule="theorem", chu
     mesh = np.meshgrid(*axes, indexing="ij")
     pts = np.stack([m.reshape(-1) for m in mesh], axis=-1)
     shape = tuple(a.size for a in axes)
-    D1, D2 = velocity_form(plant, pts)
+    # The distinct (D1, D2) once, as pointwise_index does per chunk of points (the UAV's 42 x 105
+    # grid holds 105); A = D1 + D2 K then varies with K, so the stacks below are not deduplicated.
+    D1, D2, inverse = distinct_velocity_form(*velocity_form(plant, pts))
     D10, D20 = velocity_form(plant, np.zeros((1, plant.n)))
     method = transient_method(convention)
     out = np.empty(K.shape[0])
@@ -204,9 +206,9 @@ def widths(plant, K, axes, width_axis, convention="theorem", rule="theorem", chu
         M, methods = _by_eigen_type(transient_constant, A0, method)
         # M**2 as Python floats, as pointwise_index does (pow and x*x can differ in the last bit).
         M2 = np.array([float(m) ** 2 for m in np.asarray(M).tolist()])
-        alpha = spectral_abscissa(A)
+        alpha = spectral_abscissa(A, dedup=False)[:, inverse]
         with np.errstate(invalid="ignore"):
-            excess = spectral_norm(A - A0[:, None]) * M2[:, None]
+            excess = (spectral_norm(A - A0[:, None], dedup=False) * M2[:, None])[:, inverse]
         values = alpha + excess
         for j in range(Kc.shape[0]):  # scalar work per candidate: the width of one field
             f = Field(values=values[j].reshape(shape), axes=tuple(axes), alpha=alpha[j].reshape(shape),
