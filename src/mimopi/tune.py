@@ -687,7 +687,7 @@ def _search(plant, region, *, level, convention, objective, structure, bounds, s
             t = time.perf_counter()
             if strategy == "multistart":
                 order = np.argsort(values, kind="stable")[:n_starts]
-                for k, i in enumerate(order):
+                for i in order:
                     _local(tracker, pts[i], bounds, local_maxfev, stage="local")
                     bar.update(1)
             elif local and tracker.best_theta is not None:
