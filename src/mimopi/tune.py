@@ -43,12 +43,12 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ._validation import as_bool, as_optional_bool, as_positive_float, as_positive_int, as_seed, check_choice
-from .batch import BatchCertifier, CertificateBatch
+from .batch import ARRAY_FIELDS, BatchCertifier, CertificateBatch, _check_executor
 from .certify import LEVELS, Certificate, certify, resolve_region
 from .closedloop import disturbance_matrix, velocity_form
 from .gains import PIGains, as_gains
@@ -168,7 +168,7 @@ class TuneResult:
             "certified": bool(self.certificate.feasible),
             "certificate": self.certificate.to_dict(),
             "certificates": {k: c.to_dict() for k, c in self.certificates.items()},
-            "elapsed": self.elapsed,
+            "elapsed": to_jsonable(self.elapsed),  # NaN after from_dict without it: null, not a bare NaN
             "timings": to_jsonable(self.timings),
             "n_evaluations": int(self.n_evaluations),
             "history": to_jsonable(list(self.history)),
@@ -189,7 +189,7 @@ class TuneResult:
 
     def to_json(self, path=None, include_evaluated=False):
         """The JSON text; with ``path``, also write it there (atomically)."""
-        text = json.dumps(self.to_dict(include_evaluated), indent=2)
+        text = json.dumps(self.to_dict(include_evaluated), indent=2, allow_nan=False)
         if path is not None:
             from ._io import atomic_write_text
 
@@ -601,16 +601,11 @@ def _check_grid_points(grid_points):
 
 
 def _global_grid(tracker, bounds, grid_points, bar):
+    """The exhaustive grid; ``grid_points`` as :func:`_check_grid_points` returns it (each count >= 2)."""
     d = bounds.shape[0]
-    grid_points = _check_grid_points(grid_points)
-    if isinstance(grid_points, int):
-        counts = [int(grid_points)] * d
-    else:
-        counts = [int(c) for c in grid_points]
-        if len(counts) != d:
-            raise ValueError(f"grid_points: expected {d} counts (one per parameter), got {len(counts)}")
-    if any(c < 2 for c in counts):
-        raise ValueError("grid_points: need at least 2 points per parameter")
+    counts = [grid_points] * d if isinstance(grid_points, int) else list(grid_points)
+    if len(counts) != d:
+        raise ValueError(f"grid_points: expected {d} counts (one per parameter), got {len(counts)}")
     total = int(np.prod(counts, dtype=np.int64))
     if total > MAX_GRID:
         raise ValueError(
@@ -656,7 +651,6 @@ def _search(plant, region, *, level, convention, objective, structure, bounds, s
             callback, level_options, t0):
     from ._progress import progress_bar
 
-    structure = make_structure(structure, plant)
     default_b, theta0 = default_bounds(plant, structure)
     bounds = default_b if bounds is None else _check_bounds(bounds, structure)
     x0 = theta0 if plant.reference_gains is not None and np.all((theta0 >= bounds[:, 0]) & (theta0 <= bounds[:, 1])) else None
@@ -693,7 +687,7 @@ def _search(plant, region, *, level, convention, objective, structure, bounds, s
             t = time.perf_counter()
             if strategy == "multistart":
                 order = np.argsort(values, kind="stable")[:n_starts]
-                for k, i in enumerate(order):
+                for i in order:
                     _local(tracker, pts[i], bounds, local_maxfev, stage="local")
                     bar.update(1)
             elif local and tracker.best_theta is not None:
@@ -720,17 +714,10 @@ def _search(plant, region, *, level, convention, objective, structure, bounds, s
 
 
 def _concat_batches(batches):
+    """One batch of every candidate of ``batches`` (one certifier's, so the metadata is the first's)."""
     if not batches:
         return None
-    from .batch import ARRAY_FIELDS
-
-    first = batches[0]
-    cols = {name: np.concatenate([getattr(b, name) for b in batches]) for name in ("K",) + ARRAY_FIELDS}
-    return CertificateBatch(
-        level=first.level, convention=first.convention, plant=first.plant, region=first.region,
-        n_points=first.n_points, n_distinct=first.n_distinct, route=first.route, chunk_size=first.chunk_size,
-        executor=first.executor, notes=first.notes, **cols,
-    )
+    return replace(batches[0], **{name: np.concatenate([getattr(b, name) for b in batches]) for name in ("K",) + ARRAY_FIELDS})
 
 
 # --------------------------------------------------------------------- LMI
@@ -757,6 +744,31 @@ class JacobianVertices:
 
     def to_dict(self):
         return {"n_vertices": int(self.D1.shape[0]), "entries": list(self.entries), "sound": self.sound, "method": self.method}
+
+
+def _box_vertices(lo, hi, base, varying, max_entries):
+    """The ``2**k`` corners of the box of the ``k`` varying flat entries (the others at ``base``).
+
+    Vertex ``v`` takes ``hi`` at entry ``varying[b]`` where bit ``b`` of ``v`` is set, else ``lo``.
+    """
+    k = varying.size
+    if k > max_entries:
+        raise ValueError(
+            f"region: {k} Jacobian entries vary over the region ({2 ** k} vertices); at most {max_entries} are supported"
+        )
+    bits = (np.arange(2**k)[:, None] >> np.arange(k)[None, :]) & 1
+    verts = np.tile(base, (2**k, 1))
+    verts[:, varying] = np.where(bits == 1, hi[varying], lo[varying])
+    return verts
+
+
+def _entry_records(varying, lo, hi, c1, m):
+    """The :attr:`JacobianVertices.entries` of flat indices into ``[vec(D1 part) (c1 x c1), vec(D2 part) (. x m)]``."""
+    out = []
+    for idx in varying:
+        matrix, row, col = ("D1", idx // c1, idx % c1) if idx < c1 * c1 else ("D2", (idx - c1 * c1) // m, (idx - c1 * c1) % m)
+        out.append({"matrix": matrix, "row": int(row), "col": int(col), "lo": float(lo[idx]), "hi": float(hi[idx])})
+    return tuple(out)
 
 
 def jacobian_vertices(plant, region, u_samples=5, max_entries=12):
@@ -797,26 +809,11 @@ def jacobian_vertices(plant, region, u_samples=5, max_entries=12):
     lo, hi = flat.min(axis=0), flat.max(axis=0)
     scale = max(1.0, float(np.abs(flat).max()))
     varying = np.nonzero(hi - lo > 1e-12 * scale)[0]
-    if varying.size > max_entries:
-        raise ValueError(
-            f"region: {varying.size} Jacobian entries vary over the region ({2 ** varying.size} vertices); "
-            f"at most {max_entries} are supported"
-        )
-    k = varying.size
-    bits = (np.arange(2**k)[:, None] >> np.arange(k)[None, :]) & 1
-    verts = np.tile(flat[0], (2**k, 1))
-    verts[:, varying] = np.where(bits == 1, hi[varying], lo[varying])
-    entries = []
-    for idx in varying:
-        if idx < q * q:
-            entries.append({"matrix": "D1", "row": int(idx // q), "col": int(idx % q), "lo": float(lo[idx]), "hi": float(hi[idx])})
-        else:
-            j = idx - q * q
-            entries.append({"matrix": "D2", "row": int(j // m), "col": int(j % m), "lo": float(lo[idx]), "hi": float(hi[idx])})
+    verts = _box_vertices(lo, hi, flat[0], varying, max_entries)
     return JacobianVertices(
         D1=verts[:, : q * q].reshape(-1, q, q),
         D2=verts[:, q * q:].reshape(-1, q, m),
-        entries=tuple(entries),
+        entries=_entry_records(varying, lo, hi, q, m),
         sound=False,
         method=f"sampled ranges on {where} ({e.shape[0]} error samples)",
     )
@@ -842,30 +839,15 @@ def sound_jacobian_vertices(plant, region, max_entries=12, **bound_options):
     lo = np.concatenate([jb.J_e_lo.reshape(-1), jb.J_u_lo.reshape(-1)])
     hi = np.concatenate([jb.J_e_hi.reshape(-1), jb.J_u_hi.reshape(-1)])
     varying = np.nonzero(hi > lo)[0]
-    if varying.size > max_entries:
-        raise ValueError(
-            f"region: {varying.size} Jacobian entries vary over the region ({2 ** varying.size} vertices); "
-            f"at most {max_entries} are supported"
-        )
-    k = varying.size
-    bits = (np.arange(2**k)[:, None] >> np.arange(k)[None, :]) & 1
-    vals = np.tile(0.5 * (lo + hi), (2**k, 1))
-    vals[:, varying] = np.where(bits == 1, hi[varying], lo[varying])
-    Je = vals[:, : n * n].reshape(-1, n, n)
-    Ju = vals[:, n * n:].reshape(-1, n, m)
-    D1 = np.zeros((2**k, q, q))
-    D1[:, :n, :n] = Je
+    vals = _box_vertices(lo, hi, 0.5 * (lo + hi), varying, max_entries)
+    nv = vals.shape[0]
+    D1 = np.zeros((nv, q, q))
+    D1[:, :n, :n] = vals[:, : n * n].reshape(-1, n, n)
     D1[:, n:, :n] = plant.integral_outputs
-    D2 = np.zeros((2**k, q, m))
-    D2[:, :n, :] = Ju
-    entries = []
-    for idx in varying:
-        if idx < n * n:
-            entries.append({"matrix": "D1", "row": int(idx // n), "col": int(idx % n), "lo": float(lo[idx]), "hi": float(hi[idx])})
-        else:
-            j = idx - n * n
-            entries.append({"matrix": "D2", "row": int(j // m), "col": int(j % m), "lo": float(lo[idx]), "hi": float(hi[idx])})
-    return JacobianVertices(D1=D1, D2=D2, entries=tuple(entries), sound=bool(jb.sound),
+    D2 = np.zeros((nv, q, m))
+    D2[:, :n, :] = vals[:, n * n:].reshape(-1, n, m)
+    # J_e / J_u entries sit at the same (row, col) in D1 / D2, so the records index by n.
+    return JacobianVertices(D1=D1, D2=D2, entries=_entry_records(varying, lo, hi, n, m), sound=bool(jb.sound),
                             method=f"sound ranges ({jb.method}) from mimopi.bounds.jacobian_bounds")
 
 
@@ -1151,10 +1133,9 @@ def tune(
         max_workers = as_positive_int(max_workers, "max_workers")
     if chunk_size is not None:
         chunk_size = as_positive_int(chunk_size, "chunk_size")
-    if isinstance(executor, str) and executor not in ("process", "in-process"):
-        raise ValueError(f"executor: must be None, 'process' or an executor object; got {executor!r}")
+    _check_executor(executor)  # before the search starts a pool or sets up the region
     if strategy == "grid":
-        _check_grid_points(grid_points)
+        grid_points = _check_grid_points(grid_points)
 
     if method == "search":
         s = make_structure(structure, plant)
@@ -1226,9 +1207,9 @@ def tune(
     # The lmi level (best quadratic storage for this fixed K) can only do better than the
     # synthesis' storage on the same polytope; the other levels use P~ and are looser.
     lmi_cert = certs.get("lmi")
-    if lmi_cert is None:
+    if lmi_cert is None:  # the lmi level raised (noted by _recertify) or was unregistered
         syn["bound_respected"] = None
-        notes.append("level 'lmi' is not registered: the synthesis bound is re-verified at the vertices only")
+        notes.append("no certificate at level 'lmi': the synthesis bound is re-verified at the vertices only")
     else:
         syn["bound_respected"] = bool(lmi_cert.feasible and lmi_cert.gamma <= bound * (1 + 1e-6))
         if not syn["bound_respected"]:
