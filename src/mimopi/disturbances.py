@@ -22,7 +22,7 @@ import numbers
 
 import numpy as np
 
-from ._validation import as_float_array
+from ._validation import as_float_array, as_positive_float, as_positive_int
 
 
 def _times(t):
@@ -189,8 +189,8 @@ class Step(Disturbance):
 
     def __init__(self, amplitude, time=0.0, rise_time=0.0):
         self.amplitude = _channels(amplitude, "amplitude")
-        self.time = _nonnegative(time, "time")
-        self.rise_time = _nonnegative(rise_time, "rise_time")
+        self.time = as_positive_float(time, "time", strict=False)
+        self.rise_time = as_positive_float(rise_time, "rise_time", strict=False)
         self.l = None if self.amplitude.size == 1 else self.amplitude.size
         self._set_events()
 
@@ -237,8 +237,8 @@ class Pulse(Disturbance):
 
     def __init__(self, amplitude, start=0.0, width=1.0):
         self.amplitude = _channels(amplitude, "amplitude")
-        self.start = _nonnegative(start, "start")
-        self.width = _nonnegative(width, "width", strict=True)
+        self.start = as_positive_float(start, "start", strict=False)
+        self.width = as_positive_float(width, "width")
         self.l = None if self.amplitude.size == 1 else self.amplitude.size
         self.breakpoints = (self.start, self.start + self.width)
 
@@ -297,21 +297,13 @@ class BandLimitedNoise(Disturbance):
         self.std = _channels(std, "std")
         if np.any(self.std < 0):
             raise ValueError("std: must be >= 0")
-        self.bandwidth = _nonnegative(bandwidth, "bandwidth", strict=True)
-        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
-            raise TypeError(f"seed: expected an integer, got {seed!r}")
-        if seed < 0:
-            raise ValueError(f"seed: must be >= 0, got {seed}")
-        self.seed = int(seed)
-        if isinstance(n_components, bool) or not isinstance(n_components, numbers.Integral) or n_components < 1:
-            raise ValueError(f"n_components: expected a positive integer, got {n_components!r}")
-        self.n_components = int(n_components)
+        self.bandwidth = as_positive_float(bandwidth, "bandwidth")
+        self.seed = as_positive_int(seed, "seed", minimum=0)
+        self.n_components = as_positive_int(n_components, "n_components")
         if channels is None:
             self.l = None if self.std.size == 1 else self.std.size
         else:
-            if isinstance(channels, bool) or not isinstance(channels, numbers.Integral) or channels < 1:
-                raise ValueError(f"channels: expected a positive integer, got {channels!r}")
-            self.l = int(channels)
+            self.l = as_positive_int(channels, "channels")
             self.std = _channels(self.std, "std", self.l)
         if self.l is not None:
             self._draw()
@@ -584,15 +576,6 @@ def _atoms(value, name, K):
     if arr.ndim != 1 or arr.size not in (1, K):
         raise ValueError(f"{name}: expected a number or {K} entries (one per atom), got shape {arr.shape}")
     return np.broadcast_to(arr, (K,)).astype(float).copy()
-
-
-def _nonnegative(value, name, strict=False):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name}: expected a number, got {value!r}")
-    value = float(value)
-    if not np.isfinite(value) or value < 0 or (strict and value == 0):
-        raise ValueError(f"{name}: must be a finite number {'>' if strict else '>='} 0, got {value}")
-    return value
 
 
 def as_disturbance(value, l, plant=None, name="disturbance"):
