@@ -422,6 +422,14 @@ def test_csv_and_json_output(uav, tmp_path):
     assert len(d["arrays"]["t"]) == 31 and d["final_error"] == pytest.approx(tr.final_error)
     assert json.loads((tmp_path / "traj.json").read_text()) == d
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".mimopi-")] == []
+    # after a jump of w the stored int ||dw/dt||^2 is inf: written as "inf", read back as inf
+    jump = mp.simulate(uav, t_end=2.0, dt=0.5, disturbance=Step(0.1, time=1.0))
+    jump.to_csv(path)
+    lines = path.read_text().splitlines()
+    assert len(lines) == 6 and [ln.rsplit(",", 1)[1] for ln in lines[3:]] == ["inf"] * 3
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    np.testing.assert_array_equal(data["int_omega_dot_sq"], jump.integrals["omega_dot_sq"])
+    np.testing.assert_allclose(data["e_chi"], jump.e[:, 0], rtol=1e-11)
 
 
 @pytest.mark.parametrize(
