@@ -326,6 +326,11 @@ def _fmt_time(t):
 
 
 # ----------------------------------------------------------------- integrators
+def _with_end(t_out, t1):
+    """A segment's output times with its end ``t1`` appended: the integration must reach it."""
+    return t_out if t_out.size and t_out[-1] >= t1 else np.append(t_out, t1)
+
+
 def _segment_solve_ivp(loop, modes, t0, t1, x0, t_out, method, rtol, atol, max_step):
     from scipy.integrate import solve_ivp
 
@@ -346,8 +351,7 @@ def _segment_solve_ivp(loop, modes, t0, t1, x0, t_out, method, rtol, atol, max_s
         g.terminal = True
         g.direction = -1
         fns.append(g)
-    t_eval = np.concatenate([t_out, [t1]]) if (t_out.size == 0 or t_out[-1] < t1) else t_out
-    sol = solve_ivp(lambda t, x: loop.rhs(t, x, modes), (t0, t1), x0, method=method, t_eval=t_eval,
+    sol = solve_ivp(lambda t, x: loop.rhs(t, x, modes), (t0, t1), x0, method=method, t_eval=_with_end(t_out, t1),
                     events=fns or None, rtol=rtol, atol=atol, max_step=max_step)
     if sol.status == -1:
         where = sol.t[-1] if sol.t.size else t0
@@ -383,7 +387,7 @@ def _segment_rk4(loop, modes, t0, t1, x0, t_out, h):
     from scipy.optimize import brentq
 
     specs = loop.events(modes)
-    targets = np.concatenate([t_out, [t1]]) if (t_out.size == 0 or t_out[-1] < t1) else t_out
+    targets = _with_end(t_out, t1)
     t, x = t0, x0
     g_prev = loop.event_values(t, x, modes, specs)
     ts, xs = [], []
@@ -408,11 +412,7 @@ def _segment_rk4(loop, modes, t0, t1, x0, t_out, h):
                         # Starting on the surface (see _segment_solve_ivp): the event is the next zero,
                         # after the value has been positive; a value that never is, is an event at once.
                         lo = next((th for th in 0.5 ** np.arange(1, 41) if along(th) > 0), None)
-                    if lo is None:
-                        theta = 0.0
-                    else:
-                        theta = brentq(along, lo, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps) if lo > 0 else \
-                            brentq(along, 0.0, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+                    theta = 0.0 if lo is None else brentq(along, lo, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps)
                     if best is None or theta < best[0]:
                         best = (theta, i)
                 theta, i = best
@@ -601,7 +601,8 @@ def simulate(plant, K=None, e0=None, t_end=_UNSET, disturbance="plant", limits=_
     rtol_vec = rtol * tol_scale  # a scalar: Radau needs one
 
     breaks = sorted({float(b) for b in dist.breakpoints if 0.0 < b < t_end})
-    out_t, out_x, out_modes = [0.0], [x0.copy()], [modes.copy()]
+    # Output rows collected a segment at a time (modes are constant within a segment).
+    out_t, out_x, out_modes = [np.zeros(1)], [x0[None].copy()], [modes[None].copy()]
     switch_log = []
     t, x = 0.0, x0
     pending = times[1:]
@@ -614,11 +615,10 @@ def simulate(plant, K=None, e0=None, t_end=_UNSET, disturbance="plant", limits=_
             ts, xs, ev, x_end = _segment_rk4(loop, modes, t, t_stop, x, sel, step)
         else:
             ts, xs, ev, x_end = _segment_solve_ivp(loop, modes, t, t_stop, x, sel, method, rtol_vec, atol_vec, max_step)
-        for ti, xi in zip(ts, xs):
-            out_t.append(float(ti))
-            out_x.append(np.array(xi))
-            out_modes.append(modes.copy())
         if ts.size:
+            out_t.append(ts)
+            out_x.append(xs)
+            out_modes.append(np.repeat(modes[None], ts.size, axis=0))
             pending = pending[pending > ts[-1]]
         if ev is None:
             t, x = t_stop, np.array(x_end)
@@ -627,9 +627,9 @@ def simulate(plant, K=None, e0=None, t_end=_UNSET, disturbance="plant", limits=_
         j, kind, t_e, x_e = ev
         if kind == "diverged":
             status = f"diverged: |e| reached {loop.e_bound:.4g} at t = {t_e:.6g} s"
-            out_t.append(float(t_e))
-            out_x.append(np.array(x_e))
-            out_modes.append(modes.copy())
+            out_t.append(np.array([t_e], dtype=float))
+            out_x.append(np.array(x_e, dtype=float)[None])
+            out_modes.append(modes[None].copy())
             break
         n_events += 1
         if n_events > max_events:
@@ -641,9 +641,9 @@ def simulate(plant, K=None, e0=None, t_end=_UNSET, disturbance="plant", limits=_
             switch_log.append({"t": float(t_e), "channel": int(j), "event": kind, "from": old, "to": int(modes[0, j])})
         t = float(t_e)
 
-    T = np.array(out_t)
-    X = np.array(out_x)
-    M = np.array(out_modes)
+    T = np.concatenate(out_t)
+    X = np.concatenate(out_x)
+    M = np.concatenate(out_modes)
     sig = loop.signals(T, X, M)
     meta = {
         "plant": plant.name,
