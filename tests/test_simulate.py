@@ -317,6 +317,11 @@ def test_dissipation_check_from_a_nonzero_initial_state(lin, lin_cert):
     s0 = tr.s[0]
     assert check.storage0 == pytest.approx(s0 @ lin_cert.P @ s0, rel=1e-12)
     assert check.rhs == pytest.approx(lin_cert.gamma**2 * tr.integrals["omega_dot_sq"][-1] + check.storage0)
+    # the margins are the minima over t > 0 of the running sides
+    d, later = check.details, tr.t > 0
+    gap = d["rhs_t"] - d["lhs_t"]
+    assert check.margin == gap[later].min() and check.margin_time == tr.t[later][np.argmin(gap[later])]
+    assert check.relative_margin == pytest.approx((gap[later] / d["rhs_t"][later]).min(), rel=1e-15)
 
 
 @pytest.fixture(scope="module")

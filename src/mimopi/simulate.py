@@ -1206,7 +1206,8 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
         raise ValueError(f"certificate: it is for plant '{cert.plant}', the trajectory for '{plant_name}'")
     s = tr.s
     region = cert.region
-    inside = bool(region.contains(tr.e).all()) if region is not None else False
+    contained = region.contains(tr.e) if region is not None else None
+    inside = bool(contained.all()) if region is not None else False
     limit_active = tr.limit_active
     u_ref = np.asarray(cert.u_ref if cert.u_ref else tr.metadata.get("u_ref", np.zeros(tr.m)), dtype=float)
     details = {"max_abs_e": np.abs(tr.e).max(axis=0).tolist(),
@@ -1226,7 +1227,7 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
     if region is None:
         return no("the certificate has no region")
     if not inside:
-        k = int(np.nonzero(~region.contains(tr.e))[0][0])
+        k = int(np.nonzero(~contained)[0][0])
         return no(f"the run leaves the certificate's region{' ' + region.name if region.name else ''} "
                   f"at t = {tr.t[k]:.4g} s (e = {np.round(tr.e[k], 4).tolist()})")
     if limit_active:
@@ -1251,10 +1252,12 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
     # relative margin where the bound is positive (while both sides are still 0, e.g. before a
     # pulse starts, there is nothing to compare); a positive lhs against a zero bound is -inf
     pos = later & (rhs > 0)
-    rel = list(gap[pos] / rhs[pos]) + ([-np.inf] if np.any(later & (rhs <= 0) & (lhs > 0)) else [])
+    rel = float(np.min(gap[pos] / rhs[pos])) if pos.any() else None
+    if np.any(later & (rhs <= 0) & (lhs > 0)):
+        rel = -np.inf
     details.update({"t": tr.t, "lhs_t": lhs, "rhs_t": rhs, "storage_t": storage})
     return DissipationCheck(
-        applies=True, holds=ok, margin=float(gap[k]), margin_time=float(tr.t[k]), relative_margin=float(min(rel)) if rel else None,
+        applies=True, holds=ok, margin=float(gap[k]), margin_time=float(tr.t[k]), relative_margin=rel,
         lhs=float(lhs[-1]), rhs=float(rhs[-1]), storage_margin=float(np.min((gap - storage)[later])), gamma=gamma,
         storage0=storage0, inside_region=inside, limit_active=limit_active,
         reason=("the inequality holds at every output time" if ok else
