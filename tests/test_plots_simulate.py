@@ -64,3 +64,21 @@ def test_dissipation_plot(uav):
     outside = mp.check_dissipation(mp.simulate(uav, t_end=2.0), cert)
     ax = outside.plot()
     assert "does not apply" in ax.texts[0].get_text()
+
+
+def test_a_one_signed_field_keeps_white_at_zero(uav):
+    """All-dissipative field: every colour on the blue half (a one-sided norm painted its top red)."""
+    from mimopi.examples import K_STAR
+    from mimopi.indices import pointwise_index
+
+    field = pointwise_index(uav, K_STAR, [np.linspace(-0.1, 0.1, 21), np.linspace(-0.1, 0.1, 21)])
+    assert field.values.max() < 0
+    ax = plots.plot_field(field)
+    mesh = next(c for c in ax.collections if isinstance(c, QuadMesh))
+    assert mesh.norm(field.values).max() < 0.5 and mesh.norm(0.0) == 0.5
+    assert mesh.colorbar.ax.get_ylim() == pytest.approx((field.values.min(), field.values.max()))
+    # no zero line is drawn, so the legend names none
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["origin"]
+    for values in (field.values, -field.values):  # and either sign through the shared norm
+        norm = plots.field_norm(values)
+        assert norm(0.0) == 0.5 and np.all((norm(values) < 0.5) == (values < 0))

@@ -31,15 +31,55 @@ def axis_label(name, unit):
 
 
 def field_norm(values, vmin=None, vmax=None):
-    """A diverging norm centred on 0 (negative = dissipative = blue)."""
+    """A diverging norm centred on 0 (negative = dissipative = blue, 0 = white).
+
+    The colour range is ``[vmin, vmax]`` (default: the finite values' range). When
+    that range has one sign the norm is symmetric about 0, so the colours still
+    say which side of 0 a value is on (a one-sided ``Normalize`` would paint the
+    least dissipative value of an all-negative field red); :func:`plot_field`
+    then shows only ``[vmin, vmax]`` on the colour bar.
+    """
     from matplotlib.colors import Normalize, TwoSlopeNorm
 
+    lo, hi = _color_range(values, vmin, vmax)
+    if lo < 0 < hi:
+        return TwoSlopeNorm(vmin=lo, vcenter=0.0, vmax=hi)
+    half = max(abs(lo), abs(hi)) or 1.0
+    return Normalize(vmin=-half, vmax=half)
+
+
+def _color_range(values, vmin, vmax):
     finite = np.asarray(values)[np.isfinite(values)]
     lo = float(finite.min()) if vmin is None else float(vmin)
     hi = float(finite.max()) if vmax is None else float(vmax)
-    if lo < 0 < hi:
-        return TwoSlopeNorm(vmin=lo, vcenter=0.0, vmax=hi)
-    return Normalize(vmin=lo, vmax=hi)
+    return lo, hi
+
+
+def _field_slice(field, dims):
+    """``(dx, dy, Z)``: the 2-d slice of the field shown on axes (x, y), rows = y (other axes at index 0)."""
+    dx, dy = dims
+    idx = tuple(slice(None) if i in (dx, dy) else 0 for i in range(len(field.axes)))
+    Z = field.values[idx]
+    return dx, dy, (Z if dx > dy else Z.T)
+
+
+def _crosses_zero(Z):
+    return bool(np.nanmin(Z) < 0 < np.nanmax(Z))
+
+
+def _legend_with_zero_line(ax, zero_line, extra=(), **kwargs):
+    """The axes' legend, led by a proxy for the contour ``L_K(e) = 0`` when it is drawn."""
+    from matplotlib.lines import Line2D
+
+    handles, labels = ax.get_legend_handles_labels()
+    if zero_line:
+        handles = [Line2D([], [], color="k", ls="--", lw=1.4)] + handles
+        labels = [r"zero line $\mathcal{L}_K(e)=0$"] + labels
+    for handle, label in extra:
+        handles.append(handle)
+        labels.append(label)
+    if handles:
+        ax.legend(handles, labels, **kwargs)
 
 
 def plot_field(field, ax=None, dims=None, zero_line=True, origin=True, cmap="RdBu_r", vmin=None, vmax=None,
@@ -79,32 +119,21 @@ def plot_field(field, ax=None, dims=None, zero_line=True, origin=True, cmap="RdB
         ax.set_ylabel(r"$\mathcal{L}_K(e)$ [1/s]")
         ax.legend()
     else:
-        dx, dy = dims
-        idx = tuple(slice(None) if i in (dx, dy) else 0 for i in range(len(field.axes)))
-        Z = field.values[idx]
-        if dx > dy:
-            Z = Z.T
-        Z = Z.T  # rows = y
+        dx, dy, Z = _field_slice(field, dims)
         X, Y = field.axes[dx], field.axes[dy]
-        norm = field_norm(Z, vmin, vmax)
-        mesh = ax.pcolormesh(X, Y, Z, shading="nearest", cmap=cmap, norm=norm)
+        mesh = ax.pcolormesh(X, Y, Z, shading="nearest", cmap=cmap, norm=field_norm(Z, vmin, vmax))
         if colorbar:
             cb = ax.figure.colorbar(mesh, ax=ax)
             cb.set_label(r"$\mathcal{L}_K(e)$ [1/s]")
-        if zero_line and np.nanmin(Z) < 0 < np.nanmax(Z):
+            cb.ax.set_ylim(*_color_range(Z, vmin, vmax))  # a one-signed range: not the unused half of the norm
+        drawn = zero_line and _crosses_zero(Z)
+        if drawn:
             ax.contour(X, Y, Z, levels=[0.0], colors="k", linewidths=1.4, linestyles="--")
         if origin:
             ax.plot([0], [0], marker="*", color="gold", markeredgecolor="k", markersize=12, ls="none", label="origin")
         ax.set_xlabel(axis_label(names[dx], units[dx]))
         ax.set_ylabel(axis_label(names[dy], units[dy]))
-        from matplotlib.lines import Line2D
-
-        handles, labels = ax.get_legend_handles_labels()
-        if zero_line and np.nanmin(Z) < 0 < np.nanmax(Z):
-            handles = [Line2D([], [], color="k", ls="--", lw=1.4)] + handles
-            labels = [r"zero line $\mathcal{L}_K(e)=0$"] + labels
-        if handles:
-            ax.legend(handles, labels, loc="best", fontsize=8, framealpha=0.85)
+        _legend_with_zero_line(ax, drawn, loc="best", fontsize=8, framealpha=0.85)
     if title is None:
         title = rf"Pointwise index $\mathcal{{L}}_K(e)$ ({field.plant_name}, $M_K$={field.M:.3g}, {field.convention})"
     ax.set_title(title, fontsize=10)
@@ -347,12 +376,6 @@ def plot_phase_portrait(trajectories, ax=None, field=None, dims=(0, 1), conventi
             raise ValueError("field: the trajectory carries no plant; pass field=pointwise_index(...)")
         axes = grid if grid is not None else _portrait_grid(tr0.plant, trs, dims, regions)
         field = pointwise_index(tr0.plant, tr0.gains, axes, convention=convention)
-    # Keep white at L_K = 0 even when the shown field has one sign (blue = dissipative).
-    finite = np.asarray(field.values)[np.isfinite(field.values)]
-    if vmax is None and finite.size and finite.max() < 0:
-        vmax = 1e-9 * abs(float(finite.min()))
-    if vmin is None and finite.size and finite.min() > 0:
-        vmin = -1e-9 * abs(float(finite.max()))
     plot_field(field, ax=ax, dims=dims, vmin=vmin, vmax=vmax, colorbar=colorbar, title="")
     for k, tr in enumerate(trs):
         lab = tr.label or f"run {k + 1}: e(0) = ({tr.e[0, dx]:.3g}, {tr.e[0, dy]:.3g})"
@@ -365,16 +388,12 @@ def plot_phase_portrait(trajectories, ax=None, field=None, dims=(0, 1), conventi
         xs = [lo[dx], hi[dx], hi[dx], lo[dx], lo[dx]]
         ys = [lo[dy], lo[dy], hi[dy], hi[dy], lo[dy]]
         ax.plot(xs, ys, color="0.15", lw=1.0, ls="-.", label=f"region {box.name or ''}".strip())
-    handles, labels = ax.get_legend_handles_labels()
     from matplotlib.lines import Line2D
 
-    Z = np.asarray(field.values)
-    if np.nanmin(Z) < 0 < np.nanmax(Z):
-        handles = [Line2D([], [], color="k", ls="--", lw=1.4)] + handles
-        labels = [r"zero line $\mathcal{L}_K(e)=0$"] + labels
-    handles += [Line2D([], [], marker="o", color="0.3", ls="none"), Line2D([], [], marker="x", color="0.3", ls="none")]
-    labels += ["start", "end (t_end)"]
-    ax.legend(handles, labels, fontsize=7, loc="best", framealpha=0.85)
+    ends = [(Line2D([], [], marker="o", color="0.3", ls="none"), "start"),
+            (Line2D([], [], marker="x", color="0.3", ls="none"), "end (t_end)")]
+    _legend_with_zero_line(ax, _crosses_zero(_field_slice(field, dims)[2]), ends, fontsize=7, loc="best",
+                           framealpha=0.85)
     if title is None:
         title = rf"Phase portrait over $\mathcal{{L}}_K(e)$ ({tr0.metadata.get('plant')}, {convention})"
     ax.set_title(title, fontsize=10)
