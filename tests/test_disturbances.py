@@ -45,7 +45,9 @@ def test_analytic_derivative_matches_finite_differences(d, t):
         return
     if isinstance(d, Pulse) and min(abs(t - b) for b in d.breakpoints) < 1e-4:
         return
-    np.testing.assert_allclose(d.derivative(t), numeric_derivative(d, t), rtol=1e-6, atol=1e-8)
+    # central differences with h = 1e-6: rounding of w (eps |w| / h ~ 1e-10) and of t +- h
+    # (ulp(30) / 2h ~ 2e-9 of |dw/dt| < 1) dominate the h^2 truncation; observed at most 1.4e-9
+    np.testing.assert_allclose(d.derivative(t), numeric_derivative(d, t), rtol=0, atol=1e-8)
 
 
 def test_pulse_is_zero_outside_its_window_and_has_its_closed_form_energy():

@@ -42,16 +42,24 @@ def closed_loop_matrices(amp=0.0, freq=0.0):
     return M, H
 
 
-def van_loan_energy(M, H, z0, T):
-    """int_0^T ||H exp(M t) z0||^2 dt by Van Loan's block exponential."""
-    k = M.shape[0]
+def van_loan_energy(M, H, z0, T, pieces=20):
+    """int_0^T ||H exp(M t) z0||^2 dt by Van Loan's block exponential, a piece of T at a time.
+
+    In one piece the block exponential holds exp(-M^T T), which grows like exp(|Re lambda| T) for
+    this stable M: over T = 10 the cancellation in W costs about 2e-8 relative, over 0.5 s 1e-15.
+    """
+    k, h = M.shape[0], T / pieces
     big = np.zeros((2 * k, 2 * k))
     big[:k, :k] = -M.T
     big[:k, k:] = H.T @ H
     big[k:, k:] = M
-    F = sla.expm(big * T)
-    W = F[k:, k:].T @ F[:k, k:]
-    return float(z0 @ W @ z0)
+    F = sla.expm(big * h)
+    W, step = F[k:, k:].T @ F[:k, k:], F[k:, k:]  # the energy of one piece, exp(M h)
+    total, z = 0.0, np.asarray(z0, dtype=float)
+    for _ in range(pieces):
+        total += float(z @ W @ z)
+        z = step @ z
+    return total
 
 
 # ------------------------------------------------------------------ linear closed forms
@@ -64,17 +72,19 @@ def test_linear_plant_without_limits_matches_the_matrix_exponential(lin, method)
     M, H = closed_loop_matrices(amp, freq)
     z0 = np.r_[e0, 0.0, 0.0, 0.0, 1.0]
     Z = np.array([sla.expm(M * t) @ z0 for t in tr.t])
-    np.testing.assert_allclose(tr.e, Z[:, :2], atol=1e-6, rtol=0)
-    np.testing.assert_allclose(tr.u_int, Z[:, 2:3], atol=1e-6, rtol=0)
-    np.testing.assert_allclose(tr.integral_e, Z[:, 3:4], atol=1e-6, rtol=0)
-    np.testing.assert_allclose(tr.u, Z[:, :2] @ K_LIN.KP.T + Z[:, 2:3], atol=1e-6, rtol=0)
-    np.testing.assert_allclose(tr.e_dot, Z @ M[:2].T, atol=1e-6, rtol=0)
+    # The states are within 1e-10 of the exponential for all three (rtol 1e-10; RK4's h^4 = 6e-10).
+    tol = dict(atol=1e-9, rtol=0)
+    np.testing.assert_allclose(tr.e, Z[:, :2], **tol)
+    np.testing.assert_allclose(tr.u_int, Z[:, 2:3], **tol)
+    np.testing.assert_allclose(tr.integral_e, Z[:, 3:4], **tol)
+    np.testing.assert_allclose(tr.u, Z[:, :2] @ K_LIN.KP.T + Z[:, 2:3], **tol)
+    np.testing.assert_allclose(tr.e_dot, Z @ M[:2].T, **tol)
     np.testing.assert_allclose(tr.omega[:, 0], amp * np.sin(freq * tr.t), atol=1e-15)
-    # the quadrature states against closed forms
+    # the quadrature states against closed forms (observed: 5e-10 and 3e-13 relative)
     T = tr.t[-1]
-    assert tr.integrals["s_sq"][-1] == pytest.approx(van_loan_energy(M, H, z0, T), rel=1e-6)
+    assert tr.integrals["s_sq"][-1] == pytest.approx(van_loan_energy(M, H, z0, T), rel=1e-8)
     w_energy = amp**2 * freq**2 * (T / 2 + np.sin(2 * freq * T) / (4 * freq))
-    assert tr.integrals["omega_dot_sq"][-1] == pytest.approx(w_energy, rel=1e-6)
+    assert tr.integrals["omega_dot_sq"][-1] == pytest.approx(w_energy, rel=1e-10)
     assert not tr.limit_active and tr.metadata["status"] == "completed"
 
 
@@ -215,8 +225,8 @@ def test_paper_run_with_table1_limits_settles(uav):
     np.testing.assert_allclose(tr.e[0], [-np.pi / 3, -np.pi / 6])
     assert tr.metadata["limits"]["du_max"] == pytest.approx([np.pi / 6, 1.0])
     assert tr.rate_limited.any()  # the rate limits are really active in this run
-    assert tr.final_error < 0.05
-    assert tr.final_error == pytest.approx(0.0116, abs=5e-4)  # the sinusoidal disturbance's residual
+    # the sinusoidal disturbance's residual: 0.0115854 at rtol 1e-6 and at 1e-10 alike
+    assert tr.final_error == pytest.approx(0.011585, abs=1e-5)
 
 
 def test_paper_preset_is_the_figures_set_up(uav):
@@ -228,7 +238,7 @@ def test_paper_preset_is_the_figures_set_up(uav):
     np.testing.assert_array_equal(tr.u_int[0], 0.0)
     np.testing.assert_allclose(tr.u[0], np.clip(K_STAR.KP @ tr.e[0], [-np.pi / 4, -2.1], [np.pi / 4, 2.1]))
     assert tr.u[0, 0] == -np.pi / 4  # roll saturated at the start
-    assert tr.final_error == pytest.approx(0.0116, abs=5e-4)
+    assert tr.final_error == pytest.approx(0.011585, abs=1e-5)  # rtol 1e-3 lands 2e-6 from the tight value
     # ... and the integrator winds up by itself to the input that holds e = 0 against w(40)
     k, (d_chi, d_gamma) = 9.81 / 25, Sinusoid.paper().value(40.0)
     phi = np.arctan(-d_chi / k)
