@@ -51,7 +51,6 @@ error control as the loop's states, so they are as accurate as the trajectory
 
 from __future__ import annotations
 
-import io
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -902,10 +901,9 @@ class Trajectory:
         from ._io import atomic_write_text
 
         names, data = self.columns()
-        buf = io.StringIO()
-        # one %-format per row instead of one f-string per value (5x faster); %g writes inf as "inf"
-        np.savetxt(buf, data, fmt="%.12g", delimiter=",", header=",".join(names), comments="")
-        atomic_write_text(path, buf.getvalue())
+        # one %-format per row, not one f-string per value (5x faster); %g writes inf as "inf"
+        row = ",".join(["%.12g"] * len(names))
+        atomic_write_text(path, "\n".join([",".join(names)] + [row % tuple(r) for r in data.tolist()]) + "\n")
 
     @classmethod
     def from_dict(cls, d):
