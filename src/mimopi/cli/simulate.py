@@ -13,8 +13,8 @@ import sys
 
 import numpy as np
 
-from ._common import (add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains, parse_vector,
-                      read_certificate)
+from ._common import (_renamed, add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains,
+                      parse_vector, read_certificate)
 
 DISTURBANCE_HELP = (
     'plant (the plant\'s own; the paper\'s sinusoids for uav) | none | sin:A:W[:PHASE] | step:A:T0[:RISE] | '
@@ -113,20 +113,10 @@ def _run_options(args, plant):
         kw["t_end"] = args.t_end
     elif not args.preset:
         kw["t_end"] = 40.0
-    if args.method is not None:
-        from ..simulate import METHODS
-
-        if args.method not in METHODS:
-            raise ValueError(f"--method: must be one of {', '.join(METHODS)}; got {args.method!r}")
-        kw["method"] = args.method
-    for opt in ("rtol", "atol", "tracking_time", "step"):
-        v = getattr(args, opt)
-        if v is not None:
-            if not np.isfinite(v) or v <= 0:
-                raise ValueError(f"--{opt.replace('_', '-')}: must be a finite number > 0, got {v}")
-            kw[opt] = v
-    if not np.isfinite(args.dt) or args.dt <= 0:
-        raise ValueError(f"--dt: must be a finite number > 0, got {args.dt}")
+    # method, tolerances and steps are checked by simulate(); run() renames its errors to the options
+    for opt in ("method", "rtol", "atol", "tracking_time", "step"):
+        if getattr(args, opt) is not None:
+            kw[opt] = getattr(args, opt)
     kw["dt"] = args.dt
     if args.e0 is not None:
         kw["e0"] = parse_vector(args.e0, "--e0", plant.n)
@@ -143,15 +133,6 @@ def _run_options(args, plant):
     if args.label:
         kw["label"] = args.label
     return kw
-
-
-def _rename(exc, mapping):
-    """Re-word a library error with the CLI option name."""
-    msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-    head = msg.split(":", 1)[0]
-    if head in mapping:
-        return f"{mapping[head]}:{msg.split(':', 1)[1]}"
-    return msg
 
 
 def run(args):
@@ -176,7 +157,7 @@ def run(args):
     try:
         traj = simulate(plant, gains, progress=sys.stderr.isatty(), **kw)
     except (ValueError, TypeError) as exc:
-        raise ValueError(_rename(exc, mapping)) from None
+        raise ValueError(_renamed(exc, mapping)) from None
     check = check_dissipation(traj, cert) if cert is not None else None
     if out:
         if out.lower().endswith(".json"):
