@@ -65,7 +65,7 @@ def test_not_certified_has_nothing_to_falsify(capsys):
     (("--budget", "0"), "--budget: must be >= 1"),
     (("--level", "exact"), "--level: must be one of"),
     (("--model", "exact"), "--model: must be one of"),
-    (("--limits", "magnitude"), "--limits: must be plant or none"),
+    (("--limits", "magnitude"), "--limits: must be one of 'plant', 'none'"),
     (("--gamma-scale", "-1"), "--gamma-scale: must be a finite number > 0"),
     (("--max-level", "0"), "--max-level: must be a finite number > 0"),
     (("--t-end", "0"), "--t-end: must be a finite number > 0"),

@@ -76,7 +76,7 @@ def test_tune_plot(capsys, tmp_path):
         (["--method", "lmi", "--no-limits"], "--no-limits: the LMI synthesis needs the plant's rate limits or --gain-bound"),
         (["--out", "/nonexistent/dir/K.json"], "--out: directory"),
         (["--region", "0.1:0.2,-1:1"], "--region: must contain the origin"),
-        (["--gain-bound", "-1"], "--gain-bound: must be a positive number"),
+        (["--gain-bound", "-1"], "--gain-bound: must be a finite number > 0"),
     ],
 )
 def test_bad_arguments_exit_2_one_line(capsys, argv, message):

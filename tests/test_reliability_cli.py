@@ -199,6 +199,7 @@ CASES = [
     (["falsify", "--level", "best"], "--level"),
     (["falsify", "--convention", "x"], "--convention"),
     (["falsify", "--convention", "paper-code", "--u-box", "limits"], "--convention"),
+    (["falsify", "--level", "lmi", "--convention", "paper-code"], "--convention"),
     (["falsify", "--u-box", "1:-1,0:1"], "--u-box"),
     (["falsify", "--partition", "0"], "--partition"),
     (["falsify", "--budget", "0"], "--budget"),
@@ -304,7 +305,7 @@ def test_a_bug_is_one_line_exit_3_unless_asked_for_the_traceback(monkeypatch):
 def test_plant_file_help_says_it_runs_code():
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
-    for name in ("certify", "field", "simulate", "tune"):
+    for name in ("certify", "falsify", "field", "simulate", "tune"):
         text = sub.choices[name].format_help()
         assert "file.py:factory" in text and "runs" in text and "trust" in text, name
 

@@ -108,17 +108,23 @@ def read_certificate(path, name="--certificate"):
         raise ValueError(_renamed(exc, {"certificate": name})) from None
 
 
-def parse_samples(text, name="--samples"):
-    if text is None:
-        return None
+def parse_ints(text, name, what, minimum=None):
+    """``"40,20"`` -> 40 or (40, 20); ``what`` says what the integers count (e.g. "points per axis")."""
     parts = [p for p in str(text).replace(",", " ").split() if p]
     try:
         vals = [int(p) for p in parts]
     except ValueError:
-        raise ValueError(f"{name}: expected integers (points per axis), got {text!r}") from None
+        raise ValueError(f"{name}: expected integers ({what}), got {text!r}") from None
     if not vals:
-        raise ValueError(f"{name}: expected integers (points per axis), got {text!r}")
+        raise ValueError(f"{name}: expected integers ({what}), got {text!r}")
+    if minimum is not None and any(v < minimum for v in vals):
+        raise ValueError(f"{name}: expected integers >= {minimum} ({what}), got {text!r}")
     return vals[0] if len(vals) == 1 else tuple(vals)
+
+
+def parse_samples(text, name="--samples"):
+    """Points per axis of a region sample, or None (the region's default); the region checks the values."""
+    return None if text is None else parse_ints(text, name, "points per axis")
 
 
 def load_plant(spec):
@@ -204,6 +210,15 @@ def add_plant_args(parser, gains=True):
         parser.add_argument("--kp", help='proportional gain K_P, rows separated by ";", e.g. "1.7,0.59;-0.59,1.96"')
         parser.add_argument("--ki", help="integral gain K_I, same format")
         parser.add_argument("--gains", metavar="FILE", help="read K_P and K_I from a JSON file (e.g. from mimopi tune)")
+
+
+def save_plot(path, draw, figsize):
+    """A one-axes figure of size ``figsize``, drawn by ``draw(ax=ax)``, saved (atomically) to ``path``."""
+    from ..plots import _pyplot, save
+
+    fig, ax = _pyplot().subplots(figsize=figsize)
+    draw(ax=ax)
+    save(fig, path)
 
 
 def check_figure_path(path, name):

@@ -11,7 +11,9 @@ import sys
 
 import numpy as np
 
-from ._common import add_plant_args, check_output_path, load_plant, parse_gains, parse_intervals, parse_region, parse_samples
+from .._validation import as_positive_int, check_choice
+from ._common import (add_plant_args, check_output_path, load_plant, parse_gains, parse_intervals, parse_ints, parse_region,
+                      parse_samples)
 
 
 def register(sub):
@@ -52,34 +54,34 @@ def parse_u_box(text, plant, name="--u-box"):
     return lo, hi
 
 
-def _parse_partition(text):
-    parts = [p for p in str(text).replace(",", " ").split() if p]
-    try:
-        vals = [int(p) for p in parts]
-    except ValueError:
-        raise ValueError(f"--partition: expected integers (cells per axis), got {text!r}") from None
-    if not vals or any(v < 1 for v in vals):
-        raise ValueError(f"--partition: expected positive integers, got {text!r}")
-    return vals[0] if len(vals) == 1 else tuple(vals)
+def check_level(level, convention):
+    """``--level`` and ``--convention`` (checked before any work); True when the level is a sound one."""
+    from ..certify import LEVELS
+    from ..indices import CONVENTIONS
+
+    check_choice(level, "--level", tuple(LEVELS))
+    check_choice(convention, "--convention", CONVENTIONS)
+    if level != "paper" and convention != "theorem":
+        raise ValueError(f"--convention: level {level!r} has only the 'theorem' convention, got {convention!r}")
+    return level != "paper" or convention == "theorem"
+
+
+def certificate_region(args, plant):
+    """The region of ``--region``/``--samples``, with the input box of ``--u-box`` when given."""
+    region = parse_region(args.region, plant, parse_samples(args.samples))
+    u_box = parse_u_box(args.u_box, plant)
+    return region if u_box is None else region.with_u_box(u_box)
 
 
 def run(args):
     from ..bounds import BOUND_METHODS
-    from ..certify import LEVELS, certify
-    from ..indices import CONVENTIONS
+    from ..certify import certify
 
-    if args.level not in LEVELS:
-        raise ValueError(f"--level: must be one of {', '.join(LEVELS)}; got {args.level!r}")
-    if args.convention not in CONVENTIONS:
-        raise ValueError(f"--convention: must be one of {', '.join(CONVENTIONS)}; got {args.convention!r}")
-    if args.level != "paper" and args.convention != "theorem":
-        raise ValueError(f"--convention: level {args.level!r} has only the 'theorem' convention, got {args.convention!r}")
-    if args.bounds not in BOUND_METHODS:
-        raise ValueError(f"--bounds: must be one of {', '.join(BOUND_METHODS)}; got {args.bounds!r}")
-    if args.max_vertices is not None and args.max_vertices < 1:
-        raise ValueError(f"--max-vertices: must be >= 1, got {args.max_vertices}")
-    partition = _parse_partition(args.partition)
-    sound_opts = args.level != "paper" or args.convention == "theorem"
+    sound_opts = check_level(args.level, args.convention)
+    check_choice(args.bounds, "--bounds", BOUND_METHODS)
+    if args.max_vertices is not None:
+        as_positive_int(args.max_vertices, "--max-vertices")
+    partition = parse_ints(args.partition, "--partition", "cells per axis", minimum=1)
     if not sound_opts and (args.u_box or args.bounds != "auto" or partition != 1 or args.max_vertices):
         raise ValueError("--convention: paper-code reproduces the paper's grid sup with J_u at u_ref; it takes no "
                          "--u-box/--bounds/--partition/--max-vertices")
@@ -88,10 +90,7 @@ def run(args):
     out = check_output_path(args.out, "--out")
     plant = load_plant(args.plant)
     gains = parse_gains(args, plant)
-    region = parse_region(args.region, plant, parse_samples(args.samples))
-    u_box = parse_u_box(args.u_box, plant)
-    if u_box is not None:
-        region = region.with_u_box(u_box)
+    region = certificate_region(args, plant)
     options = {}
     if sound_opts:
         options = {"bounds": args.bounds, "partition": partition}
@@ -104,8 +103,6 @@ def run(args):
             raise ValueError(f"--solver: {args.solver!r} is not installed; available: {', '.join(cp.installed_solvers())}")
         options["solver"] = args.solver.upper()
     cert = certify(plant, gains, region, level=args.level, convention=args.convention, **options)
-    text = cert.to_json()
-    if out:
-        cert.to_json(out)
+    text = cert.to_json(out)  # writes FILE too when --out is given
     print(text if args.json else cert.summary(), file=sys.stdout)
     return 1 if args.strict and not cert.feasible else 0

@@ -11,10 +11,10 @@ falsify (exit 0; --strict: 1). --strict also exits 1 when a violation is found.
 from __future__ import annotations
 
 import json
-import math
 
-from ._common import (add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains, parse_region,
-                      parse_samples)
+from .._io import atomic_write_text
+from .._validation import as_positive_float, as_positive_int, check_choice
+from ._common import add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains, parse_ints
 
 
 def register(sub):
@@ -47,55 +47,35 @@ def register(sub):
 
 
 def run(args):
-    from ..certify import LEVELS, certify, with_gamma
+    from ..certify import certify, with_gamma
     from ..falsify import DEFAULT_BUDGET, MODELS, falsify
-    from ..indices import CONVENTIONS
-    from .certify import _parse_partition, parse_u_box
+    from .certify import certificate_region, check_level
 
-    if args.level not in LEVELS:
-        raise ValueError(f"--level: must be one of {', '.join(LEVELS)}; got {args.level!r}")
-    if args.convention not in CONVENTIONS:
-        raise ValueError(f"--convention: must be one of {', '.join(CONVENTIONS)}; got {args.convention!r}")
-    if args.model not in MODELS:
-        raise ValueError(f"--model: must be one of {', '.join(MODELS)}; got {args.model!r}")
-    if args.limits not in ("plant", "none"):
-        raise ValueError(f"--limits: must be plant or none; got {args.limits!r}")
-    budget = DEFAULT_BUDGET if args.budget is None else args.budget
-    if budget < 1:
-        raise ValueError(f"--budget: must be >= 1, got {budget}")
-    if args.t_end is not None and not 0 < args.t_end < math.inf:
-        raise ValueError(f"--t-end: must be a finite number > 0, got {args.t_end}")
-    if not 0 < args.max_level < math.inf:
-        raise ValueError(f"--max-level: must be a finite number > 0, got {args.max_level}")
-    if args.gamma_scale is not None and not 0 < args.gamma_scale < math.inf:
-        raise ValueError(f"--gamma-scale: must be a finite number > 0, got {args.gamma_scale}")
-    partition = _parse_partition(args.partition)
-    sound = args.level != "paper" or args.convention == "theorem"
+    # Checked here although falsify() checks them too: it runs only after the certificate is computed.
+    sound = check_level(args.level, args.convention)
+    check_choice(args.model, "--model", MODELS)
+    check_choice(args.limits, "--limits", ("plant", "none"))
+    budget = as_positive_int(DEFAULT_BUDGET if args.budget is None else args.budget, "--budget")
+    for value, name in ((args.t_end, "--t-end"), (args.max_level, "--max-level"), (args.gamma_scale, "--gamma-scale")):
+        if value is not None:
+            as_positive_float(value, name)
+    partition = parse_ints(args.partition, "--partition", "cells per axis", minimum=1)
     if not sound and (args.u_box or partition != 1):
         raise ValueError("--convention: paper-code takes no --u-box/--partition")
     out = check_output_path(args.out, "--out")
     fig_path = check_figure_path(args.plot, "--plot")
     plant = load_plant(args.plant)
     gains = parse_gains(args, plant)
-    region = parse_region(args.region, plant, parse_samples(args.samples))
-    u_box = parse_u_box(args.u_box, plant)
-    if u_box is not None:
-        region = region.with_u_box(u_box)
+    region = certificate_region(args, plant)
     options = {"partition": partition} if sound else {}
     cert = certify(plant, gains, region, level=args.level, convention=args.convention, **options)
     if not cert.feasible:
         message = f"not certified: nothing to falsify ({cert.reason})"
-        if args.json or out:
-            payload = json.dumps({"certified": False, "message": message, "certificate": cert.to_dict(),
-                                  "falsification": None}, indent=2)
-            if out:
-                from .._io import atomic_write_text
-
-                atomic_write_text(out, payload + "\n")
-            if args.json:
-                print(payload)
-        if not args.json:
-            print(message)
+        text = json.dumps({"certified": False, "message": message, "certificate": cert.to_dict(),
+                           "falsification": None}, indent=2)
+        if out:
+            atomic_write_text(out, text + "\n")
+        print(text if args.json else message)
         return 1 if args.strict else 0
     tested = cert
     if args.gamma_scale is not None:
@@ -106,8 +86,6 @@ def run(args):
                "falsification": result.to_dict()}
     text = json.dumps(payload, indent=2)
     if out:
-        from .._io import atomic_write_text
-
         atomic_write_text(out, text + "\n")
     if args.plot:
         from ..plots import save

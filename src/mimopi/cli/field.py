@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._common import add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains
+from .._validation import check_choice
+from ._common import add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains, save_plot
 
 
 def parse_axes(text, plant):
@@ -64,8 +65,7 @@ def run(args):
 
     from ..indices import CONVENTIONS, dissipativity_width, pointwise_index
 
-    if args.convention not in CONVENTIONS:
-        raise ValueError(f"--convention: must be one of {', '.join(CONVENTIONS)}; got {args.convention!r}")
+    check_choice(args.convention, "--convention", CONVENTIONS)
     out = check_output_path(args.out, "--out")
     png = check_figure_path(args.plot, "--plot")
     plant = load_plant(args.plant)
@@ -80,12 +80,7 @@ def run(args):
     if out:
         field.to_csv(out)
     if png:
-        from ..plots import _pyplot, save
-
-        plt = _pyplot()
-        fig, ax = plt.subplots(figsize=(7.5, 4.8))
-        field.plot(ax=ax)
-        save(fig, png)
+        save_plot(png, field.plot, (7.5, 4.8))
     summary = {
         "plant": plant.name,
         "convention": args.convention,

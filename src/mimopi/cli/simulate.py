@@ -14,7 +14,7 @@ import sys
 import numpy as np
 
 from ._common import (_renamed, add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains,
-                      parse_vector, read_certificate)
+                      parse_vector, read_certificate, save_plot)
 
 DISTURBANCE_HELP = (
     'plant (the plant\'s own; the paper\'s sinusoids for uav) | none | sin:A:W[:PHASE] | step:A:T0[:RISE] | '
@@ -165,20 +165,17 @@ def run(args):
         else:
             traj.to_csv(out)
     if png:
-        from ..plots import _pyplot, save
+        from ..plots import save
 
-        plt = _pyplot()
         if args.plot_kind == "overview":
-            fig = traj.plot("overview")[0, 0].figure
+            save(traj.plot("overview")[0, 0].figure, png)
         elif args.plot_kind == "time":
-            fig = traj.plot("time")[0].figure
+            save(traj.plot("time")[0].figure, png)
         else:
             if plant.n < 2:
                 raise ValueError("--plot-kind: a phase portrait needs at least two error components")
-            fig, ax = plt.subplots(figsize=(8, 5.6))
             regions = [cert.region] if cert is not None and cert.region is not None else []
-            traj.plot("phase", ax=ax, regions=regions)
-        save(fig, png)
+            save_plot(png, lambda ax: traj.plot("phase", ax=ax, regions=regions), (8, 5.6))
     met = traj.metrics()
     meta = traj.metadata
     if args.json:

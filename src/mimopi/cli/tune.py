@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import sys
 
-from ._common import add_plant_args, check_figure_path, check_output_path, load_plant, parse_intervals, parse_region, parse_samples
+from .._validation import as_positive_float, as_positive_int, check_choice
+from ._common import (_renamed, add_plant_args, check_figure_path, check_output_path, load_plant, parse_intervals,
+                      parse_region, parse_samples, save_plot)
 
 
 def register(sub):
@@ -39,40 +41,26 @@ def register(sub):
     p.set_defaults(func=run)
 
 
-def _check_int(value, name, minimum=1):
-    if value is not None and value < minimum:
-        raise ValueError(f"{name}: must be >= {minimum}, got {value}")
-
-
 def run(args):
     import numpy as np
 
-    from ..certify import LEVELS
-    from ..indices import CONVENTIONS
     from ..structures import STRUCTURES
     from ..tune import METHODS, OBJECTIVES, STRATEGIES, tune
+    from .certify import check_level
 
-    for value, name, choices in (
-        (args.method, "--method", METHODS),
-        (args.level, "--level", tuple(LEVELS)),
-        (args.convention, "--convention", CONVENTIONS),
-        (args.objective, "--objective", OBJECTIVES),
-        (args.structure, "--structure", tuple(STRUCTURES)),
-        (args.strategy, "--strategy", STRATEGIES),
-    ):
-        if value not in choices:
-            raise ValueError(f"{name}: must be one of {', '.join(choices)}; got {value!r}")
-    if args.level != "paper" and args.convention != "theorem":
-        raise ValueError(f"--convention: level {args.level!r} has only the 'theorem' convention, got {args.convention!r}")
+    check_choice(args.method, "--method", METHODS)
+    check_level(args.level, args.convention)
+    check_choice(args.objective, "--objective", OBJECTIVES)
+    check_choice(args.structure, "--structure", tuple(STRUCTURES))
+    check_choice(args.strategy, "--strategy", STRATEGIES)
     if args.executor not in (None, "process"):
         raise ValueError(f"--executor: must be 'process' (or absent for in-process); got {args.executor!r}")
-    _check_int(args.seed, "--seed", 0)
-    _check_int(args.maxiter, "--maxiter")
-    _check_int(args.popsize, "--popsize")
-    _check_int(args.grid_points, "--grid-points", 2)
-    _check_int(args.workers, "--workers")
-    if args.gain_bound is not None and not (np.isfinite(args.gain_bound) and args.gain_bound > 0):
-        raise ValueError(f"--gain-bound: must be a positive number, got {args.gain_bound}")
+    for value, name, minimum in ((args.seed, "--seed", 0), (args.maxiter, "--maxiter", 1), (args.popsize, "--popsize", 1),
+                                 (args.grid_points, "--grid-points", 2), (args.workers, "--workers", 1)):
+        if value is not None:
+            as_positive_int(value, name, minimum)
+    if args.gain_bound is not None:
+        as_positive_float(args.gain_bound, "--gain-bound")
     if args.method == "lmi":
         for flag, given in (("--structure", args.structure != "full"), ("--bounds", args.bounds is not None),
                             ("--objective", args.objective != "gamma")):
@@ -95,21 +83,11 @@ def run(args):
             max_workers=args.workers, progress=False if args.no_progress else None, gain_bound=args.gain_bound,
         )
     except ValueError as exc:
-        msg = str(exc)
-        if msg.startswith("bounds:"):
-            raise ValueError("--bounds:" + msg[len("bounds:"):]) from None
-        if msg.startswith("limits: the LMI synthesis needs"):
+        if str(exc).startswith("limits: the LMI synthesis needs"):
             raise ValueError("--no-limits: the LMI synthesis needs the plant's rate limits or --gain-bound") from None
-        raise
-    text = result.to_json()
-    if out:
-        result.to_json(out)
+        raise ValueError(_renamed(exc, {"bounds": "--bounds"})) from None
+    text = result.to_json(out)  # writes FILE too when --out is given
     if png:
-        from ..plots import _pyplot, save
-
-        plt = _pyplot()
-        fig, ax = plt.subplots(figsize=(6.5, 4))
-        result.plot(ax=ax)
-        save(fig, png)
+        save_plot(png, result.plot, (6.5, 4))
     print(text if args.json else result.summary(), file=sys.stdout)
     return 0
