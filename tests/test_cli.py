@@ -6,15 +6,8 @@ import sys
 import numpy as np
 import pytest
 
+from _cli import assert_usage_error, run
 from _plant_files import PLANT_FILE
-from mimopi.cli import main
-
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_certify_default_table(capsys):
@@ -96,10 +89,7 @@ def test_user_plant_file(capsys, tmp_path):
 )
 def test_cli_errors_are_one_line_exit_2(capsys, argv, needle):
     code, out, err = run(capsys, *argv)
-    assert code == 2
-    assert needle in err
-    assert len(err.strip().splitlines()) == 1
-    assert "Traceback" not in err
+    assert_usage_error(code, err, needle)
 
 
 @pytest.mark.parametrize(
@@ -112,7 +102,7 @@ def test_bad_plant_factories(capsys, tmp_path, factory, needle):
     path = tmp_path / "myplant.py"
     path.write_text(PLANT_FILE)
     code, _, err = run(capsys, "certify", "--plant", f"{path}:{factory}")
-    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+    assert_usage_error(code, err, needle)
 
 
 def test_plant_file_with_syntax_error(capsys, tmp_path):

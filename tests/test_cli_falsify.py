@@ -2,16 +2,11 @@ import json
 
 import pytest
 
+from _cli import assert_usage_error, run
 from mimopi.cli import main
 
 OMEGA4 = "--region=-0.1:0.1,-0.06:0.06"
 SMALL = ("--budget", "8", "--t-end", "8")
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_certifies_then_falsifies(capsys):
@@ -79,8 +74,8 @@ def test_not_certified_has_nothing_to_falsify(capsys):
 ])
 def test_bad_input_is_one_line_exit_2(capsys, argv, message):
     code, out, err = run(capsys, "falsify", *argv)
-    assert code == 2 and out == ""
-    assert len(err.strip().splitlines()) == 1 and message in err
+    assert_usage_error(code, err, message)
+    assert out == ""
 
 
 def test_falsify_is_listed(capsys):

@@ -6,13 +6,8 @@ import sys
 import numpy as np
 import pytest
 
+from _cli import assert_usage_error, run
 from mimopi.cli import main
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_default_is_the_papers_run_with_table1_limits(capsys):
@@ -106,8 +101,7 @@ def test_diverging_run_with_strict_exits_1(capsys):
 )
 def test_bad_input_is_one_line_exit_2(capsys, tmp_path, argv, message):
     code, out, err = run(capsys, "simulate", *argv)
-    assert code == 2
-    assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert_usage_error(code, err, message)
 
 
 def test_bad_output_leaves_no_file(capsys, tmp_path):

@@ -4,13 +4,7 @@ import json
 
 import pytest
 
-from mimopi.cli import main
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out = capsys.readouterr()
-    return code, out.out, out.err
+from _cli import assert_usage_error, run
 
 
 def test_lmi_level_json(capsys, tmp_path):
@@ -62,6 +56,4 @@ def test_lyapunov_summary(capsys):
 )
 def test_bad_arguments_exit_2_with_one_line(capsys, argv, message):
     code, out, err = run(capsys, "certify", *argv)
-    assert code == 2
-    assert message in err
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert_usage_error(code, err, message)

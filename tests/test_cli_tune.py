@@ -5,16 +5,10 @@ import json
 import pytest
 
 import mimopi
-from mimopi.cli import main
+from _cli import assert_usage_error, run
 from mimopi.examples import REGIONS, uav_guidance
 
 FAST = ["--seed", "0", "--structure", "coupled", "--maxiter", "3", "--popsize", "5", "--no-progress"]
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_tune_then_certify_reads_the_gains(capsys, tmp_path):
@@ -57,7 +51,7 @@ def test_tune_plot(capsys, tmp_path):
     png = tmp_path / "conv.png"
     code, _, err = run(capsys, "tune", *FAST, "--plot", str(png))
     assert code == 0, err
-    assert png.stat().st_size > 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10000
 
 
 @pytest.mark.parametrize(
@@ -82,6 +76,4 @@ def test_tune_plot(capsys, tmp_path):
 def test_bad_arguments_exit_2_one_line(capsys, argv, message):
     base = [] if "--structure" in argv or "--method" in argv else ["--structure", "coupled"]
     code, out, err = run(capsys, "tune", "--no-progress", *base, *argv)
-    assert code == 2
-    assert message in err and len(err.strip().splitlines()) == 1, err
-    assert "Traceback" not in err
+    assert_usage_error(code, err, message)

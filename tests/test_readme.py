@@ -11,11 +11,13 @@ def test_readme_python_example_runs(tmp_path, monkeypatch, capsys):
     blocks = re.findall(r"```python\n(.*?)```", text, re.S)
     assert blocks, "README has no python example"
     monkeypatch.chdir(tmp_path)
-    exec(compile(blocks[0], "README.md", "exec"), {})
+    names = {}
+    exec(compile(blocks[0], "README.md", "exec"), names)
     out = capsys.readouterr().out
     assert "complex-step" in out
     assert "True 10.587" in out
-    assert (tmp_path / "cert.json").exists()
+    saved = names["mp"].Certificate.from_json(tmp_path / "cert.json")  # the file the example writes reads back
+    assert saved.feasible and saved.gamma == names["cert"].gamma
 
 
 def test_readme_quickstart_has_two_commands():

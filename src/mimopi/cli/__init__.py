@@ -17,10 +17,7 @@ import re
 import sys
 
 #: Subcommand modules; each defines ``register(subparsers)`` which sets ``func``.
-COMMANDS = ["certify", "field", "reproduce"]
-COMMANDS.append("tune")
-COMMANDS.append("simulate")
-COMMANDS.append("falsify")
+COMMANDS = ["certify", "field", "reproduce", "tune", "simulate", "falsify"]
 
 
 class UsageError(Exception):
