@@ -21,17 +21,11 @@ class Document:
     def p(self, text):
         self.blocks.append(("p", text))
 
-    def bullets(self, items):
-        self.blocks.append(("ul", list(items)))
-
     def table(self, header, rows, caption=None):
         self.blocks.append(("table", list(header), [list(map(str, r)) for r in rows], caption))
 
     def image(self, path, caption):
         self.blocks.append(("img", path, caption))
-
-    def code(self, text):
-        self.blocks.append(("code", text))
 
     # ----------------------------------------------------------- renderers
     def markdown(self):
@@ -42,8 +36,6 @@ class Document:
                 out += ["#" * b[1] + " " + b[2], ""]
             elif kind == "p":
                 out += [b[1], ""]
-            elif kind == "ul":
-                out += [f"- {item}" for item in b[1]] + [""]
             elif kind == "table":
                 header, rows, caption = b[1], b[2], b[3]
                 if caption:
@@ -54,8 +46,6 @@ class Document:
                 out.append("")
             elif kind == "img":
                 out += [f"![{b[2]}]({b[1]})", "", f"*{b[2]}*", ""]
-            elif kind == "code":
-                out += ["```", b[1], "```", ""]
         return "\n".join(out)
 
     def html(self):
@@ -68,7 +58,7 @@ class Document:
             "table{border-collapse:collapse;margin:1em 0;font-size:0.92em}td,th{border:1px solid #bbb;padding:3px 8px;"
             "text-align:right}th{background:#eee}td:first-child,th:first-child{text-align:left}"
             "figure{margin:1.5em 0}img{max-width:100%;border:1px solid #ddd}figcaption{font-style:italic;color:#333}"
-            "pre{background:#f6f6f6;padding:0.8em;overflow-x:auto}</style>",
+            "</style>",
             "</head><body>",
             f"<h1>{e(self.title)}</h1>",
         ]
@@ -78,8 +68,6 @@ class Document:
                 parts.append(f"<h{b[1]}>{e(b[2])}</h{b[1]}>")
             elif kind == "p":
                 parts.append(f"<p>{_inline(b[1])}</p>")
-            elif kind == "ul":
-                parts.append("<ul>" + "".join(f"<li>{_inline(i)}</li>" for i in b[1]) + "</ul>")
             elif kind == "table":
                 header, rows, caption = b[1], b[2], b[3]
                 cap = f"<caption>{_inline(caption)}</caption>" if caption else ""
@@ -88,8 +76,6 @@ class Document:
                 parts.append(f"<table>{cap}{head}{body}</table>")
             elif kind == "img":
                 parts.append(f'<figure><img src="{e(b[1])}" alt="{e(b[2])}"><figcaption>{_inline(b[2])}</figcaption></figure>')
-            elif kind == "code":
-                parts.append(f"<pre>{e(b[1])}</pre>")
         parts.append("</body></html>")
         return "\n".join(parts)
 
