@@ -25,7 +25,7 @@ import numpy as np
 
 from ._io import atomic_write_json, atomic_write_text
 from .certify import certify
-from .closedloop import disturbance_matrix
+from .closedloop import closed_loop_at_origin, disturbance_matrix
 from .examples import uav as uav_module
 from .indices import attractor_index, dissipativity_width, pointwise_index, robust_rate
 from .linalg import lambda_max_sym, lyapunov_paper_code, solve_lyapunov, spectral_norm
@@ -154,7 +154,7 @@ def gamma_map(plant, K, half_x, half_y, convention="paper-code"):
         L = fold(F.values)
     else:
         L = fold(F.alpha) + S
-    A0 = plant_A0(plant, K)
+    A0 = closed_loop_at_origin(plant, K)
     with np.errstate(divide="ignore", invalid="ignore"):
         factor = 1.0 - S / L
         if convention == "paper-code":
@@ -164,12 +164,6 @@ def gamma_map(plant, K, half_x, half_y, convention="paper-code"):
     return np.where(L < 0, gamma, np.nan), L
 
 
-def plant_A0(plant, K):
-    from .closedloop import closed_loop_at_origin
-
-    return closed_loop_at_origin(plant, K)
-
-
 # ----------------------------------------------------------------- figures
 def _plt():
     from .plots import _pyplot
@@ -177,7 +171,7 @@ def _plt():
     return _pyplot()
 
 
-def figure1(plant, maps, half_x, half_y, path, convention):
+def figure1(maps, half_x, half_y, path, convention):
     """Six panels of gamma_K(Omega(e)) on one shared (log) colour scale, with the four boxes."""
     from matplotlib.colors import LogNorm
     from matplotlib.patches import Rectangle
@@ -260,7 +254,7 @@ def figure5(rows, path):
     _save(fig, path)
 
 
-def figure2(plant, trajectories, path, quick=False):
+def figure2(trajectories, path, quick=False):
     """L_K*(e) on the paper's grid (extended to the starting points) with the zero line, origin and runs."""
     from .plots import plot_phase_portrait
 
@@ -425,8 +419,8 @@ def run(out_dir, quick=False, progress=True, stream=None):
         half_y = np.linspace(0, np.pi / 6, n)
         maps = {eps: gamma_map(plant, uav_module.K0.perturbed(eps), half_x, half_y, "paper-code")[0] for eps in TABLE_EPSILONS}
         maps_th = {eps: gamma_map(plant, uav_module.K0.perturbed(eps), half_x, half_y, "theorem")[0] for eps in TABLE_EPSILONS}
-        figure1(plant, maps, half_x, half_y, out("fig1_gamma_maps.png"), "paper-code")
-        figure1(plant, maps_th, half_x, half_y, out("fig1_gamma_maps_theorem.png"), "theorem")
+        figure1(maps, half_x, half_y, out("fig1_gamma_maps.png"), "paper-code")
+        figure1(maps_th, half_x, half_y, out("fig1_gamma_maps_theorem.png"), "theorem")
         atomic_write_json(out("fig1_gamma_maps.json"), {
             "half_width_e_chi": half_x, "half_width_e_gamma": half_y,
             "note": "gamma of the box [-x, x] x [-y, y]; null = not certified (L_K >= 0)",
@@ -440,7 +434,7 @@ def run(out_dir, quick=False, progress=True, stream=None):
         fld.to_csv(out("fig2_field.csv"))
         trajectories = _fig2_trajectories(plant, quick)
         _trajectories_csv(out("fig2_trajectories.csv"), trajectories)
-        figure2(plant, trajectories, out("fig2_field.png"), quick)
+        figure2(trajectories, out("fig2_field.png"), quick)
 
     with prog.step("Fig. 4 and Fig. 3 (time responses and metrics of the six K)"):
         t_end = 10.0 if quick else 40.0
