@@ -66,6 +66,28 @@ def peak_memory(fn):
         tracemalloc.stop()
 
 
+# --------------------------------------------------------------- the naive route
+def _naive_origin(plant, K):
+    """A_K(0), its eigenvalues and M = cond(V) of its eigenvectors, as the paper's code computes them."""
+    import mimopi as mp
+
+    A0 = mp.closed_loop_matrix(plant, K, np.zeros(plant.n))[0]
+    lam, V = np.linalg.eig(A0)
+    return A0, lam, np.linalg.cond(V)
+
+
+def _naive_loop(plant, K, points, A0, M):
+    """Per point, one A_K(e): its spectral abscissa and ||A_K(e) - A_K(0)||_2 M^2 (a Python loop, no batching)."""
+    import mimopi as mp
+
+    alpha, excess = np.empty(len(points)), np.empty(len(points))
+    for i, e in enumerate(points):
+        A = mp.closed_loop_matrix(plant, K, e)[0]
+        alpha[i] = np.linalg.eigvals(A).real.max()
+        excess[i] = np.linalg.norm(A - A0, 2) * M**2
+    return alpha, excess
+
+
 # ---------------------------------------------------------------------------
 @benchmark
 def field_vs_loop(quick=False):
@@ -81,15 +103,10 @@ def field_vs_loop(quick=False):
         return mp.pointwise_index(plant, K, axes).values
 
     def naive():
-        A0 = mp.closed_loop_matrix(plant, K, np.zeros(2))[0]
-        _, V = np.linalg.eig(A0)
-        M = np.linalg.cond(V)
-        out = np.empty((axes[0].size, axes[1].size))
-        for i, x in enumerate(axes[0]):
-            for j, y in enumerate(axes[1]):
-                A = mp.closed_loop_matrix(plant, K, np.array([x, y]))[0]
-                out[i, j] = np.linalg.eigvals(A).real.max() + np.linalg.norm(A - A0, 2) * M**2
-        return out
+        A0, _, M = _naive_origin(plant, K)
+        pts = np.stack([m.reshape(-1) for m in np.meshgrid(*axes, indexing="ij")], axis=-1)
+        alpha, excess = _naive_loop(plant, K, pts, A0, M)
+        return (alpha + excess).reshape(axes[0].size, axes[1].size)
 
     def batched_no_dedup():
         # The batched kernels on every grid point (no duplicate removal): what batching alone gives.
@@ -133,16 +150,10 @@ def certify_paper(quick=False):
     def naive():
         import scipy.linalg
 
-        A0 = mp.closed_loop_matrix(plant, K, np.zeros(2))[0]
-        _, V = np.linalg.eig(A0)
-        M = np.linalg.cond(V)
-        alpha, excess = [], []
-        for e in np.vstack([region.grid(), np.zeros(2)]):
-            A = mp.closed_loop_matrix(plant, K, e)[0]
-            alpha.append(np.linalg.eigvals(A).real.max())
-            excess.append(np.linalg.norm(A - A0, 2) * M**2)
-        S = max(excess)
-        L = max(alpha) + S
+        A0, _, M = _naive_origin(plant, K)
+        alpha, excess = _naive_loop(plant, K, np.vstack([region.grid(), np.zeros(2)]), A0, M)
+        S = excess.max()
+        L = alpha.max() + S
         P = scipy.linalg.solve_continuous_lyapunov(A0.T, -np.eye(4))
         G = mp.disturbance_matrix(plant)
         return 2 * (1 - S / L) * np.linalg.norm(P @ G, 2)
@@ -172,18 +183,12 @@ def _paper_route(plant, K, region):
     import mimopi as mp
     from mimopi.lmi import paper_evp
 
-    A0 = mp.closed_loop_matrix(plant, K, np.zeros(plant.n))[0]
-    lam, V = np.linalg.eig(A0)
+    A0, lam, M = _naive_origin(plant, K)
     if not lam.real.max() < 0:
         return np.nan, np.nan, None
-    M = np.linalg.cond(V)
-    alpha, excess = [], []
-    for e in np.vstack([region.grid(), np.zeros(plant.n)]):
-        A = mp.closed_loop_matrix(plant, K, e)[0]
-        alpha.append(np.linalg.eigvals(A).real.max())
-        excess.append(np.linalg.norm(A - A0, 2) * M**2)
-    S = max(excess)
-    L = max(alpha) + S
+    alpha, excess = _naive_loop(plant, K, np.vstack([region.grid(), np.zeros(plant.n)]), A0, M)
+    S = excess.max()
+    L = alpha.max() + S
     P = scipy.linalg.solve_continuous_lyapunov(A0.T, -np.eye(A0.shape[0]))
     res = paper_evp(P, mp.disturbance_matrix(plant), 1.0 - S / L)
     return L, S, (res.value if L < 0 else None)
@@ -253,25 +258,18 @@ def certify_many_10k(quick=False):
 
 @benchmark
 def certify_lmi(quick=False):
-    """certify at level lmi on Omega1 (when the level exists); the SDPs of eq. (EVPs) and the LMI synthesis."""
+    """certify at level lmi on Omega1; the SDPs of eq. (EVPs) and the LMI synthesis."""
     import cvxpy as cp
 
     import mimopi as mp
-    from mimopi.certify import LEVELS
     from mimopi.examples import uav
     from mimopi.lmi import DEFAULT_SOLVER, paper_evp
 
     plant = uav.uav_guidance()
     K = uav.K_STAR
     region = uav.REGIONS["Omega1"]
-    out = {}
-    if "lmi" in LEVELS:
-        out["certify_lmi_s"] = best_of(lambda: mp.certify(plant, K, region, level="lmi"), repeat=3, min_time=0.0)
-        c = mp.certify(plant, K, region, level="lmi")
-        out["certify_lmi_gamma"] = c.gamma
-    else:
-        out["certify_lmi_s"] = None
-        out["note"] = "level 'lmi' is not registered on this branch: certify(level='lmi') not timed"
+    out = {"certify_lmi_s": best_of(lambda: mp.certify(plant, K, region, level="lmi"), repeat=3, min_time=0.0),
+           "certify_lmi_gamma": mp.certify(plant, K, region, level="lmi").gamma}
     c = mp.certify(plant, K, region)
     G = mp.disturbance_matrix(plant)
     out["paper_evp_s"] = best_of(lambda: paper_evp(c.P_tilde, G, 1 - c.S / c.L), repeat=3, min_time=0.0)
@@ -315,15 +313,9 @@ def certify_lmi(quick=False):
 
 def _naive_field_per_point(plant, K, pts):
     """Seconds per point of the per-point loop (eigvals + norm per point, as in field_vs_loop)."""
-    import mimopi as mp
-
-    A0 = mp.closed_loop_matrix(plant, K, np.zeros(plant.n))[0]
-    _, V = np.linalg.eig(A0)
-    M = np.linalg.cond(V)
+    A0, _, M = _naive_origin(plant, K)
     t0 = time.perf_counter()
-    for e in pts:
-        A = mp.closed_loop_matrix(plant, K, e)[0]
-        np.linalg.eigvals(A).real.max() + np.linalg.norm(A - A0, 2) * M**2
+    _naive_loop(plant, K, pts, A0, M)
     return (time.perf_counter() - t0) / len(pts)
 
 
