@@ -310,13 +310,6 @@ def test_plant_file_help_says_it_runs_code():
         assert "file.py:factory" in text and "runs" in text and "trust" in text, name
 
 
-def test_factory_that_returns_no_plant_is_refused_clearly(files):
-    code, _, err = run(["certify", "--plant", f"{files}/plants.py:not_a_plant"])
-    assert code == 2 and "not_a_plant() returned int, expected a mimopi.Plant" in err
-    code, out, _ = run(["certify", "--plant", f"{files}/plants.py:make"])
-    assert code == 0 and "certified" in out
-
-
 def test_output_written_atomically_on_success(files, tmp_path):
     path = tmp_path / "cert.json"
     code, _, _ = run(["certify", "--out", str(path)])

@@ -70,12 +70,9 @@ def to_jsonable(obj):
     return obj
 
 
-def dumps(obj, **kwargs):
-    return json.dumps(to_jsonable(obj), indent=2, **kwargs)
-
-
 def atomic_write_json(path, obj):
-    atomic_write_text(path, dumps(obj) + "\n")
+    """``obj`` (numpy values allowed, see :func:`to_jsonable`) as indented JSON, written atomically."""
+    atomic_write_text(path, json.dumps(to_jsonable(obj), indent=2) + "\n")
 
 
 def check_figure_format(path, name="path"):

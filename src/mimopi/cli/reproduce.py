@@ -12,9 +12,9 @@ def register(sub):
 
 
 def run(args):
-    from ..reproduce import check_writable, run as reproduce
+    from ..reproduce import run as reproduce
 
-    check_writable(args.out)
+    # run() checks that --out is a writable directory before any work
     result = reproduce(args.out, quick=args.quick, progress=not args.quiet)
     print(f"wrote {len(result.files)} files to {result.out_dir} in {result.timings['total']:.1f} s; open report.html")
     return 0
