@@ -44,7 +44,7 @@ def test_out_csv_json_and_plots(capsys, tmp_path):
     for kind in ("time", "phase"):
         path = tmp_path / f"{kind}.png"
         code, _, _ = run(capsys, "simulate", "--t-end", "5", "--plot", str(path), "--plot-kind", kind, "--out", str(js))
-        assert code == 0 and path.stat().st_size > 10000
+        assert code == 0 and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 10000
     assert len(json.loads(js.read_text())["arrays"]["t"]) == 501
 
 

@@ -1,4 +1,5 @@
-"""Plants that ship with mimopi: the paper's UAV, a linear plant, rigid-body attitude."""
+"""Plants that ship with mimopi: the paper's UAV, a linear plant, rigid-body attitude (and, in
+:mod:`mimopi.examples.scalable`, a nonlinear test family of any size for the benchmarks)."""
 
 from . import uav
 from .attitude import lqr_gains, rigid_body_attitude
