@@ -27,8 +27,10 @@ def test_preset_paper_json(capsys):
     meta = data["metadata"]
     assert meta["preset"] == "paper" and meta["anti_windup"] is None and meta["rtol"] == 1e-3
     assert meta["limits"]["du_max"] == [None, None]
-    assert data["final_error"] == pytest.approx(0.0116, abs=5e-4)
-    assert data["metrics"]["itae"] == pytest.approx(0.1246, abs=2e-3)
+    # Paper preset (rtol 1e-3): |e(40)| = 0.011587, ITAE 0.12416 measured; the preset's own tolerance moves them by
+    # ~2e-6, hence abs 5e-5 (not the published figure: the paper prints no such value).
+    assert data["final_error"] == pytest.approx(0.01159, abs=5e-5)
+    assert data["metrics"]["itae"] == pytest.approx(0.1242, abs=5e-5)
     assert data["check"] is None
 
 

@@ -20,8 +20,13 @@ def test_reproduced_table3_equals_published(rows, table3):
             assert round(by_eps[key]["regions"][name]["paper_code_value"], 2) == value, (key, name)
     for key, value in table3["W_K"].items():
         assert round(by_eps[key]["W_K_paper_code"], 2) == value
+    # R_K to the printed 4 digits, except eps = 0.5: 0.362546 against a printed 0.3626 (the paper's K0 is printed
+    # to 4 digits, so its R_K's 4th digit is not reproducible; see test_indices).
     for key, value in table3["R_K"].items():
-        assert abs(by_eps[key]["R_K"] - value) <= 1e-4
+        if key == "0.5":
+            assert abs(by_eps[key]["R_K"] - value) <= 1e-4
+        else:
+            assert round(by_eps[key]["R_K"], 4) == value, key
 
 
 def test_sound_column_never_has_gamma_without_certificate(rows):
