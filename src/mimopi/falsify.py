@@ -329,7 +329,6 @@ class _Problem:
         validity = cert.validity
         if validity is None:  # e.g. convention paper-code: the level set from (P, gamma) all the same
             validity = validity_region(plant, gains, self.region, self.P, self.gamma)
-        self.validity = validity
         self.rho = float(validity.rho)
         if not (np.isfinite(self.rho) and self.rho > 0):
             raise ValueError(f"certificate: its validity level rho = {self.rho} gives no initial states to search")
@@ -345,10 +344,9 @@ class _Problem:
         self.n_out = int(n_out)
         self.t = np.linspace(0.0, self.T, self.n_out + 1)
         self.rtol, self.atol, self.method, self.screen_rtol = rtol, atol, method, screen_rtol
-        self.stats = {}
         mags = np.abs(lam)
         mags = mags[mags > 0] if np.any(mags > 0) else np.array([1.0])
-        self.hinf_norm, self.hinf_frequency, _, grid, sv = _hinf_peak(
+        self.hinf_norm, self.hinf_frequency, grid, sv = _hinf_peak(
             self.A0, self.G, mags.min(), mags.max())
         # searched frequencies: from one period per horizon up to 1.5 times where the loop's gain has fallen
         # to 30 % of its peak (energy above that earns at most 9 % of the peak ratio)
@@ -501,7 +499,7 @@ def _region_samples(region, limit=400):
     pts = region.grid()
     if pts.shape[0] > limit:
         idx = np.unique(np.linspace(0, pts.shape[0] - 1, limit).round().astype(int))
-        pts = np.concatenate([pts[idx], region.corners(), np.zeros((1, region.n))])
+        pts = np.concatenate([pts[idx], region.corners()])
     return np.concatenate([pts, np.zeros((1, region.n))])
 
 
@@ -557,7 +555,7 @@ def _freq_response(A, G, w):
 
 
 def _hinf_peak(A, G, mag_lo, mag_hi):
-    """(||T||_inf, peak frequency, worst input direction, frequency grid, sigma_max on it) of
+    """(||T||_inf, peak frequency, frequency grid, sigma_max on it) of
     ``T(s) = (sI - A)^-1 G`` (A Hurwitz)."""
     from scipy.optimize import minimize_scalar
 
@@ -574,8 +572,7 @@ def _hinf_peak(A, G, mag_lo, mag_hi):
         res = minimize_scalar(neg, bounds=(lo, hi), method="bounded", options={"xatol": 1e-8})
         if -res.fun > best:
             best_w, best = float(np.exp(res.x)), float(-res.fun)
-    _, _, Vh = np.linalg.svd(_freq_response(A, G, [best_w])[0])
-    return float(best), float(best_w), Vh[0].conj(), grid, sv
+    return float(best), float(best_w), grid, sv
 
 
 def _linear_worst_case(A, G, P, gamma, T, n_freq, n_grid=2000):
@@ -626,18 +623,16 @@ def _linear_worst_case(A, G, P, gamma, T, n_freq, n_grid=2000):
 
 # ------------------------------------------------------------------ candidates
 class _Batch:
-    """N candidate runs: initial-state targets and (unscaled, then scaled) ChirpSum parameters."""
+    """N candidate runs: initial-state targets and (unscaled, then scaled) ChirpSum parameters.
 
-    def __init__(self, family, phase, X, s0_raw, atoms, level, beta=None, info=None):
+    ``xs`` (the unit-cube rows, operating point included) is set by :func:`_decode`.
+    """
+
+    def __init__(self, family, phase, s0_raw, atoms, level, beta=None, info=None, xs=None):
         N = np.asarray(s0_raw).shape[0]
         self.families = [family] * N if isinstance(family, str) else list(family)
         self.phases = [phase] * N if isinstance(phase, str) else list(phase)
-        if X is None:
-            self.xs = [None] * N
-        elif isinstance(X, list):
-            self.xs = X
-        else:
-            self.xs = [np.asarray(x, dtype=float) for x in np.atleast_2d(X)]
+        self.xs = [None] * N if xs is None else list(xs)
         self.s0_raw = np.asarray(s0_raw, dtype=float)
         self.atoms = atoms
         self.level = np.asarray(level, dtype=float)
@@ -668,17 +663,16 @@ def _merge(batches):
             parts.append(a)
         atoms[key] = np.concatenate(parts)
     out = _Batch(sum((b.families for b in batches), []), sum((b.phases for b in batches), []),
-                 sum((b.xs for b in batches), []), np.concatenate([b.s0_raw for b in batches]), atoms,
-                 np.concatenate([b.level for b in batches]), None, sum((b.info for b in batches), []))
+                 np.concatenate([b.s0_raw for b in batches]), atoms, np.concatenate([b.level for b in batches]),
+                 None, sum((b.info for b in batches), []), sum((b.xs for b in batches), []))
     for key in ("s0_target", "e0", "u0", "u_int0", "order"):
         setattr(out, key, np.concatenate([getattr(b, key) for b in batches]))
     return out
 
 
 def _sub_batch(batch, sl):
-    b = _Batch(batch.families[sl], batch.phases[sl], batch.xs[sl], batch.s0_raw[sl],
-               {k: v[sl] for k, v in batch.atoms.items()}, batch.level[sl],
-               None if batch.beta is None else batch.beta[sl], batch.info[sl])
+    b = _Batch(batch.families[sl], batch.phases[sl], batch.s0_raw[sl], {k: v[sl] for k, v in batch.atoms.items()},
+               batch.level[sl], None if batch.beta is None else batch.beta[sl], batch.info[sl], batch.xs[sl])
     b.s0_target, b.e0, b.u0, b.u_int0 = batch.s0_target[sl], batch.e0[sl], batch.u0[sl], batch.u_int0[sl]
     b.order = batch.order[sl]
     return b
@@ -712,7 +706,7 @@ def _decode(prob, family, X, phase):
     """Unit-cube rows X (N, d) -> a _Batch of the family."""
     X_full = np.atleast_2d(np.clip(np.asarray(X, dtype=float), 0.0, 1.0))
     batch = _decode_core(prob, family, np.delete(X_full, prob.op_columns(family), axis=1), phase)
-    batch.xs = [x for x in X_full]
+    batch.xs = list(X_full)
     if prob.n_op:
         batch.u_op = prob.op_from_unit(X_full[:, prob.op_columns(family)])
         for i, info in enumerate(batch.info):
@@ -741,10 +735,10 @@ def _decode_core(prob, family, X, phase):
         s0 = c[:, None] * np.real(Xs)
         for i in range(N):
             info[i] = {"frequency": float(w[i]), "phase": float(psi[i]), "steady_state_factor": float(c[i])}
-        return _Batch(family, phase, X, s0, atoms, level, None, info)
+        return _Batch(family, phase, s0, atoms, level, None, info)
     if family == "initial-state":
         S = prob.directions(X[:, :q])
-        return _Batch(family, phase, X, S, _atoms(N, 1, l), level, np.ones(N), info)
+        return _Batch(family, phase, S, _atoms(N, 1, l), level, np.ones(N), info)
     # families with a free initial state: [atoms..., beta, direction (q), level]
     beta = X[:, -(q + 2)]
     S = prob.directions(X[:, -(q + 1):-1])
@@ -782,7 +776,7 @@ def _decode_core(prob, family, X, phase):
         atoms["phase"][:, 0] = 2.0 * np.pi * A[:, 2 + l:2 + 2 * l]
     else:  # pragma: no cover - guarded by the callers
         raise ValueError(f"family: unknown {family!r}")
-    return _Batch(family, phase, X, S, atoms, level, beta, info)
+    return _Batch(family, phase, S, atoms, level, beta, info)
 
 
 def _lwc_decode(prob, X, phase):
@@ -804,7 +798,7 @@ def _lwc_decode(prob, X, phase):
     info = [{"coefficients": coef[i].tolist(),
              "predicted_ratio": float(np.sum(coef[i] ** 2 * vals) / max(np.sum(coef[i] ** 2), 1e-300))}
             for i in range(N)]
-    return _Batch("linear-worst-case", phase, X, x[:, :q], atoms, prob.level_from_unit(X[:, -1]), None, info)
+    return _Batch("linear-worst-case", phase, x[:, :q], atoms, prob.level_from_unit(X[:, -1]), None, info)
 
 
 def _start_points(prob):
@@ -959,8 +953,6 @@ def _screen(prob, batch):
     atol = np.concatenate([np.broadcast_to(1e-3 * prob.screen_rtol * amp, (N, n + m)),
                            np.broadcast_to(1e-3 * prob.screen_rtol * amp**2, (N, 2))], axis=1).ravel() / math.sqrt(size)
     sol = solve_ivp(rhs, (0.0, prob.T), X0.ravel(), method="DOP853", t_eval=prob.t, rtol=rtol, atol=atol)
-    prob.stats["screen_rhs"] = prob.stats.get("screen_rhs", 0) + sol.nfev
-    prob.stats["screen_solves"] = prob.stats.get("screen_solves", 0) + 1
     results = []
     if sol.status != 0 or sol.y.shape[1] != prob.t.size:
         for i in range(N):
@@ -1052,7 +1044,7 @@ def _running_ratio(t, lhs, rhs):
 
 
 # ------------------------------------------------------------------ verification
-def _verify(prob, run_data, index, phase="verify"):
+def _verify(prob, run_data, index):
     """Re-simulate one candidate with mimopi.simulate at tight tolerances and check it."""
     from .simulate import check_dissipation, simulate
 
@@ -1073,7 +1065,7 @@ def _verify(prob, run_data, index, phase="verify"):
         ratio, k = _running_ratio(tr.t, chk.details["lhs_t"], chk.details["rhs_t"])
         rt = None if k is None else float(tr.t[k])
     return FalsificationRun(
-        index=index, family=run_data["family"], phase=phase, valid=valid, ratio=ratio, ratio_time=rt, reason=reason,
+        index=index, family=run_data["family"], phase="verify", valid=valid, ratio=ratio, ratio_time=rt, reason=reason,
         disturbance=dist, e0=np.asarray(run_data["e0"]), u0=np.asarray(run_data["u0"]),
         u_int0=np.asarray(run_data["u_int0"]), s0=s0, s0_target=np.asarray(run_data["s0_target"]),
         level0=float(s0 @ prob.P @ s0) / prob.rho, energy=energy, params=run_data["params"], trajectory=tr, check=chk,
