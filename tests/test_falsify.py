@@ -271,6 +271,10 @@ def test_bad_input(uav, uav_certs, lin, lin_lmi):
         mp.falsify(uav, K_STAR, {"gamma": 1.0})
     with pytest.raises(TypeError, match="^seed: expected an integer"):
         mp.falsify(uav, K_STAR, cert, seed="x")
+    with pytest.raises(ValueError, match="^seed: must be >= 0"):  # was numpy's error, after the set-up
+        mp.falsify(uav, K_STAR, cert, seed=-1)
+    with pytest.raises(TypeError, match="^progress: expected True or False"):
+        mp.falsify(uav, K_STAR, cert, progress="yes")
 
 
 @st.composite

@@ -91,7 +91,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_positive_float, as_positive_int, check_choice
+from ._validation import as_optional_bool, as_positive_float, as_positive_int, check_choice, check_plant
 from .disturbances import ChirpSum, chirp_sum_eval
 from .gains import as_gains
 
@@ -1222,11 +1222,9 @@ def falsify(plant, K, certificate, budget=DEFAULT_BUDGET, seed=0, *, t_end=None,
     """
     from ._progress import progress_bar
     from .certify import Certificate
-    from .plant import Plant
 
     t_start = time.perf_counter()
-    if not isinstance(plant, Plant):
-        raise TypeError(f"plant: expected a mimopi.Plant, got {type(plant).__name__}")
+    check_plant(plant)
     if not isinstance(certificate, Certificate):
         raise TypeError(f"certificate: expected a mimopi.Certificate, got {type(certificate).__name__}")
     gains = as_gains(K, plant)
@@ -1242,9 +1240,7 @@ def falsify(plant, K, certificate, budget=DEFAULT_BUDGET, seed=0, *, t_end=None,
     if np.shape(cert.P) != (plant.q, plant.q):
         raise ValueError(f"certificate: P has shape {np.shape(cert.P)}, expected ({plant.q}, {plant.q})")
     budget = as_positive_int(budget, "budget")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise TypeError(f"seed: expected an integer, got {seed!r}")
-    seed = int(seed)
+    seed = as_positive_int(seed, "seed", minimum=0)  # not as_seed: None would make the search unrepeatable
     if t_end is not None:
         t_end = as_positive_float(t_end, "t_end")
     max_level = as_positive_float(max_level, "max_level")
@@ -1265,6 +1261,7 @@ def falsify(plant, K, certificate, budget=DEFAULT_BUDGET, seed=0, *, t_end=None,
     rtol, atol = as_positive_float(rtol, "rtol"), as_positive_float(atol, "atol")
     screen_rtol = as_positive_float(screen_rtol, "screen_rtol")
     n_out = as_positive_int(n_out, "n_out", minimum=10)
+    progress = as_optional_bool(progress, "progress")
     from .simulate import SOLVE_IVP_METHODS
 
     check_choice(method, "method", SOLVE_IVP_METHODS)
