@@ -599,18 +599,20 @@ def _linear_worst_case(A, G, P, gamma, T, n_freq, n_grid=2000):
     X = np.transpose(X, (0, 2, 3, 1)).reshape(-1, q)  # (nb, q)
     w_b = np.repeat(omegas, 2 * l)
     ph = np.exp(1j * np.outer(t, w_b))  # (M, nb)
-    S = np.real(X[None] * ph[:, :, None]) - np.einsum("tqr,br->tbq", E, np.real(X))  # (M, nb, q)
-    Phi = np.concatenate([E, np.transpose(S, (0, 2, 1))], axis=2)  # (M, q, q + nb)
-    Mx = np.einsum("t,tqa,tqb->ab", wts, Phi, Phi)
+    # Phi(t) maps x to s(t): [E(t), steady state minus its free decay]; Gram matrices as (weighted) matmuls
+    S = np.real(X[None] * ph[:, :, None]).transpose(0, 2, 1) - E @ np.real(X).T  # (M, q, nb)
+    Phi = np.concatenate([E, S], axis=2)  # (M, q, q + nb)
+    F = Phi.reshape(-1, Phi.shape[2])
+    Mx = (F * np.repeat(wts, q)[:, None]).T @ F
     nb = X.shape[0]
-    B = np.zeros((t.size, l, nb))
-    col = 0
-    for k in range(n_freq):
-        for i in range(l):
-            B[:, i, col] = np.cos(omegas[k] * t)
-            B[:, i, col + 1] = np.sin(omegas[k] * t)
-            col += 2
-    Gv = np.einsum("t,tla,tlb->ab", wts, B, B)
+    # the basis b_(k, i, cos|sin) of v: one channel each, so only same-channel pairs meet in int b^T b
+    arg = np.outer(t, omegas)
+    cs = np.stack([np.cos(arg), np.sin(arg)], axis=-1).reshape(t.size, -1)  # (M, 2 nf): (k, cos|sin)
+    G1 = (cs * wts[:, None]).T @ cs
+    Gv = np.zeros((n_freq, l, 2, n_freq, l, 2))
+    for i in range(l):
+        Gv[:, i, :, :, i, :] = G1.reshape(n_freq, 2, n_freq, 2)
+    Gv = Gv.reshape(nb, nb)
     Nx = np.zeros((q + nb, q + nb))
     Nx[:q, :q] = P
     Nx[q:, q:] = gamma**2 * Gv
