@@ -343,6 +343,9 @@ class _Problem:
         self.T = float(t_end)
         self.n_out = int(n_out)
         self.t = np.linspace(0.0, self.T, self.n_out + 1)
+        # the disturbance energy's quadrature (twice as fine as the output grid): fixed per problem
+        self.t_energy = np.linspace(0.0, self.T, 2 * self.n_out + 1)
+        self.w_energy = _simpson_weights(self.t_energy)
         self.rtol, self.atol, self.method, self.screen_rtol = rtol, atol, method, screen_rtol
         mags = np.abs(lam)
         mags = mags[mags > 0] if np.any(mags > 0) else np.array([1.0])
@@ -420,16 +423,11 @@ class _Problem:
     def energy(self, params):
         """``int_0^T ||dw/dt||^2`` and the time average of ``w`` per candidate (Simpson, chunked)."""
         N = params["amplitude"].shape[0]
-        K = params["amplitude"].shape[1]
         energy, mean = np.empty(N), np.empty((N, self.l))
-        tq = np.linspace(0.0, self.T, 2 * self.n_out + 1)
-        wts = _simpson_weights(tq)
-        chunk = max(1, int(4e6 // max(1, tq.size * K * self.l)))
-        for a in range(0, N, chunk):
-            sub = {k: v[a:a + chunk] for k, v in params.items()}
-            w, wd = chirp_sum_eval(tq, sub)
-            energy[a:a + chunk] = np.einsum("t,ntl->n", wts, wd * wd)
-            mean[a:a + chunk] = np.einsum("t,ntl->nl", wts, w) / self.T
+        wts = self.w_energy
+        for sl, (w, wd) in _chunked_eval(self.t_energy, params):
+            energy[sl] = np.einsum("t,ntl->n", wts, wd * wd)
+            mean[sl] = np.einsum("t,ntl->nl", wts, w) / self.T
         return energy, mean
 
 
@@ -995,7 +993,7 @@ def _screen(prob, batch):
     s = np.zeros(e.shape[:2] + (prob.q,))
     if ok.any():
         idx = np.nonzero(ok)[0]
-        w, _ = _eval_chunked(t, {k: v[idx] for k, v in atoms.items()}, prob.l)
+        w = np.concatenate([w for _, (w, _) in _chunked_eval(t, {k: v[idx] for k, v in atoms.items()})])
         ee, uu = e[idx].reshape(-1, n), u[idx].reshape(-1, m)
         ed = (sp.f(ee, uu) + w.reshape(-1, prob.l) @ Gam.T).reshape(idx.size, t.size, n)
         s[idx] = np.concatenate([ed, e[idx] @ C.T], axis=2)
@@ -1020,15 +1018,13 @@ def _screen(prob, batch):
     return results
 
 
-def _eval_chunked(t, params, l):
-    N, K = params["amplitude"].shape[:2]
+def _chunked_eval(t, params):
+    """``(slice, chirp_sum_eval(t, rows))`` over chunks of candidates of about 4e6 atom samples each."""
+    N, K, l = params["amplitude"].shape
     chunk = max(1, int(4e6 // max(1, t.size * K * l)))
-    ws, wds = [], []
     for a in range(0, N, chunk):
-        w, wd = chirp_sum_eval(t, {k: v[a:a + chunk] for k, v in params.items()})
-        ws.append(w)
-        wds.append(wd)
-    return np.concatenate(ws), np.concatenate(wds)
+        sl = slice(a, a + chunk)
+        yield sl, chirp_sum_eval(t, {k: v[sl] for k, v in params.items()})
 
 
 def _running_ratio(t, lhs, rhs):
