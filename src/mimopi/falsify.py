@@ -1041,14 +1041,39 @@ def _running_ratio(t, lhs, rhs):
     return float(r[k]), k
 
 
+def _batch_run(prob, batch, i, index, screened=None):
+    """Candidate i of a prepared batch as a FalsificationRun, with its screening result (None: not screened)."""
+    atoms = {k: v[i] for k, v in batch.atoms.items()}
+    keep = atoms["amplitude"].any(axis=1)  # drop padding and vanishing atoms
+    if not keep.any():
+        keep[0] = True
+    dist = ChirpSum(atoms["amplitude"][keep], atoms["frequency"][keep], atoms["phase"][keep], atoms["sweep"][keep],
+                    atoms["start"][keep], atoms["width"][keep], atoms["offset"])
+    params = dict(batch.info[i])
+    if batch.xs[i] is not None:
+        params["x"] = batch.xs[i].tolist()
+    params["level"] = float(batch.level[i])
+    if screened is None:
+        screened = {"valid": False, "ratio": None, "ratio_time": None, "reason": "not screened",
+                    "s0": batch.s0_target[i], "energy": float("nan")}
+    s0 = np.asarray(screened["s0"], dtype=float)
+    return FalsificationRun(
+        index=index, family=batch.families[i], phase=batch.phases[i], valid=screened["valid"],
+        ratio=screened["ratio"], ratio_time=screened["ratio_time"], reason=screened["reason"], disturbance=dist,
+        e0=batch.e0[i].copy(), u0=batch.u0[i].copy(), u_int0=batch.u_int0[i].copy(), s0=s0,
+        s0_target=batch.s0_target[i].copy(), level0=float(s0 @ prob.P @ s0) / prob.rho, energy=screened["energy"],
+        params=params,
+    )
+
+
 # ------------------------------------------------------------------ verification
-def _verify(prob, run_data, index):
-    """Re-simulate one candidate with mimopi.simulate at tight tolerances and check it."""
+def _verify(prob, run, index, params):
+    """Re-simulate a candidate run with mimopi.simulate at tight tolerances and check it."""
     from .simulate import check_dissipation, simulate
 
-    dist = run_data["disturbance"]
-    tr = simulate(prob.sim_plant, prob.gains, run_data["e0"], prob.T, disturbance=dist, limits=prob.limits,
-                  method=prob.method, rtol=prob.rtol, atol=prob.atol, u_int0=run_data["u_int0"], dt=prob.T / prob.n_out)
+    dist = run.disturbance
+    tr = simulate(prob.sim_plant, prob.gains, run.e0, prob.T, disturbance=dist, limits=prob.limits,
+                  method=prob.method, rtol=prob.rtol, atol=prob.atol, u_int0=run.u_int0, dt=prob.T / prob.n_out)
     chk = check_dissipation(tr, prob.cert)
     s0 = tr.s[0]
     energy = float(tr.integrals["omega_dot_sq"][-1])
@@ -1063,10 +1088,9 @@ def _verify(prob, run_data, index):
         ratio, k = _running_ratio(tr.t, chk.details["lhs_t"], chk.details["rhs_t"])
         rt = None if k is None else float(tr.t[k])
     return FalsificationRun(
-        index=index, family=run_data["family"], phase="verify", valid=valid, ratio=ratio, ratio_time=rt, reason=reason,
-        disturbance=dist, e0=np.asarray(run_data["e0"]), u0=np.asarray(run_data["u0"]),
-        u_int0=np.asarray(run_data["u_int0"]), s0=s0, s0_target=np.asarray(run_data["s0_target"]),
-        level0=float(s0 @ prob.P @ s0) / prob.rho, energy=energy, params=run_data["params"], trajectory=tr, check=chk,
+        index=index, family=run.family, phase="verify", valid=valid, ratio=ratio, ratio_time=rt, reason=reason,
+        disturbance=dist, e0=run.e0, u0=run.u0, u_int0=run.u_int0, s0=s0, s0_target=run.s0_target,
+        level0=float(s0 @ prob.P @ s0) / prob.rho, energy=energy, params=params, trajectory=tr, check=chk,
     )
 
 
@@ -1104,25 +1128,7 @@ class _Search:
         for sub in subs:
             res = _screen(prob, sub)
             for i, r in enumerate(res):
-                atoms_i = {k: v[i] for k, v in sub.atoms.items()}
-                keep = atoms_i["amplitude"].any(axis=1)  # drop padding and vanishing atoms
-                if not keep.any():
-                    keep[0] = True
-                dist = ChirpSum(atoms_i["amplitude"][keep], atoms_i["frequency"][keep], atoms_i["phase"][keep],
-                                atoms_i["sweep"][keep], atoms_i["start"][keep], atoms_i["width"][keep],
-                                atoms_i["offset"])
-                params = dict(sub.info[i])
-                if sub.xs[i] is not None:
-                    params["x"] = sub.xs[i].tolist()
-                params["level"] = float(sub.level[i])
-                s0 = np.asarray(r["s0"], dtype=float)
-                run = FalsificationRun(
-                    index=len(self.runs), family=sub.families[i], phase=sub.phases[i], valid=r["valid"],
-                    ratio=r["ratio"], ratio_time=r["ratio_time"], reason=r["reason"], disturbance=dist,
-                    e0=sub.e0[i].copy(), u0=sub.u0[i].copy(), u_int0=sub.u_int0[i].copy(), s0=s0,
-                    s0_target=sub.s0_target[i].copy(), level0=float(s0 @ prob.P @ s0) / prob.rho,
-                    energy=r["energy"], params=params,
-                )
+                run = _batch_run(prob, sub, i, len(self.runs), r)
                 self.runs.append(run)
                 if run.valid and run.ratio > self.best:
                     self.best = run.ratio
@@ -1272,7 +1278,8 @@ def falsify(plant, K, certificate, budget=DEFAULT_BUDGET, seed=0, *, t_end=None,
     opt_families = [f for f in FAMILIES if f in families]
     try:
         # 1. deterministic starts and 2. seeded random screening of every optimised family, in one batch
-        starts = [s for s in _start_points(prob) if s[0] in families][: max(0, search.left)]
+        starts_all = _start_points(prob)
+        starts = [s for s in starts_all if s[0] in families][: max(0, search.left)]
         batches = []
         for fam in opt_families:
             xs = [x for f, x in starts if f == fam]
@@ -1302,20 +1309,14 @@ def falsify(plant, K, certificate, budget=DEFAULT_BUDGET, seed=0, *, t_end=None,
         # 4. verification of the best screened runs
         verified = []
         valid = sorted([r for r in search.runs if r.valid], key=lambda r: -r.ratio)
-        picks = _verification_picks(valid, n_verify)
+        for r in _verification_picks(valid, n_verify):
+            params = dict(r.params, screened_index=r.index, screened_ratio=r.ratio)
+            verified.append(_verify(prob, r, len(search.runs) + len(verified), params))
+            bar.update(1)
         if not search.runs:  # budget too small to screen: verify the first start directly
-            fam, x = next(s for s in _start_points(prob) if s[0] in families)
-            b = _prepare(prob, _decode(prob, fam, x[None], "start"))
-            atoms0 = {k: v[0] for k, v in b.atoms.items()}
-            picks = [{"family": b.families[0], "e0": b.e0[0], "u0": b.u0[0], "u_int0": b.u_int0[0],
-                      "s0_target": b.s0_target[0], "params": dict(b.info[0], x=x.tolist(), level=float(b.level[0])),
-                      "disturbance": ChirpSum(atoms0["amplitude"], atoms0["frequency"], atoms0["phase"],
-                                              atoms0["sweep"], atoms0["start"], atoms0["width"], atoms0["offset"])}]
-        for r in picks:
-            data = r if isinstance(r, dict) else {
-                "family": r.family, "e0": r.e0, "u0": r.u0, "u_int0": r.u_int0, "s0_target": r.s0_target,
-                "params": dict(r.params, screened_index=r.index, screened_ratio=r.ratio), "disturbance": r.disturbance}
-            verified.append(_verify(prob, data, len(search.runs) + len(verified)))
+            fam, x = next(s for s in starts_all if s[0] in families)
+            start = _batch_run(prob, _prepare(prob, _decode(prob, fam, x[None], "start")), 0, 0)
+            verified.append(_verify(prob, start, 0, start.params))
             bar.update(1)
     finally:
         bar.close()
