@@ -729,8 +729,7 @@ def _decode_core(prob, family, X, phase):
         v = Vh[:, 0, :].conj() * np.exp(1j * psi)[:, None]  # (N, l): dw/dt = Re(v e^{j w t})
         Xs = np.einsum("nql,nl->nq", H, v)
         atoms = _atoms(N, 1, l)
-        atoms["amplitude"][:, 0] = np.abs(v) / w[:, None]
-        atoms["phase"][:, 0] = np.angle(v)
+        atoms["amplitude"][:, 0], atoms["phase"][:, 0] = _rate_phasor(v, w[:, None])
         atoms["frequency"][:, 0] = w
         s0 = c[:, None] * np.real(Xs)
         for i in range(N):
@@ -779,6 +778,11 @@ def _decode_core(prob, family, X, phase):
     return _Batch(family, phase, S, atoms, level, beta, info)
 
 
+def _rate_phasor(v, w):
+    """ChirpSum amplitude and phase of the sinusoid whose ``dw/dt = Re(v e^{j w t})``."""
+    return np.abs(v) / w, np.angle(v)
+
+
 def _lwc_decode(prob, X, phase):
     """Linear worst case: a combination ``sum_j (2 x_j - 1) v_j`` of the top generalised eigenvectors."""
     lwc = prob.lwc
@@ -790,9 +794,8 @@ def _lwc_decode(prob, X, phase):
     V = lwc["vectors"][:, :k]
     x = coef @ V.T  # (N, q + nb)
     atoms = _atoms(N, nf, l)
-    c = x[:, q:].reshape(N, nf, l, 2)
-    atoms["amplitude"] = np.hypot(c[..., 0], c[..., 1]) / lwc["omegas"][None, :, None]
-    atoms["phase"] = np.arctan2(-c[..., 1], c[..., 0])
+    c = x[:, q:].reshape(N, nf, l, 2)  # dw/dt = c_cos cos(w t) + c_sin sin(w t) = Re((c_cos - j c_sin) e^{j w t})
+    atoms["amplitude"], atoms["phase"] = _rate_phasor(c[..., 0] - 1j * c[..., 1], lwc["omegas"][None, :, None])
     atoms["frequency"] = np.broadcast_to(lwc["omegas"], (N, nf)).copy()
     vals = lwc["values"][:k]
     info = [{"coefficients": coef[i].tolist(),
