@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import mimopi as mp
@@ -98,8 +98,11 @@ def test_initial_states_are_reached_exactly(uav, uav_certs, lin, lin_lmi, family
     s0 = np.concatenate([prob.sim_plant.f(b.e0, b.u0) + w0 @ plant.Gamma.T, b.e0 @ plant.integral_outputs.T], axis=1)
     np.testing.assert_allclose(s0, b.s0_target, atol=1e-12 * max(1.0, np.abs(b.s0_target).max()))
     np.testing.assert_allclose(b.u0, b.e0 @ K.KP.T + b.u_int0, atol=1e-15)
-    # the level splits between s0 and the disturbance as asked, never beyond max_level
-    assert np.all(prob.storage(b.s0_target) <= b.level * prob.rho * (1 + 1e-9))
+    # the level is spent exactly: s0^T P s0 + gamma^2 int ||dw/dt||^2 = level rho (the constant that sets w(0)
+    # costs nothing), every candidate having some disturbance or some initial state; rounding only
+    total = prob.storage(b.s0_target) + prob.gamma**2 * prob.energy(b.atoms)[0]
+    np.testing.assert_allclose(total, b.level * prob.rho, rtol=1e-10)
+    assert np.all(b.level <= prob.max_level)
 
 
 # ------------------------------------------------------------------ the search against closed forms
@@ -121,6 +124,7 @@ def test_falsify_never_breaks_the_linear_certificates(lin, lin_lmi):
     for cert in (lin_lmi, paper):
         res = mp.falsify(lin, K_LIN, cert, budget=14, seed=3, **FAST)
         assert res.n_valid > 0 and not res.violated
+        assert res.n_excluded == 0  # at max_level = 1 a correct certificate keeps every run in its region
         assert res.worst_ratio < 1.0
         assert res.worst_ratio >= res.predictions["linear_worst_ratio"] * (1 - 1e-6)
 
@@ -132,6 +136,7 @@ def test_falsify_never_breaks_the_uav_certificates_on_omega4(uav, uav_certs, lev
     assert res.model == ("plant" if level == "lmi-u-box" else "frozen")
     assert res.n_valid > 0 and not res.violated
     assert res.worst_ratio < 1.0
+    assert not [r.reason for r in res.excluded if "leaves the region" in r.reason]  # max_level = 1
     # the search reaches the linearisation's finite-horizon worst case (the loop is nearly linear on Omega4)
     assert res.worst_ratio > 0.99 * res.predictions["linear_worst_ratio"]
     w = res.worst
@@ -317,9 +322,11 @@ def random_loop(draw):
 def test_falsify_never_breaks_an_lmi_certificate_on_random_loops(loop):
     p, K, region = loop
     cert = mp.certify(p, K, region, level="lmi")
-    if not cert.feasible:
-        return
+    assume(cert.feasible)
     res = mp.falsify(p, K, cert, budget=8, seed=0, t_end=8.0, verify=2)
     assert res.n_valid + res.n_excluded == res.n_evaluated == 8
-    if res.worst is not None:
-        assert not res.violated and res.worst_ratio < 1.0
+    # a verified run to judge (runs leaving the input box are excluded, but never all of them: 30 of 30
+    # loops tried had one), and no run leaves the region: at max_level = 1 the certificate forbids it
+    assert res.worst is not None
+    assert not res.violated and res.worst_ratio < 1.0
+    assert not [r.reason for r in res.excluded if "leaves the region" in r.reason]
