@@ -12,7 +12,7 @@ import mimopi as mp
 from mimopi.certify import with_gamma
 from mimopi.disturbances import ChirpSum, Pulse, Sinusoid, chirp_sum_eval
 from mimopi.examples import K_STAR, REGIONS, linear_plant
-from mimopi.falsify import FAMILIES, _initial_conditions, _Problem, _scale, _decode, _family_dim
+from mimopi.falsify import FAMILIES, _decode, _family_dim, _frozen_plant, _initial_conditions, _Problem, _scale
 
 # The linear plant of test_simulate: m = 1 < n = 2, the integrator acts on C e = e_1 (a null space of C).
 A = np.array([[0.0, 1.0], [-2.0, -0.5]])
@@ -175,6 +175,20 @@ def test_frozen_input_jacobian_is_an_assumption_the_plant_breaks(uav, uav_certs)
     assert any("frozen-J_u assumption is tested" in n for n in real.notes)
     with pytest.raises(ValueError, match="^model: .*input box"):
         mp.falsify(uav, K_STAR, uav_certs["lmi-u-box"], budget=2, model="frozen")
+
+
+def test_frozen_model_reports_a_failing_user_f_once():
+    def f(e, u):
+        if np.any(e[:, 0] > 0.5):
+            raise ZeroDivisionError("boom")
+        return -e + np.sin(e) * u
+
+    p = mp.Plant(f, 1, 1, np.ones((1, 1)), u_ref=[1.0], name="t")
+    frozen, exact = _frozen_plant(p, mp.Box([-0.4], [0.4]))
+    assert not exact  # J_u(e, u_ref) = sin(e) varies with e
+    np.testing.assert_allclose(frozen.f([[0.3]], [[1.2]]), [[-0.3 + np.sin(0.3)]], rtol=1e-15)  # J_u(0) = 0
+    with pytest.raises(ValueError, match=r"^plant 't': f raised ZeroDivisionError: boom at e=\[0\.7\], u=\[1\.2\]$"):
+        frozen.f([[0.7]], [[1.2]])
 
 
 # ------------------------------------------------------------------ bookkeeping

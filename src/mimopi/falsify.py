@@ -528,7 +528,9 @@ def _frozen_plant(plant, region):
     n, m = plant.n, plant.m
 
     def f(e, u):
-        return plant.f(e, np.broadcast_to(u_ref, (e.shape[0], m))) + (u - u_ref) @ Ju0.T
+        # the user's f itself: the frozen Plant checks the result and names the failing point once
+        # (through plant.f a failure came back wrapped twice), and a hot path pays for one check, not two
+        return np.asarray(plant._f(e, np.broadcast_to(u_ref, (e.shape[0], m))), dtype=float) + (u - u_ref) @ Ju0.T
 
     def jac_e(e, u):
         return plant.jac_e(e, np.broadcast_to(u_ref, (e.shape[0], m)))
