@@ -91,7 +91,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_positive_float, as_positive_int, check_choice
+from ._validation import as_optional_bool, as_positive_float, as_positive_int, check_choice, check_plant
 from .disturbances import ChirpSum, chirp_sum_eval
 from .gains import as_gains
 
@@ -329,7 +329,6 @@ class _Problem:
         validity = cert.validity
         if validity is None:  # e.g. convention paper-code: the level set from (P, gamma) all the same
             validity = validity_region(plant, gains, self.region, self.P, self.gamma)
-        self.validity = validity
         self.rho = float(validity.rho)
         if not (np.isfinite(self.rho) and self.rho > 0):
             raise ValueError(f"certificate: its validity level rho = {self.rho} gives no initial states to search")
@@ -344,11 +343,13 @@ class _Problem:
         self.T = float(t_end)
         self.n_out = int(n_out)
         self.t = np.linspace(0.0, self.T, self.n_out + 1)
+        # the disturbance energy's quadrature (twice as fine as the output grid): fixed per problem
+        self.t_energy = np.linspace(0.0, self.T, 2 * self.n_out + 1)
+        self.w_energy = _simpson_weights(self.t_energy)
         self.rtol, self.atol, self.method, self.screen_rtol = rtol, atol, method, screen_rtol
-        self.stats = {}
         mags = np.abs(lam)
         mags = mags[mags > 0] if np.any(mags > 0) else np.array([1.0])
-        self.hinf_norm, self.hinf_frequency, _, grid, sv = _hinf_peak(
+        self.hinf_norm, self.hinf_frequency, grid, sv = _hinf_peak(
             self.A0, self.G, mags.min(), mags.max())
         # searched frequencies: from one period per horizon up to 1.5 times where the loop's gain has fallen
         # to 30 % of its peak (energy above that earns at most 9 % of the peak ratio)
@@ -422,16 +423,11 @@ class _Problem:
     def energy(self, params):
         """``int_0^T ||dw/dt||^2`` and the time average of ``w`` per candidate (Simpson, chunked)."""
         N = params["amplitude"].shape[0]
-        K = params["amplitude"].shape[1]
         energy, mean = np.empty(N), np.empty((N, self.l))
-        tq = np.linspace(0.0, self.T, 2 * self.n_out + 1)
-        wts = _simpson_weights(tq)
-        chunk = max(1, int(4e6 // max(1, tq.size * K * self.l)))
-        for a in range(0, N, chunk):
-            sub = {k: v[a:a + chunk] for k, v in params.items()}
-            w, wd = chirp_sum_eval(tq, sub)
-            energy[a:a + chunk] = np.einsum("t,ntl->n", wts, wd * wd)
-            mean[a:a + chunk] = np.einsum("t,ntl->nl", wts, w) / self.T
+        wts = self.w_energy
+        for sl, (w, wd) in _chunked_eval(self.t_energy, params):
+            energy[sl] = np.einsum("t,ntl->n", wts, wd * wd)
+            mean[sl] = np.einsum("t,ntl->nl", wts, w) / self.T
         return energy, mean
 
 
@@ -501,7 +497,7 @@ def _region_samples(region, limit=400):
     pts = region.grid()
     if pts.shape[0] > limit:
         idx = np.unique(np.linspace(0, pts.shape[0] - 1, limit).round().astype(int))
-        pts = np.concatenate([pts[idx], region.corners(), np.zeros((1, region.n))])
+        pts = np.concatenate([pts[idx], region.corners()])
     return np.concatenate([pts, np.zeros((1, region.n))])
 
 
@@ -532,7 +528,9 @@ def _frozen_plant(plant, region):
     n, m = plant.n, plant.m
 
     def f(e, u):
-        return plant.f(e, np.broadcast_to(u_ref, (e.shape[0], m))) + (u - u_ref) @ Ju0.T
+        # the user's f itself: the frozen Plant checks the result and names the failing point once
+        # (through plant.f a failure came back wrapped twice), and a hot path pays for one check, not two
+        return np.asarray(plant._f(e, np.broadcast_to(u_ref, (e.shape[0], m))), dtype=float) + (u - u_ref) @ Ju0.T
 
     def jac_e(e, u):
         return plant.jac_e(e, np.broadcast_to(u_ref, (e.shape[0], m)))
@@ -557,7 +555,7 @@ def _freq_response(A, G, w):
 
 
 def _hinf_peak(A, G, mag_lo, mag_hi):
-    """(||T||_inf, peak frequency, worst input direction, frequency grid, sigma_max on it) of
+    """(||T||_inf, peak frequency, frequency grid, sigma_max on it) of
     ``T(s) = (sI - A)^-1 G`` (A Hurwitz)."""
     from scipy.optimize import minimize_scalar
 
@@ -574,8 +572,7 @@ def _hinf_peak(A, G, mag_lo, mag_hi):
         res = minimize_scalar(neg, bounds=(lo, hi), method="bounded", options={"xatol": 1e-8})
         if -res.fun > best:
             best_w, best = float(np.exp(res.x)), float(-res.fun)
-    _, _, Vh = np.linalg.svd(_freq_response(A, G, [best_w])[0])
-    return float(best), float(best_w), Vh[0].conj(), grid, sv
+    return float(best), float(best_w), grid, sv
 
 
 def _linear_worst_case(A, G, P, gamma, T, n_freq, n_grid=2000):
@@ -602,18 +599,20 @@ def _linear_worst_case(A, G, P, gamma, T, n_freq, n_grid=2000):
     X = np.transpose(X, (0, 2, 3, 1)).reshape(-1, q)  # (nb, q)
     w_b = np.repeat(omegas, 2 * l)
     ph = np.exp(1j * np.outer(t, w_b))  # (M, nb)
-    S = np.real(X[None] * ph[:, :, None]) - np.einsum("tqr,br->tbq", E, np.real(X))  # (M, nb, q)
-    Phi = np.concatenate([E, np.transpose(S, (0, 2, 1))], axis=2)  # (M, q, q + nb)
-    Mx = np.einsum("t,tqa,tqb->ab", wts, Phi, Phi)
+    # Phi(t) maps x to s(t): [E(t), steady state minus its free decay]; Gram matrices as (weighted) matmuls
+    S = np.real(X[None] * ph[:, :, None]).transpose(0, 2, 1) - E @ np.real(X).T  # (M, q, nb)
+    Phi = np.concatenate([E, S], axis=2)  # (M, q, q + nb)
+    F = Phi.reshape(-1, Phi.shape[2])
+    Mx = (F * np.repeat(wts, q)[:, None]).T @ F
     nb = X.shape[0]
-    B = np.zeros((t.size, l, nb))
-    col = 0
-    for k in range(n_freq):
-        for i in range(l):
-            B[:, i, col] = np.cos(omegas[k] * t)
-            B[:, i, col + 1] = np.sin(omegas[k] * t)
-            col += 2
-    Gv = np.einsum("t,tla,tlb->ab", wts, B, B)
+    # the basis b_(k, i, cos|sin) of v: one channel each, so only same-channel pairs meet in int b^T b
+    arg = np.outer(t, omegas)
+    cs = np.stack([np.cos(arg), np.sin(arg)], axis=-1).reshape(t.size, -1)  # (M, 2 nf): (k, cos|sin)
+    G1 = (cs * wts[:, None]).T @ cs
+    Gv = np.zeros((n_freq, l, 2, n_freq, l, 2))
+    for i in range(l):
+        Gv[:, i, :, :, i, :] = G1.reshape(n_freq, 2, n_freq, 2)
+    Gv = Gv.reshape(nb, nb)
     Nx = np.zeros((q + nb, q + nb))
     Nx[:q, :q] = P
     Nx[q:, q:] = gamma**2 * Gv
@@ -626,18 +625,16 @@ def _linear_worst_case(A, G, P, gamma, T, n_freq, n_grid=2000):
 
 # ------------------------------------------------------------------ candidates
 class _Batch:
-    """N candidate runs: initial-state targets and (unscaled, then scaled) ChirpSum parameters."""
+    """N candidate runs: initial-state targets and (unscaled, then scaled) ChirpSum parameters.
 
-    def __init__(self, family, phase, X, s0_raw, atoms, level, beta=None, info=None):
+    ``xs`` (the unit-cube rows, operating point included) is set by :func:`_decode`.
+    """
+
+    def __init__(self, family, phase, s0_raw, atoms, level, beta=None, info=None, xs=None):
         N = np.asarray(s0_raw).shape[0]
         self.families = [family] * N if isinstance(family, str) else list(family)
         self.phases = [phase] * N if isinstance(phase, str) else list(phase)
-        if X is None:
-            self.xs = [None] * N
-        elif isinstance(X, list):
-            self.xs = X
-        else:
-            self.xs = [np.asarray(x, dtype=float) for x in np.atleast_2d(X)]
+        self.xs = [None] * N if xs is None else list(xs)
         self.s0_raw = np.asarray(s0_raw, dtype=float)
         self.atoms = atoms
         self.level = np.asarray(level, dtype=float)
@@ -668,17 +665,16 @@ def _merge(batches):
             parts.append(a)
         atoms[key] = np.concatenate(parts)
     out = _Batch(sum((b.families for b in batches), []), sum((b.phases for b in batches), []),
-                 sum((b.xs for b in batches), []), np.concatenate([b.s0_raw for b in batches]), atoms,
-                 np.concatenate([b.level for b in batches]), None, sum((b.info for b in batches), []))
+                 np.concatenate([b.s0_raw for b in batches]), atoms, np.concatenate([b.level for b in batches]),
+                 None, sum((b.info for b in batches), []), sum((b.xs for b in batches), []))
     for key in ("s0_target", "e0", "u0", "u_int0", "order"):
         setattr(out, key, np.concatenate([getattr(b, key) for b in batches]))
     return out
 
 
 def _sub_batch(batch, sl):
-    b = _Batch(batch.families[sl], batch.phases[sl], batch.xs[sl], batch.s0_raw[sl],
-               {k: v[sl] for k, v in batch.atoms.items()}, batch.level[sl],
-               None if batch.beta is None else batch.beta[sl], batch.info[sl])
+    b = _Batch(batch.families[sl], batch.phases[sl], batch.s0_raw[sl], {k: v[sl] for k, v in batch.atoms.items()},
+               batch.level[sl], None if batch.beta is None else batch.beta[sl], batch.info[sl], batch.xs[sl])
     b.s0_target, b.e0, b.u0, b.u_int0 = batch.s0_target[sl], batch.e0[sl], batch.u0[sl], batch.u_int0[sl]
     b.order = batch.order[sl]
     return b
@@ -712,7 +708,7 @@ def _decode(prob, family, X, phase):
     """Unit-cube rows X (N, d) -> a _Batch of the family."""
     X_full = np.atleast_2d(np.clip(np.asarray(X, dtype=float), 0.0, 1.0))
     batch = _decode_core(prob, family, np.delete(X_full, prob.op_columns(family), axis=1), phase)
-    batch.xs = [x for x in X_full]
+    batch.xs = list(X_full)
     if prob.n_op:
         batch.u_op = prob.op_from_unit(X_full[:, prob.op_columns(family)])
         for i, info in enumerate(batch.info):
@@ -735,16 +731,15 @@ def _decode_core(prob, family, X, phase):
         v = Vh[:, 0, :].conj() * np.exp(1j * psi)[:, None]  # (N, l): dw/dt = Re(v e^{j w t})
         Xs = np.einsum("nql,nl->nq", H, v)
         atoms = _atoms(N, 1, l)
-        atoms["amplitude"][:, 0] = np.abs(v) / w[:, None]
-        atoms["phase"][:, 0] = np.angle(v)
+        atoms["amplitude"][:, 0], atoms["phase"][:, 0] = _rate_phasor(v, w[:, None])
         atoms["frequency"][:, 0] = w
         s0 = c[:, None] * np.real(Xs)
         for i in range(N):
             info[i] = {"frequency": float(w[i]), "phase": float(psi[i]), "steady_state_factor": float(c[i])}
-        return _Batch(family, phase, X, s0, atoms, level, None, info)
+        return _Batch(family, phase, s0, atoms, level, None, info)
     if family == "initial-state":
         S = prob.directions(X[:, :q])
-        return _Batch(family, phase, X, S, _atoms(N, 1, l), level, np.ones(N), info)
+        return _Batch(family, phase, S, _atoms(N, 1, l), level, np.ones(N), info)
     # families with a free initial state: [atoms..., beta, direction (q), level]
     beta = X[:, -(q + 2)]
     S = prob.directions(X[:, -(q + 1):-1])
@@ -782,7 +777,12 @@ def _decode_core(prob, family, X, phase):
         atoms["phase"][:, 0] = 2.0 * np.pi * A[:, 2 + l:2 + 2 * l]
     else:  # pragma: no cover - guarded by the callers
         raise ValueError(f"family: unknown {family!r}")
-    return _Batch(family, phase, X, S, atoms, level, beta, info)
+    return _Batch(family, phase, S, atoms, level, beta, info)
+
+
+def _rate_phasor(v, w):
+    """ChirpSum amplitude and phase of the sinusoid whose ``dw/dt = Re(v e^{j w t})``."""
+    return np.abs(v) / w, np.angle(v)
 
 
 def _lwc_decode(prob, X, phase):
@@ -796,15 +796,14 @@ def _lwc_decode(prob, X, phase):
     V = lwc["vectors"][:, :k]
     x = coef @ V.T  # (N, q + nb)
     atoms = _atoms(N, nf, l)
-    c = x[:, q:].reshape(N, nf, l, 2)
-    atoms["amplitude"] = np.hypot(c[..., 0], c[..., 1]) / lwc["omegas"][None, :, None]
-    atoms["phase"] = np.arctan2(-c[..., 1], c[..., 0])
+    c = x[:, q:].reshape(N, nf, l, 2)  # dw/dt = c_cos cos(w t) + c_sin sin(w t) = Re((c_cos - j c_sin) e^{j w t})
+    atoms["amplitude"], atoms["phase"] = _rate_phasor(c[..., 0] - 1j * c[..., 1], lwc["omegas"][None, :, None])
     atoms["frequency"] = np.broadcast_to(lwc["omegas"], (N, nf)).copy()
     vals = lwc["values"][:k]
     info = [{"coefficients": coef[i].tolist(),
              "predicted_ratio": float(np.sum(coef[i] ** 2 * vals) / max(np.sum(coef[i] ** 2), 1e-300))}
             for i in range(N)]
-    return _Batch("linear-worst-case", phase, X, x[:, :q], atoms, prob.level_from_unit(X[:, -1]), None, info)
+    return _Batch("linear-worst-case", phase, x[:, :q], atoms, prob.level_from_unit(X[:, -1]), None, info)
 
 
 def _start_points(prob):
@@ -959,8 +958,6 @@ def _screen(prob, batch):
     atol = np.concatenate([np.broadcast_to(1e-3 * prob.screen_rtol * amp, (N, n + m)),
                            np.broadcast_to(1e-3 * prob.screen_rtol * amp**2, (N, 2))], axis=1).ravel() / math.sqrt(size)
     sol = solve_ivp(rhs, (0.0, prob.T), X0.ravel(), method="DOP853", t_eval=prob.t, rtol=rtol, atol=atol)
-    prob.stats["screen_rhs"] = prob.stats.get("screen_rhs", 0) + sol.nfev
-    prob.stats["screen_solves"] = prob.stats.get("screen_solves", 0) + 1
     results = []
     if sol.status != 0 or sol.y.shape[1] != prob.t.size:
         for i in range(N):
@@ -1001,7 +998,7 @@ def _screen(prob, batch):
     s = np.zeros(e.shape[:2] + (prob.q,))
     if ok.any():
         idx = np.nonzero(ok)[0]
-        w, _ = _eval_chunked(t, {k: v[idx] for k, v in atoms.items()}, prob.l)
+        w = np.concatenate([w for _, (w, _) in _chunked_eval(t, {k: v[idx] for k, v in atoms.items()})])
         ee, uu = e[idx].reshape(-1, n), u[idx].reshape(-1, m)
         ed = (sp.f(ee, uu) + w.reshape(-1, prob.l) @ Gam.T).reshape(idx.size, t.size, n)
         s[idx] = np.concatenate([ed, e[idx] @ C.T], axis=2)
@@ -1026,15 +1023,13 @@ def _screen(prob, batch):
     return results
 
 
-def _eval_chunked(t, params, l):
-    N, K = params["amplitude"].shape[:2]
+def _chunked_eval(t, params):
+    """``(slice, chirp_sum_eval(t, rows))`` over chunks of candidates of about 4e6 atom samples each."""
+    N, K, l = params["amplitude"].shape
     chunk = max(1, int(4e6 // max(1, t.size * K * l)))
-    ws, wds = [], []
     for a in range(0, N, chunk):
-        w, wd = chirp_sum_eval(t, {k: v[a:a + chunk] for k, v in params.items()})
-        ws.append(w)
-        wds.append(wd)
-    return np.concatenate(ws), np.concatenate(wds)
+        sl = slice(a, a + chunk)
+        yield sl, chirp_sum_eval(t, {k: v[sl] for k, v in params.items()})
 
 
 def _running_ratio(t, lhs, rhs):
@@ -1051,14 +1046,39 @@ def _running_ratio(t, lhs, rhs):
     return float(r[k]), k
 
 
+def _batch_run(prob, batch, i, index, screened=None):
+    """Candidate i of a prepared batch as a FalsificationRun, with its screening result (None: not screened)."""
+    atoms = {k: v[i] for k, v in batch.atoms.items()}
+    keep = atoms["amplitude"].any(axis=1)  # drop padding and vanishing atoms
+    if not keep.any():
+        keep[0] = True
+    dist = ChirpSum(atoms["amplitude"][keep], atoms["frequency"][keep], atoms["phase"][keep], atoms["sweep"][keep],
+                    atoms["start"][keep], atoms["width"][keep], atoms["offset"])
+    params = dict(batch.info[i])
+    if batch.xs[i] is not None:
+        params["x"] = batch.xs[i].tolist()
+    params["level"] = float(batch.level[i])
+    if screened is None:
+        screened = {"valid": False, "ratio": None, "ratio_time": None, "reason": "not screened",
+                    "s0": batch.s0_target[i], "energy": float("nan")}
+    s0 = np.asarray(screened["s0"], dtype=float)
+    return FalsificationRun(
+        index=index, family=batch.families[i], phase=batch.phases[i], valid=screened["valid"],
+        ratio=screened["ratio"], ratio_time=screened["ratio_time"], reason=screened["reason"], disturbance=dist,
+        e0=batch.e0[i].copy(), u0=batch.u0[i].copy(), u_int0=batch.u_int0[i].copy(), s0=s0,
+        s0_target=batch.s0_target[i].copy(), level0=float(s0 @ prob.P @ s0) / prob.rho, energy=screened["energy"],
+        params=params,
+    )
+
+
 # ------------------------------------------------------------------ verification
-def _verify(prob, run_data, index, phase="verify"):
-    """Re-simulate one candidate with mimopi.simulate at tight tolerances and check it."""
+def _verify(prob, run, index, params):
+    """Re-simulate a candidate run with mimopi.simulate at tight tolerances and check it."""
     from .simulate import check_dissipation, simulate
 
-    dist = run_data["disturbance"]
-    tr = simulate(prob.sim_plant, prob.gains, run_data["e0"], prob.T, disturbance=dist, limits=prob.limits,
-                  method=prob.method, rtol=prob.rtol, atol=prob.atol, u_int0=run_data["u_int0"], dt=prob.T / prob.n_out)
+    dist = run.disturbance
+    tr = simulate(prob.sim_plant, prob.gains, run.e0, prob.T, disturbance=dist, limits=prob.limits,
+                  method=prob.method, rtol=prob.rtol, atol=prob.atol, u_int0=run.u_int0, dt=prob.T / prob.n_out)
     chk = check_dissipation(tr, prob.cert)
     s0 = tr.s[0]
     energy = float(tr.integrals["omega_dot_sq"][-1])
@@ -1073,10 +1093,9 @@ def _verify(prob, run_data, index, phase="verify"):
         ratio, k = _running_ratio(tr.t, chk.details["lhs_t"], chk.details["rhs_t"])
         rt = None if k is None else float(tr.t[k])
     return FalsificationRun(
-        index=index, family=run_data["family"], phase=phase, valid=valid, ratio=ratio, ratio_time=rt, reason=reason,
-        disturbance=dist, e0=np.asarray(run_data["e0"]), u0=np.asarray(run_data["u0"]),
-        u_int0=np.asarray(run_data["u_int0"]), s0=s0, s0_target=np.asarray(run_data["s0_target"]),
-        level0=float(s0 @ prob.P @ s0) / prob.rho, energy=energy, params=run_data["params"], trajectory=tr, check=chk,
+        index=index, family=run.family, phase="verify", valid=valid, ratio=ratio, ratio_time=rt, reason=reason,
+        disturbance=dist, e0=run.e0, u0=run.u0, u_int0=run.u_int0, s0=s0, s0_target=run.s0_target,
+        level0=float(s0 @ prob.P @ s0) / prob.rho, energy=energy, params=params, trajectory=tr, check=chk,
     )
 
 
@@ -1114,25 +1133,7 @@ class _Search:
         for sub in subs:
             res = _screen(prob, sub)
             for i, r in enumerate(res):
-                atoms_i = {k: v[i] for k, v in sub.atoms.items()}
-                keep = atoms_i["amplitude"].any(axis=1)  # drop padding and vanishing atoms
-                if not keep.any():
-                    keep[0] = True
-                dist = ChirpSum(atoms_i["amplitude"][keep], atoms_i["frequency"][keep], atoms_i["phase"][keep],
-                                atoms_i["sweep"][keep], atoms_i["start"][keep], atoms_i["width"][keep],
-                                atoms_i["offset"])
-                params = dict(sub.info[i])
-                if sub.xs[i] is not None:
-                    params["x"] = sub.xs[i].tolist()
-                params["level"] = float(sub.level[i])
-                s0 = np.asarray(r["s0"], dtype=float)
-                run = FalsificationRun(
-                    index=len(self.runs), family=sub.families[i], phase=sub.phases[i], valid=r["valid"],
-                    ratio=r["ratio"], ratio_time=r["ratio_time"], reason=r["reason"], disturbance=dist,
-                    e0=sub.e0[i].copy(), u0=sub.u0[i].copy(), u_int0=sub.u_int0[i].copy(), s0=s0,
-                    s0_target=sub.s0_target[i].copy(), level0=float(s0 @ prob.P @ s0) / prob.rho,
-                    energy=r["energy"], params=params,
-                )
+                run = _batch_run(prob, sub, i, len(self.runs), r)
                 self.runs.append(run)
                 if run.valid and run.ratio > self.best:
                     self.best = run.ratio
@@ -1230,11 +1231,9 @@ def falsify(plant, K, certificate, budget=DEFAULT_BUDGET, seed=0, *, t_end=None,
     """
     from ._progress import progress_bar
     from .certify import Certificate
-    from .plant import Plant
 
     t_start = time.perf_counter()
-    if not isinstance(plant, Plant):
-        raise TypeError(f"plant: expected a mimopi.Plant, got {type(plant).__name__}")
+    check_plant(plant)
     if not isinstance(certificate, Certificate):
         raise TypeError(f"certificate: expected a mimopi.Certificate, got {type(certificate).__name__}")
     gains = as_gains(K, plant)
@@ -1250,9 +1249,7 @@ def falsify(plant, K, certificate, budget=DEFAULT_BUDGET, seed=0, *, t_end=None,
     if np.shape(cert.P) != (plant.q, plant.q):
         raise ValueError(f"certificate: P has shape {np.shape(cert.P)}, expected ({plant.q}, {plant.q})")
     budget = as_positive_int(budget, "budget")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise TypeError(f"seed: expected an integer, got {seed!r}")
-    seed = int(seed)
+    seed = as_positive_int(seed, "seed", minimum=0)  # not as_seed: None would make the search unrepeatable
     if t_end is not None:
         t_end = as_positive_float(t_end, "t_end")
     max_level = as_positive_float(max_level, "max_level")
@@ -1273,6 +1270,7 @@ def falsify(plant, K, certificate, budget=DEFAULT_BUDGET, seed=0, *, t_end=None,
     rtol, atol = as_positive_float(rtol, "rtol"), as_positive_float(atol, "atol")
     screen_rtol = as_positive_float(screen_rtol, "screen_rtol")
     n_out = as_positive_int(n_out, "n_out", minimum=10)
+    progress = as_optional_bool(progress, "progress")
     from .simulate import SOLVE_IVP_METHODS
 
     check_choice(method, "method", SOLVE_IVP_METHODS)
@@ -1285,7 +1283,8 @@ def falsify(plant, K, certificate, budget=DEFAULT_BUDGET, seed=0, *, t_end=None,
     opt_families = [f for f in FAMILIES if f in families]
     try:
         # 1. deterministic starts and 2. seeded random screening of every optimised family, in one batch
-        starts = [s for s in _start_points(prob) if s[0] in families][: max(0, search.left)]
+        starts_all = _start_points(prob)
+        starts = [s for s in starts_all if s[0] in families][: max(0, search.left)]
         batches = []
         for fam in opt_families:
             xs = [x for f, x in starts if f == fam]
@@ -1315,20 +1314,14 @@ def falsify(plant, K, certificate, budget=DEFAULT_BUDGET, seed=0, *, t_end=None,
         # 4. verification of the best screened runs
         verified = []
         valid = sorted([r for r in search.runs if r.valid], key=lambda r: -r.ratio)
-        picks = _verification_picks(valid, n_verify)
+        for r in _verification_picks(valid, n_verify):
+            params = dict(r.params, screened_index=r.index, screened_ratio=r.ratio)
+            verified.append(_verify(prob, r, len(search.runs) + len(verified), params))
+            bar.update(1)
         if not search.runs:  # budget too small to screen: verify the first start directly
-            fam, x = next(s for s in _start_points(prob) if s[0] in families)
-            b = _prepare(prob, _decode(prob, fam, x[None], "start"))
-            atoms0 = {k: v[0] for k, v in b.atoms.items()}
-            picks = [{"family": b.families[0], "e0": b.e0[0], "u0": b.u0[0], "u_int0": b.u_int0[0],
-                      "s0_target": b.s0_target[0], "params": dict(b.info[0], x=x.tolist(), level=float(b.level[0])),
-                      "disturbance": ChirpSum(atoms0["amplitude"], atoms0["frequency"], atoms0["phase"],
-                                              atoms0["sweep"], atoms0["start"], atoms0["width"], atoms0["offset"])}]
-        for r in picks:
-            data = r if isinstance(r, dict) else {
-                "family": r.family, "e0": r.e0, "u0": r.u0, "u_int0": r.u_int0, "s0_target": r.s0_target,
-                "params": dict(r.params, screened_index=r.index, screened_ratio=r.ratio), "disturbance": r.disturbance}
-            verified.append(_verify(prob, data, len(search.runs) + len(verified)))
+            fam, x = next(s for s in starts_all if s[0] in families)
+            start = _batch_run(prob, _prepare(prob, _decode(prob, fam, x[None], "start")), 0, 0)
+            verified.append(_verify(prob, start, 0, start.params))
             bar.update(1)
     finally:
         bar.close()
