@@ -474,3 +474,19 @@ def test_bad_arguments_raise_one_line_errors(uav, kwargs, exc, match):
 def test_plant_without_default_initial_error_needs_e0(lin):
     with pytest.raises(ValueError, match="^e0:"):
         mp.simulate(lin, K_LIN, t_end=1.0)
+
+
+def test_check_dissipation_does_not_apply_when_u_leaves_the_input_box():
+    # A certificate over an input box covers J_u only there: a run whose u leaves it is outside the
+    # certificate's scope (not a pass, not a failure), like a run that leaves the region.
+    p = linear_plant([[-1.0]], [[1.0]])
+    K = mp.PIGains([[-2.0]], [[-3.0]])
+    tr = mp.simulate(p, K, [0.5], 10, limits=None, rtol=1e-10, atol=1e-12)
+    assert tr.u.min() == pytest.approx(-1.0) and tr.u.max() < 0.5  # u(0) = K_P e(0)
+    wide = mp.certify(p, K, mp.Box([-1.0], [1.0], u_box=([-1.5], [0.5])), level="lyapunov")
+    narrow = mp.certify(p, K, mp.Box([-1.0], [1.0], u_box=([-0.05], [0.05])), level="lyapunov")
+    held = mp.check_dissipation(tr, wide)
+    assert held.applies and held.holds
+    out = mp.check_dissipation(tr, narrow)
+    assert not out.applies and out.holds is None
+    assert out.reason.startswith("u leaves the certificate's input box at t = 0 s")

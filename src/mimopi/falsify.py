@@ -1083,10 +1083,6 @@ def _verify(prob, run, index, params):
     s0 = tr.s[0]
     energy = float(tr.integrals["omega_dot_sq"][-1])
     valid, ratio, rt, reason = chk.applies, None, None, "" if chk.applies else chk.reason
-    if valid and prob.u_box is not None:
-        inb = np.all((tr.u >= prob.u_box[0]) & (tr.u <= prob.u_box[1]), axis=1)
-        if not inb.all():
-            valid, reason = False, f"u leaves the certificate's input box at t = {tr.t[np.nonzero(~inb)[0][0]]:.4g} s"
     if valid and tr.metadata.get("status") != "completed":
         valid, reason = False, f"the run did not complete ({tr.metadata.get('status')})"
     if valid:

@@ -1172,8 +1172,8 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
 
     with the integrals taken from the simulation's quadrature states. The
     certificate promises this only for runs that stay in its region with no
-    actuator limit active: when the run left the region (checked at the output
-    times), hit a limit (checked exactly, from the integrated limit activity),
+    actuator limit active: when the run left the region or, for a certificate over an
+    input box, u left ``region.u_box`` (both checked at the output times), hit a limit (checked exactly, from the integrated limit activity),
     the certificate is not feasible, or ``dw/dt`` has an impulse (infinite
     energy: the inequality says nothing), the result has ``applies=False`` and
     ``holds=None``.
@@ -1228,6 +1228,12 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
         k = int(np.nonzero(~contained)[0][0])
         return no(f"the run leaves the certificate's region{' ' + region.name if region.name else ''} "
                   f"at t = {tr.t[k]:.4g} s (e = {np.round(tr.e[k], 4).tolist()})")
+    if region.u_box is not None:
+        # J_u is covered only over the input box: outside it the certificate says nothing either.
+        in_box = np.all((tr.u >= region.u_box[0]) & (tr.u <= region.u_box[1]), axis=1)
+        if not in_box.all():
+            k = int(np.nonzero(~in_box)[0][0])
+            return no(f"u leaves the certificate's input box at t = {tr.t[k]:.4g} s (u = {np.round(tr.u[k], 4).tolist()})")
     if limit_active:
         return no("an actuator limit is active during the run (the velocity form, and so the certificate, "
                   "assumes none is)")
