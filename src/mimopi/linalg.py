@@ -20,34 +20,8 @@ import numpy as np
 import scipy.linalg
 
 from ._distinct import on_distinct
+from ._validation import as_square_stack
 
-
-def _matrices(A, name="A"):
-    """``A`` as a float array of square matrices (..., k, k); one-line errors naming ``name``."""
-    if isinstance(A, (str, bytes)):
-        raise TypeError(f"{name}: expected an array of real numbers, got a string")
-    try:
-        A = np.asarray(A, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name}: expected an array of real numbers, got {type(A).__name__}") from None
-    if A.ndim < 2 or A.shape[-1] != A.shape[-2]:
-        raise ValueError(f"{name}: expected square matrices (..., k, k), got shape {A.shape}")
-    return A
-
-
-class _finite_input:
-    """Turn LAPACK's complaint about NaN/inf input into a one-line ValueError naming the argument."""
-
-    def __init__(self, name="A"):
-        self.name = name
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is not None and issubclass(exc_type, np.linalg.LinAlgError) and "infs or NaNs" in str(exc):
-            raise ValueError(f"{self.name}: contains NaN or inf") from None
-        return False
 
 #: Eigenvector condition number above which ``method="auto"`` computes the
 #: exact transient constant instead of kappa(V).
@@ -103,7 +77,7 @@ def _abscissa(A):
 
     out = spectral_abscissa_compiled(A)
     failed = np.isnan(out)
-    if failed.any():  # no convergence (or non-finite input): LAPACK decides
+    if failed.any():  # no convergence: LAPACK decides
         out[failed] = _abscissa_lapack(A[failed])
     return out
 
@@ -113,13 +87,12 @@ def spectral_abscissa(A, dedup=True):
 
     ``dedup``: evaluate each distinct matrix once (same result, bit for bit).
     """
-    A = _matrices(A)
-    with _finite_input():
-        if A.ndim < 3:
-            return _abscissa(A[None])[0]
-        if not dedup:
-            return _abscissa(A.reshape((-1,) + A.shape[-2:])).reshape(A.shape[:-2])
-        return on_distinct(_abscissa, A)
+    A = as_square_stack(A, "A")
+    if A.ndim < 3:
+        return _abscissa(A[None])[0]
+    if not dedup:
+        return _abscissa(A.reshape((-1,) + A.shape[-2:])).reshape(A.shape[:-2])
+    return on_distinct(_abscissa, A)
 
 
 #: Spectral-norm methods: singular values (the reference) and the largest
@@ -347,12 +320,10 @@ def transient_constant(A, method="auto", kappa_threshold=KAPPA_EXACT_THRESHOLD):
     methods : ndarray of str (...)
         The method used for each matrix.
     """
-    A = _matrices(A)
+    A = as_square_stack(A, "A")
     batch = A.shape[:-2]
     if method not in M_METHODS:
         raise ValueError(f"m_method: must be one of {', '.join(M_METHODS)}; got {method!r}")
-    if not np.isfinite(A).all():
-        raise ValueError("A: contains NaN or inf")
     if method == "last":
         return eigenvector_condition(A, "last"), np.full(batch, "last", dtype=object)
     flat = A.reshape((-1,) + A.shape[-2:])
