@@ -33,7 +33,8 @@ def test_field_matches_naive_loop(uav):
 def test_uav_field_independent_of_e_chi(uav):
     F = mp.pointwise_index(uav, K_STAR, HEATMAP_AXES)
     assert F.values.shape == (42, 105)
-    np.testing.assert_allclose(F.values, np.broadcast_to(F.values[:1], F.values.shape), atol=1e-14)
+    # J_e, J_u depend on e_gamma only: one A_K(e) per column, so every row is the same bit for bit.
+    np.testing.assert_array_equal(F.values, np.broadcast_to(F.values[:1], F.values.shape))
 
 
 def test_robust_rate_published_values(uav, table3):

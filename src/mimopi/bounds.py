@@ -42,7 +42,7 @@ import numpy as np
 
 from ._interval import IntervalError, array_bounds, interval_array
 from ._validation import as_positive_float, as_positive_int, check_choice
-from .region import Box
+from .region import Box, grid_points
 
 #: Range-bounding methods of :func:`jacobian_bounds`.
 BOUND_METHODS = ("auto", "interval", "sampled", "grid")
@@ -413,11 +413,6 @@ def _bounding_axes(plant, region, u_samples):
     return axes, names
 
 
-def _points(axes):
-    mesh = np.meshgrid(*axes, indexing="ij")
-    return np.stack([g.reshape(-1) for g in mesh], axis=-1)
-
-
 def _split(plant, region, X):
     n = plant.n
     e = X[:, :n]
@@ -465,9 +460,9 @@ def _interval_cells(plant, region, cell_edges, budget):
         lows.append(np.array(lo_j))
         highs.append(np.array(hi_j))
         cells.append(np.array(c_j))
-    L = _points(lows)
-    H = _points(highs)
-    cell_id = np.ravel_multi_index(tuple(_points(cells).astype(int).T), n_cells_axis)
+    L = grid_points(lows)
+    H = grid_points(highs)
+    cell_id = np.ravel_multi_index(tuple(grid_points(cells).astype(int).T), n_cells_axis)
     X = interval_array(L, H)
     n, m = plant.n, plant.m
     e = X[:, :n]
@@ -709,7 +704,7 @@ def jacobian_bounds(
         raise ValueError(
             f"region: the bounding grid has {N} points (> max_samples={max_samples}); use fewer samples"
         )
-    X = _points(axes)
+    X = grid_points(axes)
     vals = _eval_entries(plant, region, X)  # (N, E)
     E = vals.shape[1]
     labels = _labels(n, m)
@@ -773,7 +768,7 @@ def jacobian_bounds(
         # Cell midpoints of the grid: the check of the sampled assumption.
         mid_axes = [0.5 * (a[1:] + a[:-1]) if len(a) > 1 else a for a in axes]
         mid_shape = tuple(len(a) for a in mid_axes)
-        mids = _eval_entries(plant, region, _points(mid_axes)).reshape(mid_shape + (E,))
+        mids = _eval_entries(plant, region, grid_points(mid_axes)).reshape(mid_shape + (E,))
         n_mid = int(np.prod(mid_shape))
         for k in need:
             Vk = V_all[..., k]

@@ -9,6 +9,7 @@ import numpy as np
 from ._validation import as_finite_float, as_float_array, as_positive_float, as_vector, check_choice, check_plant
 from .closedloop import closed_loop_at_origin, compose, distinct_velocity_form, velocity_form
 from .gains import as_gains
+from .region import MAX_GRID_POINTS, grid_points
 from .linalg import (
     lambda_max_sym,
     lambda_min_sym,
@@ -75,8 +76,7 @@ class Field:
 
     def points(self):
         """Grid points, shape (N, n), in the order of ``values.reshape(-1)``."""
-        mesh = np.meshgrid(*self.axes, indexing="ij")
-        return np.stack([m.reshape(-1) for m in mesh], axis=-1)
+        return grid_points(self.axes)
 
     def plot(self, ax=None, **kwargs):
         """Heatmap of L_K(e) with the zero line (see :func:`mimopi.plots.plot_field`)."""
@@ -143,30 +143,28 @@ def pointwise_index(plant, K, axes, convention="theorem", u=None, m_method=None)
     for i, a in enumerate(axes):
         if a.ndim != 1 or a.size == 0:
             raise ValueError(f"axes[{i}]: expected a non-empty 1-d array, got shape {a.shape}")
-    from .region import MAX_GRID_POINTS
-
     total = float(np.prod([float(a.size) for a in axes]))
     if total > MAX_GRID_POINTS:
         raise ValueError(f"axes: the grid would have {total:.3g} points (more than {MAX_GRID_POINTS:,})")
-    mesh = np.meshgrid(*axes, indexing="ij")
-    pts = np.stack([m.reshape(-1) for m in mesh], axis=-1)
-    A0 = closed_loop_at_origin(plant, gains, None if u is None else np.asarray(u, dtype=float)[None])
+    pts = grid_points(axes)
+    A0 = closed_loop_at_origin(plant, gains, None if u is None else u[None])
     M, methods = transient_constant(A0, transient_method(convention, m_method))
     M2 = float(M) ** 2
     N = pts.shape[0]
     alpha = np.empty(N)
     excess = np.empty(N)
     # Chunks of grid points bound the memory of the (N, q, q) stacks for any grid size;
-    # within a chunk A_K(e) is evaluated once per distinct (D1, D2) and scattered back.
+    # within a chunk A_K(e) is evaluated once per distinct (D1, D2) and scattered back. Those
+    # matrices are already distinct: the kernels' own deduplication would only cost (5-10%).
     step = max(1, POINT_CHUNK_BYTES // (8 * plant.q * (plant.q + plant.m) * 4))
     for lo in range(0, N, step):
         sl = slice(lo, min(N, lo + step))
-        uu = None if u is None else np.broadcast_to(np.asarray(u, dtype=float), (sl.stop - sl.start, plant.m))
+        uu = None if u is None else np.broadcast_to(u, (sl.stop - sl.start, plant.m))
         D1, D2, inverse = distinct_velocity_form(*velocity_form(plant, pts[sl], uu))
         A = compose(D1, D2, gains.K)
-        alpha[sl] = spectral_abscissa(A)[inverse]
+        alpha[sl] = spectral_abscissa(A, dedup=False)[inverse]
         with np.errstate(invalid="ignore"):
-            excess[sl] = (spectral_norm(A - A0) * M2)[inverse]
+            excess[sl] = (spectral_norm(A - A0, dedup=False) * M2)[inverse]
     shape = tuple(a.size for a in axes)
     return Field(
         values=(alpha + excess).reshape(shape),

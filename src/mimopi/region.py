@@ -16,6 +16,12 @@ DEFAULT_SAMPLE_BUDGET = 4096
 MAX_GRID_POINTS = 10_000_000
 
 
+def grid_points(axes):
+    """The points of the product grid of ``axes`` (1-d arrays), shape (prod(len), d), in ij order."""
+    mesh = np.meshgrid(*axes, indexing="ij")
+    return np.stack([m.reshape(-1) for m in mesh], axis=-1)
+
+
 def default_samples(n):
     """Points per axis for an n-dimensional box: odd (so 0 is a sample), at least 3."""
     k = int(np.floor(DEFAULT_SAMPLE_BUDGET ** (1.0 / n)))
@@ -125,8 +131,7 @@ class Box:
 
     def grid(self):
         """All sample points, shape (prod(samples), n), in ij order."""
-        mesh = np.meshgrid(*self.axes(), indexing="ij")
-        return np.stack([m.reshape(-1) for m in mesh], axis=-1)
+        return grid_points(self.axes())
 
     def corners(self):
         """The 2**n corners, shape (2**n, n)."""
