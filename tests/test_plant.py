@@ -153,3 +153,25 @@ def test_no_warning_for_analytic_plants():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         uav_guidance()
+
+
+def test_jacobian_checks_share_the_probe_points():
+    # The complex-step test and the check of a user jac_e use the same probe points and the same
+    # central-difference estimate: checking jac_e costs no evaluation of f on top.
+    calls = []
+
+    def f(e, u):
+        calls.append(e.shape[0])
+        return np.stack([-np.sin(e[:, 0]) + u[:, 0], -e[:, 1] + e[:, 0] * u[:, 0]], axis=-1)
+
+    def jac_e(e, u):
+        J = np.zeros((e.shape[0], 2, 2))
+        J[:, 0, 0], J[:, 1, 0], J[:, 1, 1] = -np.cos(e[:, 0]), u[:, 0], -1.0
+        return J
+
+    mp.Plant(f, 2, 1, np.eye(2))
+    plain = len(calls)
+    calls.clear()
+    p = mp.Plant(f, 2, 1, np.eye(2), jac_e=jac_e)
+    assert p.jacobian_methods == {"e": "analytic", "u": "complex-step"}
+    assert len(calls) == plain

@@ -289,9 +289,19 @@ class Plant:
                 continue
             if user is not None:
                 methods[key] = "analytic"
+        # The probe points and their central-difference Jacobians serve both the complex-step
+        # test and the checks of user Jacobians: computed once.
+        e, u = self._probe_points()
+        central = {}
+
+        def central_difference(key):
+            if key not in central:
+                central[key] = self._numeric_jacobian(e, u, key, "central-difference")
+            return central[key]
+
         missing = [k for k in ("e", "u") if k not in methods]
         if missing:
-            ok = self._complex_step_works()
+            ok = self._complex_step_works(e, u, central_difference)
             for k in missing:
                 methods[k] = "complex-step" if ok else "central-difference"
             if not ok:
@@ -305,13 +315,14 @@ class Plant:
         # derivation would otherwise silently give a wrong certificate.
         for key in ("e", "u"):
             if methods[key] in ("analytic", "symbolic"):
-                self._check_user_jacobian(key)
+                self._check_user_jacobian(key, e, u, central_difference(key))
         return methods
 
     def _probe_points(self):
         """Points near the origin (scales 1e-2 and 0.2) where f is finite, for Jacobian checks.
 
-        Non-analytic code (abs, clip) only shows away from 0, hence the larger scale.
+        Non-analytic code (abs, clip) only shows away from 0, hence the larger scale. The
+        origin (at ``u_ref``) is always kept: the constructor has evaluated f there already.
         """
         rng = np.random.default_rng(0)
         e = [np.zeros(self.n)]
@@ -320,20 +331,19 @@ class Plant:
             e.append(scale * rng.standard_normal(self.n))
             u.append(self.u_ref + scale * rng.standard_normal(self.m))
         e, u = np.array(e), np.array(u)
-        keep = []
-        for i in range(e.shape[0]):
+        keep = [0]
+        for i in range(1, e.shape[0]):
             try:
                 with np.errstate(all="ignore"):
                     out = np.asarray(self._f(e[i:i + 1], u[i:i + 1]), dtype=float)
                 if np.isfinite(out).all():
                     keep.append(i)
             except Exception:
-                if i == 0:
-                    raise
+                pass
         return e[keep], u[keep]
 
-    def _complex_step_works(self):
-        e, u = self._probe_points()
+    def _complex_step_works(self, e, u, central_difference):
+        """Does complex-step differentiation of f agree with central differences at the probe points?"""
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("error", np.exceptions.ComplexWarning if hasattr(np, "exceptions") else Warning)
@@ -346,19 +356,15 @@ class Plant:
             )
         except Exception:
             return False
-        Jd = np.concatenate(
-            [self._numeric_jacobian(e, u, "e", "central-difference"), self._numeric_jacobian(e, u, "u", "central-difference")],
-            axis=2,
-        )
+        Jd = np.concatenate([central_difference("e"), central_difference("u")], axis=2)
         # Non-analytic code (abs, max, clip) runs on complex input but gives a wrong derivative.
         return bool(np.allclose(Jc, Jd, rtol=1e-6, atol=1e-7 * max(1.0, np.abs(Jd).max())))
 
-    def _check_user_jacobian(self, key):
-        e, u = self._probe_points()
+    def _check_user_jacobian(self, key, e, u, Jd):
+        """Refuse a user Jacobian that differs from the central-difference estimate ``Jd`` at the probe points."""
         user = (self._jac_e_user if key == "e" else self._jac_u_user)
         k = self.n if key == "e" else self.m
         Ja = self._call(user, f"jac_{key}", e, u, (self.n, k))
-        Jd = self._numeric_jacobian(e, u, key, "central-difference")
         if not np.allclose(Ja, Jd, rtol=1e-4, atol=1e-5 * max(1.0, np.abs(Jd).max())):
             worst = float(np.abs(Ja - Jd).max())
             raise ValueError(
