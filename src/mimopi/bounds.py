@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._interval import IntervalError, array_bounds, interval_array
-from ._validation import as_positive_float, as_positive_int, check_choice
+from ._validation import as_positive_float, as_positive_int, check_choice, check_plant
 from .region import Box, grid_points
 
 #: Range-bounding methods of :func:`jacobian_bounds`.
@@ -465,11 +465,7 @@ def _interval_cells(plant, region, cell_edges, budget):
     cell_id = np.ravel_multi_index(tuple(grid_points(cells).astype(int).T), n_cells_axis)
     X = interval_array(L, H)
     n, m = plant.n, plant.m
-    e = X[:, :n]
-    if region.u_box is None:
-        u = np.broadcast_to(plant.u_ref, (X.shape[0], m)).copy()
-    else:
-        u = X[:, n:]
+    e, u = _split(plant, region, X)
     out, reasons = {}, {}
     for key, fn, shape in (("e", plant._jac_e_user, (n, n)), ("u", plant._jac_u_user, (n, m))):
         if plant.jacobian_methods[key] not in ("analytic", "symbolic") or fn is None:
@@ -578,7 +574,7 @@ def _sampled_bounds(V, grid_shape, h, V_fd, safety, names):
         parts.append(
             "curvature margin " + f"{margin:.3g}" + " from axes " + ", ".join(f"{names[j]} (C={C[j]:.3g})" for j in unknown)
         )
-    return lo, hi, method, "; ".join(parts), C
+    return lo, hi, method, "; ".join(parts)
 
 
 def check_partition(partition):
@@ -611,18 +607,17 @@ def check_bound_options(partition=1, u_samples=DEFAULT_U_SAMPLES, safety=2.0, in
 
 
 def _cell_partition(partition, grid_shape, vals, axes):
-    """Cells per axis and the grid-index boundaries of the cells."""
+    """Cells per axis and the grid-index boundaries of the cells.
+
+    ``partition`` as :func:`check_partition` returns it: an int or a tuple of ints.
+    """
     d = len(grid_shape)
-    if isinstance(partition, (int, np.integer)) and not isinstance(partition, bool):
-        c = as_positive_int(int(partition), "partition")
+    if isinstance(partition, int):
         V = vals.reshape(tuple(grid_shape) + (-1,))
         depends = [grid_shape[j] > 1 and float(np.ptp(V, axis=j).max()) > 0 for j in range(d)]
-        counts = [c if depends[j] else 1 for j in range(d)]
+        counts = [partition if depends[j] else 1 for j in range(d)]
     else:
-        try:
-            counts = [as_positive_int(int(x), "partition") for x in partition]
-        except TypeError:
-            raise TypeError(f"partition: expected an int or {d} ints (one per axis), got {partition!r}") from None
+        counts = list(partition)
         if len(counts) != d:
             raise ValueError(f"partition: expected {d} entries (one per axis of the (e, u) box), got {len(counts)}")
     idx = []
@@ -674,10 +669,7 @@ def jacobian_bounds(
     -------
     JacobianBounds
     """
-    from .plant import Plant
-
-    if not isinstance(plant, Plant):
-        raise TypeError(f"plant: expected a mimopi.Plant, got {type(plant).__name__}")
+    check_plant(plant)
     if not isinstance(region, Box):
         raise TypeError(f"region: expected a mimopi.Box, got {type(region).__name__}")
     region.check_fits(plant)
@@ -788,7 +780,7 @@ def jacobian_bounds(
                 sl = cell_slices(ci)
                 fd = [None if v is None else (v[0][sl + (k,)], v[1][sl + (k,)], v[2]) for v in V_fd]
                 Vc = Vk[sl]
-                lo_c, hi_c, meth, det, _ = _sampled_bounds(Vc, Vc.shape, h, fd, safety, names)
+                lo_c, hi_c, meth, det = _sampled_bounds(Vc, Vc.shape, h, fd, safety, names)
                 cell_lo[c, k], cell_hi[c, k] = lo_c, hi_c
                 how[k].add(meth)
                 if n_cells == 1:
