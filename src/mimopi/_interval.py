@@ -50,9 +50,8 @@ def _up(x, k=1):
 def _coerce(x):
     if isinstance(x, Interval):
         return x
-    if isinstance(x, (bool, np.bool_)):
-        return Interval(float(x), float(x))
-    if isinstance(x, numbers.Real):
+    # float/int/np.bool_ first: the ABC check of numbers.Real is slow, and this runs per operation.
+    if isinstance(x, (float, int, np.bool_)) or isinstance(x, numbers.Real):
         v = float(x)
         if not math.isfinite(v):
             raise IntervalError("non-finite constant")
@@ -301,7 +300,7 @@ def bounds_of(x):
     """``(lo, hi)`` of an Interval or a real number (a float is a point)."""
     if isinstance(x, Interval):
         return x.lo, x.hi
-    if isinstance(x, (numbers.Real, np.bool_)):
+    if isinstance(x, (float, int, np.bool_)) or isinstance(x, numbers.Real):
         v = float(x)
         if not math.isfinite(v):
             raise IntervalError("non-finite value")
@@ -310,6 +309,7 @@ def bounds_of(x):
 
 
 _lo_hi = np.frompyfunc(bounds_of, 1, 2)
+_make = np.frompyfunc(Interval, 2, 1)
 
 
 def array_bounds(arr):
@@ -328,10 +328,9 @@ def interval_array(lo, hi):
     """Object array of Intervals from equally shaped ``lo`` and ``hi``."""
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
-    out = np.empty(lo.shape, dtype=object)
-    for idx in np.ndindex(lo.shape):
-        out[idx] = Interval(lo[idx], hi[idx])
-    return out
+    if lo.shape != hi.shape:
+        raise ValueError(f"interval_array: lo has shape {lo.shape}, hi {hi.shape}")
+    return np.asarray(_make(lo, hi), dtype=object)
 
 
 __all__ = ["Interval", "IntervalError", "array_bounds", "interval_array", "bounds_of", "LIBM_ULPS"]
