@@ -168,7 +168,9 @@ def test_vertex_cap_absorbs_entries_in_norm():
     poly = jb.polytope(p.reference_gains.K, max_vertices=64)
     assert poly.n_vertices == 64
     capped = [a for a in poly.absorbed if a[2] != "negligible"]
-    assert capped and poly.residual >= sum(w for _, w, why in capped if why != "negligible") * 0.999
+    # One cell: the residual is the sum of every absorbed entry's impact (largest first, then the
+    # negligible ones) plus rounding, so it is at least the capped ones' sum in the same order, exactly.
+    assert capped and poly.residual >= sum(w for _, w, _ in capped)
     with pytest.raises(ValueError, match="max_vertices"):
         jacobian_bounds(UAV, REGIONS["Omega1"].with_u_box(TABLE1_U), partition=8).polytope(np.ones((2, 4)), max_vertices=64)
 
