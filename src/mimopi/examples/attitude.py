@@ -77,7 +77,7 @@ def rigid_body_attitude(inertia=DEFAULT_INERTIA, torque_limit=5.0, torque_rate_l
         N = e.shape[0]
         eta, omega = e[:, :3], e[:, 3:]
         phi, theta = eta[:, 0], eta[:, 1]
-        p_, q_, r_ = omega[:, 0], omega[:, 1], omega[:, 2]
+        q_, r_ = omega[:, 1], omega[:, 2]
         sf, cf, tt, ct = np.sin(phi), np.cos(phi), np.tan(theta), np.cos(theta)
         sec2 = 1.0 / ct**2
         Jac = np.zeros((N, 6, 6), dtype=np.result_type(e, u))  # runs on intervals too
