@@ -218,21 +218,24 @@ def exp_sup_norm(A, alpha=None, n_grid=1200):
     a0 = lam.real.max()
     if alpha is None:
         alpha = a0
-    if alpha < a0 - 1e-12 * max(1.0, abs(a0)):
+    # Relative tolerances on the real parts: "alpha is the abscissa" and "rightmost eigenvalue".
+    at_abscissa = 1e-12 * max(1.0, abs(a0))
+    rightmost = a0 - 1e-9 * max(1.0, abs(a0))
+    if alpha < a0 - at_abscissa:
         return np.inf
     # A well-conditioned eigenvector matrix means numerically diagonalizable (M <= kappa < inf);
     # only an ill-conditioned one is tested for a Jordan block at the rightmost eigenvalue.
     kappa = float(eigenvector_condition(A, "unit"))
-    if not kappa <= 1e10 and alpha <= a0 + 1e-12 * max(1.0, abs(a0)) and _rightmost_is_defective(A, lam, a0):
+    if not kappa <= 1e10 and alpha <= a0 + at_abscissa and _rightmost_is_defective(A, lam, a0):
         return np.inf
     B = A - alpha * np.eye(k)
     scale = max(np.linalg.norm(B, 2), 1e-12)
-    others = lam.real[lam.real < a0 - 1e-9 * max(1.0, abs(a0))]
+    others = lam.real[lam.real < rightmost]
     gap = (alpha - others.max()) if others.size else scale
     gap = max(gap, 1e-8 * scale)
     T = min(60.0 / gap, 1e8 / scale)
     # Persisting oscillations of the rightmost modes: cover a few periods too.
-    im = np.abs(lam.imag[lam.real > a0 - 1e-9 * max(1.0, abs(a0))])
+    im = np.abs(lam.imag[lam.real > rightmost])
     if im.size and im.max() > 0:
         T = max(T, 6 * np.pi / im[im > 0].min())
     t, E = _exp_on_grid(B, T, n_grid)
@@ -254,8 +257,8 @@ def exp_sup_norm(A, alpha=None, n_grid=1200):
             lo, hi, E_lo = ts[max(j - 1, 0)], ts[min(j + 1, ts.size - 1)], Es[max(j - 1, 0)]
     # A simple real rightmost eigenvalue: exp(B t) tends to its spectral projector, whose norm
     # (the eigenvalue's condition number) is a lower bound of the sup that no sampling can miss.
-    right = np.nonzero(lam.real > a0 - 1e-9 * max(1.0, abs(a0)))[0]
-    if right.size == 1 and lam[right[0]].imag == 0 and alpha <= a0 + 1e-12 * max(1.0, abs(a0)):
+    right = np.nonzero(lam.real > rightmost)[0]
+    if right.size == 1 and lam[right[0]].imag == 0 and alpha <= a0 + at_abscissa:
         w_l, W_l, V_r = scipy.linalg.eig(A, left=True, right=True)
         i = int(np.argmax(w_l.real))
         v, w = V_r[:, i], W_l[:, i]
