@@ -12,7 +12,6 @@ from .gains import as_gains
 from .region import MAX_GRID_POINTS, grid_points
 from .linalg import (
     lambda_max_sym,
-    lambda_min_sym,
     solve_lyapunov,
     spectral_abscissa,
     spectral_norm,
@@ -263,7 +262,8 @@ def attractor_index(plant, K, u=None):
     A0, P = _origin_lyapunov(plant, K, u)
     if not np.isfinite(P).all():
         return float("nan")
-    lmax, lmin = float(lambda_max_sym(P)), float(lambda_min_sym(P))
+    lam = np.linalg.eigvalsh(P)  # one decomposition for both ends (lambda_max_sym/lambda_min_sym each ran one)
+    lmin, lmax = float(lam[0]), float(lam[-1])
     R = 1.0 / lmax
     smin = float(np.linalg.svd(A0, compute_uv=False)[-1])
     return float((lmax / lmin) / (R * smin))
