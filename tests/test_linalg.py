@@ -108,10 +108,12 @@ def test_auto_switches_to_exact_when_nearly_defective():
 
 
 def test_nearly_defective_rightmost_pair_has_a_large_constant():
-    # exp((A + I) t) = [[1, (1 - exp(-d t))/d], [0, exp(-d t)]] with d = 1e-6: sup -> 1/d
+    # exp((A + I) t) = [[1, (1 - exp(-d t))/d], [0, exp(-d t)]] with d = 1e-6 tends to the spectral
+    # projector of -1, of norm sqrt(1 + 1/d^2) (the eigenvalue's condition number). The matrix's
+    # kappa ~ 1e6 leaves ~1e-10 of relative rounding (measured: 8e-11).
     A = np.array([[-1.0, 1.0], [0.0, -1.0 - 1e-6]])
     M = linalg.exp_sup_norm(A)
-    assert M == pytest.approx(1e6, rel=1e-3)
+    assert M == pytest.approx(np.sqrt(1.0 + 1e12), rel=1e-9)
 
 
 @settings(max_examples=40, deadline=None)
