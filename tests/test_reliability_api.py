@@ -38,6 +38,13 @@ def field():
     return _cache["field"]
 
 
+def _sweep():
+    if "sweep" not in _cache:
+        _cache["sweep"] = mp.pareto_sweep(UAV, BOX, eps=[0.0, 0.5], level="paper",
+                                          width_axes=[np.linspace(-0.1, 0.1, 5), np.linspace(-0.1, 0.1, 5)])
+    return _cache["sweep"]
+
+
 def f_lin(e, u):
     return -e + u
 
@@ -119,9 +126,8 @@ CASES = [
     ("pointwise_index", lambda: mp.pointwise_index(UAV, K_STAR, [np.zeros(10**4), np.zeros(10**4)]), ValueError, "axes:"),
     ("pointwise_index", lambda: mp.pointwise_index(UAV, K_STAR, [[0], [0]], u=[1, 2, 3]), ValueError, "u:"),
     ("pointwise_index", lambda: mp.pointwise_index(UAV, K_STAR, [[0], [0]], m_method="zz"), ValueError, "m_method:"),
-    # Known gap (strict xfail: remove the mark once validated): a raw "tuple index out of range".
-    pytest.param("Field", lambda: field().plot(dims=(0, 5)), ValueError, "dims:",
-                 marks=pytest.mark.xfail(raises=IndexError, strict=True, reason="Field.plot does not check dims")),
+    ("Field", lambda: field().plot(dims=(0, 5)), ValueError, "dims:"),
+    ("Field", lambda: field().plot(dims=("a", 1)), TypeError, "dims:"),
     ("dissipativity_width", lambda: mp.dissipativity_width(None, 1), TypeError, "field:"),
     ("dissipativity_width", lambda: mp.dissipativity_width(field(), 7), ValueError, "axis:"),
     ("dissipativity_width", lambda: mp.dissipativity_width(field(), 1, rule="x"), ValueError, "rule:"),
@@ -344,10 +350,8 @@ CASES = [
     ("pareto_sweep", lambda: mp.pareto_sweep(UAV, BOX, max_candidates=0), ValueError, "max_candidates:"),
     ("pareto_sweep", lambda: mp.pareto_sweep(UAV, BOX, width_rule="x"), ValueError, "width_rule:"),
     ("pareto_sweep", lambda: mp.pareto_sweep(UAV, BOX, convention="x"), ValueError, "convention:"),
-    # Known gap, as for Field.plot: numpy's "index 99 is out of bounds for axis 0 with size 2".
-    pytest.param("ParetoSweep", lambda: mp.pareto_sweep(UAV, BOX, eps=[0.0, 0.5], level="paper", width_axes=[
-        np.linspace(-0.1, 0.1, 5), np.linspace(-0.1, 0.1, 5)]).plot(highlight=99), ValueError, "highlight:",
-                 marks=pytest.mark.xfail(raises=IndexError, strict=True, reason="ParetoSweep.plot does not check highlight")),
+    ("ParetoSweep", lambda: _sweep().plot(highlight=99), ValueError, "highlight:"),
+    ("ParetoSweep", lambda: _sweep().plot(highlight=1.0), TypeError, "highlight:"),
     ("falsify", lambda: mp.falsify("uav", K_STAR, cert()), TypeError, "plant:"),
     ("falsify", lambda: mp.falsify(UAV, K_STAR, {"gamma": 1.0}), TypeError, "certificate:"),
     ("falsify", lambda: mp.falsify(UAV, K_STAR.perturbed(0.5), cert()), ValueError, "certificate:"),

@@ -92,6 +92,11 @@ class ParetoSweep:
 
         from .plots import _pyplot, axis_label
 
+        n = len(self.feasible)
+        if highlight is not None and (isinstance(highlight, bool) or not isinstance(highlight, (int, np.integer))):
+            raise TypeError(f"highlight: expected a candidate index, got {highlight!r}")
+        if highlight is not None and not -n <= highlight < n:
+            raise ValueError(f"highlight: candidate index {highlight} out of range for {n} candidates")
         plt = _pyplot()
         if axes is None:
             fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))

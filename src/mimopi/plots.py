@@ -6,6 +6,8 @@ the library works on headless machines.
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
 
 
@@ -82,6 +84,17 @@ def _legend_with_zero_line(ax, zero_line, extra=(), **kwargs):
         ax.legend(handles, labels, **kwargs)
 
 
+def _check_dims(dims, n_axes):
+    """``dims`` as a tuple of one or two distinct axis indices of a field with ``n_axes`` axes."""
+    try:
+        dims = tuple(operator.index(d) for d in dims)
+    except TypeError:
+        raise TypeError(f"dims: expected one or two axis indices, got {dims!r}") from None
+    if not 1 <= len(dims) <= 2 or len(set(dims)) != len(dims) or not all(0 <= d < n_axes for d in dims):
+        raise ValueError(f"dims: expected one or two distinct axis indices in 0..{n_axes - 1}, got {dims}")
+    return dims
+
+
 def plot_field(field, ax=None, dims=None, zero_line=True, origin=True, cmap="RdBu_r", vmin=None, vmax=None,
                colorbar=True, title=None):
     """Heatmap of ``L_K(e)`` over two error axes, with the zero line ``L_K(e) = 0``.
@@ -102,14 +115,16 @@ def plot_field(field, ax=None, dims=None, zero_line=True, origin=True, cmap="RdB
     -------
     matplotlib Axes
     """
-    plt = _pyplot()
-    if ax is None:
-        _, ax = plt.subplots(figsize=(7, 4.5))
     names = field.state_names or tuple(f"e{i + 1}" for i in range(len(field.axes)))
     units = field.state_units or ("",) * len(field.axes)
     free = [i for i, a in enumerate(field.axes) if a.size > 1]
     if dims is None:
         dims = tuple(sorted(sorted(free, key=lambda i: -field.axes[i].size)[:2]))
+    else:
+        dims = _check_dims(dims, len(field.axes))
+    plt = _pyplot()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 4.5))
     if len(dims) == 1 or len(free) == 1:
         d = dims[0]
         idx = tuple(slice(None) if i == d else 0 for i in range(len(field.axes)))
