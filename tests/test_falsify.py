@@ -187,8 +187,11 @@ def test_frozen_model_reports_a_failing_user_f_once():
     frozen, exact = _frozen_plant(p, mp.Box([-0.4], [0.4]))
     assert not exact  # J_u(e, u_ref) = sin(e) varies with e
     np.testing.assert_allclose(frozen.f([[0.3]], [[1.2]]), [[-0.3 + np.sin(0.3)]], rtol=1e-15)  # J_u(0) = 0
-    with pytest.raises(ValueError, match=r"^plant 't': f raised ZeroDivisionError: boom at e=\[0\.7\], u=\[1\.2\]$"):
+    # reported once, by the plant whose code failed, at the point where it ran: the frozen model evaluates f at u_ref
+    with pytest.raises(ValueError, match=r"^plant 't': f raised ZeroDivisionError: boom at e=\[0\.7\], u=\[1\.\]$"):
         frozen.f([[0.7]], [[1.2]])
+    with pytest.raises(ValueError, match=r"^plant 't': f \(complex-step\) raised ZeroDivisionError: boom at e=\[0\.7\], u=\[1\.\]$"):
+        frozen.jacobians([[0.7]], [[1.2]])  # complex-step jac_e through f: not wrapped twice either
 
 
 # ------------------------------------------------------------------ bookkeeping

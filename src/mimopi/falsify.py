@@ -528,9 +528,8 @@ def _frozen_plant(plant, region):
     n, m = plant.n, plant.m
 
     def f(e, u):
-        # the user's f itself: the frozen Plant checks the result and names the failing point once
-        # (through plant.f a failure came back wrapped twice), and a hot path pays for one check, not two
-        return np.asarray(plant._f(e, np.broadcast_to(u_ref, (e.shape[0], m))), dtype=float) + (u - u_ref) @ Ju0.T
+        # a failure of the user's f is reported once, by the plant itself, at the point it was evaluated (u_ref)
+        return plant.f(e, np.broadcast_to(u_ref, (e.shape[0], m))) + (u - u_ref) @ Ju0.T
 
     def jac_e(e, u):
         return plant.jac_e(e, np.broadcast_to(u_ref, (e.shape[0], m)))

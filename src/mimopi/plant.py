@@ -20,6 +20,10 @@ JACOBIAN_METHODS = ("analytic", "symbolic", "complex-step", "central-difference"
 _COMPLEX_STEP = 1e-30
 
 
+class _UserCodeError(ValueError):
+    """A failure of a plant's own code (f or a Jacobian), already naming the plant, the function and the point."""
+
+
 class Plant:
     """A nonlinear plant ``de/dt = f(e, u) + Gamma w`` for MIMO-PI analysis.
 
@@ -186,17 +190,19 @@ class Plant:
         try:
             with np.errstate(all="ignore"):
                 out = fn(e, u)
+        except _UserCodeError:
+            raise  # a Plant built on another Plant: the inner one already named its function and point
         except Exception as exc:  # user code: re-raise with the point where it failed
             where = _first_failing_point(fn, e, u)
             pe, pu = (e, u) if where is None else (e[where:where + 1], u[where:where + 1])
             msg = str(exc).splitlines()[0] if str(exc) else ""
-            raise ValueError(
+            raise _UserCodeError(
                 f"plant '{self.name}': {label} raised {type(exc).__name__}: {msg} at e={_fmt_point(pe)}, u={_fmt_point(pu)}"
             ) from exc
         try:
             out = np.asarray(out)
         except Exception as exc:
-            raise ValueError(f"plant '{self.name}': {label} returned something that is not an array") from exc
+            raise _UserCodeError(f"plant '{self.name}': {label} returned something that is not an array") from exc
         N = e.shape[0]
         want = (N,) + shape_tail
         if out.shape != want:
@@ -204,12 +210,12 @@ class Plant:
             if N == 1 and out.shape == shape_tail:
                 out = out[None]
             else:
-                raise ValueError(f"plant '{self.name}': {label} returned shape {out.shape}, expected {want}")
+                raise _UserCodeError(f"plant '{self.name}': {label} returned shape {out.shape}, expected {want}")
         if np.iscomplexobj(out) and not np.iscomplexobj(e) and not np.iscomplexobj(u):
-            raise ValueError(f"plant '{self.name}': {label} returned complex values for real input")
+            raise _UserCodeError(f"plant '{self.name}': {label} returned complex values for real input")
         if not np.isfinite(out).all():
             bad = np.nonzero(~np.isfinite(out).reshape(N, -1).all(axis=1))[0][0]
-            raise ValueError(
+            raise _UserCodeError(
                 f"plant '{self.name}': {label} returned NaN or inf at e={_fmt_point(e[bad:bad + 1])}, u={_fmt_point(u[bad:bad + 1])}"
             )
         return out
