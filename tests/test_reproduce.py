@@ -109,3 +109,14 @@ def test_tighter_levels_in_the_table_are_ordered(rows):
     # the paper level cannot certify eps = 0.8 on Omega1; the tighter levels can
     g = next(r for r in rows if r["eps"] == 0.8)["regions"]["Omega1"]
     assert g["theorem_gamma"] is None and g["lmi_gamma"] is not None
+
+
+def test_library_names_its_own_argument(tmp_path):
+    # The library's error names out_dir (the CLI renames it --out), and nothing is written.
+    from mimopi.reproduce import run
+
+    target = tmp_path / "file"
+    target.write_text("x")
+    with pytest.raises(ValueError, match=r"^out_dir: .* exists and is not a directory$"):
+        run(str(target), quick=True, progress=False)
+    assert target.read_text() == "x" and sorted(p.name for p in tmp_path.iterdir()) == ["file"]

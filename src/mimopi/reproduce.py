@@ -341,22 +341,22 @@ class ReproduceResult:
 
 
 def check_writable(out_dir):
-    """Create ``out_dir`` if needed; raise ValueError('--out: ...') when it cannot be written."""
+    """Create ``out_dir`` if needed; raise ValueError('out_dir: ...') when it cannot be written."""
     out_dir = os.fspath(out_dir)
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
-        raise ValueError(f"--out: {out_dir!r} exists and is not a directory")
+        raise ValueError(f"out_dir: {out_dir!r} exists and is not a directory")
     try:
         os.makedirs(out_dir, exist_ok=True)
     except OSError as exc:
-        raise ValueError(f"--out: cannot create directory {out_dir!r}: {exc.strerror or exc}") from None
+        raise ValueError(f"out_dir: cannot create directory {out_dir!r}: {exc.strerror or exc}") from None
     if not os.access(out_dir, os.W_OK | os.X_OK):
-        raise ValueError(f"--out: directory {out_dir!r} is not writable")
+        raise ValueError(f"out_dir: directory {out_dir!r} is not writable")
     try:
         fd, probe = tempfile.mkstemp(prefix=".mimopi-write-test-", dir=out_dir)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise ValueError(f"--out: directory {out_dir!r} is not writable: {exc.strerror or exc}") from None
+        raise ValueError(f"out_dir: directory {out_dir!r} is not writable: {exc.strerror or exc}") from None
     return out_dir
 
 

@@ -13,8 +13,11 @@ def register(sub):
 
 def run(args):
     from ..reproduce import run as reproduce
+    from ._common import _renamed
 
-    # run() checks that --out is a writable directory before any work
-    result = reproduce(args.out, quick=args.quick, progress=not args.quiet)
+    try:  # run() checks that out_dir is writable before any work
+        result = reproduce(args.out, quick=args.quick, progress=not args.quiet)
+    except ValueError as exc:
+        raise ValueError(_renamed(exc, {"out_dir": "--out"})) from None
     print(f"wrote {len(result.files)} files to {result.out_dir} in {result.timings['total']:.1f} s; open report.html")
     return 0
