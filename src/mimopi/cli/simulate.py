@@ -176,12 +176,10 @@ def run(args):
                 raise ValueError("--plot-kind: a phase portrait needs at least two error components")
             regions = [cert.region] if cert is not None and cert.region is not None else []
             save_plot(png, lambda ax: traj.plot("phase", ax=ax, regions=regions), (8, 5.6))
-    met = traj.metrics()
     meta = traj.metadata
     if args.json:
-        payload = {"metadata": traj.to_dict(arrays=False)["metadata"], "final_error": traj.final_error,
-                   "limit_active": traj.limit_active, "metrics": met.to_dict(),
-                   "check": None if check is None else check.to_dict(), "out": out, "plot": png}
+        payload = traj.to_dict(arrays=False)  # metadata, final_error, limit_active, metrics
+        payload.update({"check": None if check is None else check.to_dict(), "out": out, "plot": png})
         print(json.dumps(payload, indent=2))
     else:
         rows = [
@@ -197,7 +195,7 @@ def run(args):
         ]
         w = max(len(k) for k, _ in rows)
         print("\n".join(f"{k.ljust(w)}  {v}" for k, v in rows))
-        print(met.summary(list(plant.state_names)))
+        print(traj.metrics().summary(list(plant.state_names)))
         if check is not None:
             print(check.summary())
         for label, path in (("trajectory", out), ("figure", png)):
