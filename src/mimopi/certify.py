@@ -390,17 +390,11 @@ class CertificateLevel:
         return f"{type(self).__name__}()"
 
 
-def _common(plant, gains, region, convention):
-    """What every level needs: A_K over the region samples and at the origin."""
+def _grid_and_origin(plant, gains, region):
+    """The paper-code route's data: the region samples, A_K at them (J_u at u_ref) and A_K(0)."""
     pts = region.grid()
-    if convention == "theorem":
-        # The proof needs alpha_sup >= alpha(A_K(0)): the origin is always a sample.
-        pts = np.vstack([pts, np.zeros((1, plant.n))])
     D1, D2 = velocity_form(plant, pts)
-    A = compose(D1, D2, gains.K)
-    D10, D20 = velocity_form(plant, np.zeros((1, plant.n)))
-    A0 = compose(D10, D20, gains.K)[0]
-    return pts, A, A0
+    return pts, compose(D1, D2, gains.K), closed_loop_at_origin(plant, gains.K)
 
 
 def _ju_varies_with_u(plant, region):
@@ -450,7 +444,7 @@ def _not_hurwitz(plant, gains, region, level, convention, A0, alpha0, n_points, 
         eps=None,
         level=level,
         convention=convention,
-        reason=f"A_K(0) is not Hurwitz: spectral abscissa {alpha0:.6g} >= 0, no gain K stabilises the origin this way",
+        reason=_not_hurwitz_reason(alpha0),
         alpha0=alpha0,
         M_method=M_method,
         K=gains,
@@ -601,16 +595,23 @@ class _SoundLevel(CertificateLevel):
             assumptions=self._assumptions(plant, ctx, validity), validity=validity, details=details, **base,
         )
 
-    def _storage(self, plant, gains, region, ctx, P, gamma):
-        """Verify (P, gamma) on the polytope and compute the validity region."""
+    def _checked_result(self, plant, gains, region, ctx, P, gamma, *, what, reason, **fields):
+        """The certificate of a closed-form storage: ``(P, gamma)`` verified on the polytope, with its validity region.
+
+        ``what`` names P in the failure reason; ``reason`` is the success reason; ``fields``
+        (with ``details`` and ``P_tilde``) go to :meth:`_result` either way.
+        """
         poly = ctx["poly"]
         g, chk = verified_gamma(P, gamma, poly.vertices, ctx["G"], poly.residual, residual_matrix=poly.residual_matrix)
         check = {"ok": bool(chk.ok), "worst_eig": chk.worst_eig, "tolerance": chk.tolerance, "p_min_eig": chk.p_min_eig}
+        fields["details"]["storage_check"] = check
         if g is None:
-            return None, None, check
+            return self._result(plant, gains, region, ctx, feasible=False,
+                                reason=_check_failed_reason(what, check, fields["P_tilde"]), **fields)
         check["gamma_bump"] = g / gamma - 1.0
         validity = validity_region(plant, gains, region, P, g, include_rates=self.include_rates)
-        return g, validity, check
+        return self._result(plant, gains, region, ctx, feasible=True, P=P, gamma=g, validity=validity, eps=2.0,
+                            reason=reason, **fields)
 
 
 # JacobianBounds depend only on the plant, the region (with its input box and samples), u_ref and
@@ -713,7 +714,6 @@ class PaperLevel(_SoundLevel):
                 raise ValueError("bounds: convention 'paper-code' reproduces the paper's grid sup; it takes no bound options")
             bounds = "grid"
         super().__init__(bounds="auto" if bounds is None else bounds, **options)
-        self.convention = convention
 
     def __repr__(self):
         return f"PaperLevel(convention={self.convention!r}, m_method={self.m_method!r}, bounds={self.bound_method!r})"
@@ -730,14 +730,13 @@ class PaperLevel(_SoundLevel):
         if not alpha0 < 0:
             return self._result(plant, gains, region, ctx, feasible=False, M=M, M_method=M_method,
                                 reason=_not_hurwitz_reason(alpha0))
-        P_tilde = solve_lyapunov(A0)
-        R = float(1.0 / lambda_max_sym(P_tilde))
+        P_tilde, R = _lyapunov_at_origin(A0)
         alpha = ctx["alpha_grid"]
         alpha_sup = float(alpha.max())
         fields = dict(M=M, R=R, M_method=M_method, P_tilde=P_tilde, alpha_sup=alpha_sup)
         if not np.isfinite(M):
             return self._result(plant, gains, region, ctx, feasible=False, L=np.nan, S=np.nan,
-                                reason="no finite transient constant M_K: the rightmost eigenvalue of A_K(0) is defective", **fields)
+                                reason=_NO_FINITE_M, **fields)
         excess = spectral_norm(A - A0) * M**2
         S_grid = float(excess.max())
         if self.bound_method == "grid":
@@ -769,14 +768,8 @@ class PaperLevel(_SoundLevel):
                         f"(sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}){_m_note(M, M_method, A0)}"),
                 **fields,
             )
-        P = 2.0 * factor * P_tilde
-        gamma, validity, check = self._storage(plant, gains, region, ctx, P, closed)
-        details["storage_check"] = check
-        if gamma is None:
-            return self._result(plant, gains, region, ctx, feasible=False,
-                                reason=_check_failed_reason("P = 2 (1 - S/L) P~", check, P_tilde), **fields)
-        return self._result(
-            plant, gains, region, ctx, feasible=True, P=P, gamma=gamma, validity=validity, eps=2.0,
+        return self._checked_result(
+            plant, gains, region, ctx, 2.0 * factor * P_tilde, closed, what="P = 2 (1 - S/L) P~",
             reason=(f"L_K(Omega) = {L:.4g} < 0 (sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}, {_bound_word(self)})"
                     f"{_m_note(M, M_method, A0)}"),
             **fields,
@@ -785,15 +778,14 @@ class PaperLevel(_SoundLevel):
     def _certify_paper_code(self, plant, gains, region):
         if region.u_box is not None:
             raise ValueError("region: convention 'paper-code' freezes J_u at u_ref as the paper does; drop the u_box")
-        pts, A, A0 = _common(plant, gains, region, self.convention)
+        pts, A, A0 = _grid_and_origin(plant, gains, region)
         n_points = pts.shape[0]
         alpha0 = float(spectral_abscissa(A0))
         M, M_method = transient_constant(A0, self.m_method)
         M, M_method = float(M), str(M_method)
         if not alpha0 < 0:
             return _not_hurwitz(plant, gains, region, self.name, self.convention, A0, alpha0, n_points, M, M_method)
-        P_tilde = solve_lyapunov(A0)
-        R = float(1.0 / lambda_max_sym(P_tilde))
+        P_tilde, R = _lyapunov_at_origin(A0)
         alpha = spectral_abscissa(A)
         excess = spectral_norm(A - A0) * M**2 if np.isfinite(M) else np.full(alpha.shape, np.inf)
         alpha_sup = float(alpha.max())
@@ -807,12 +799,12 @@ class PaperLevel(_SoundLevel):
         if not np.isfinite(M):
             return Certificate(
                 feasible=False, gamma=None, P=None, eps=None,
-                reason="no finite transient constant M_K: the rightmost eigenvalue of A_K(0) is defective",
+                reason=_NO_FINITE_M,
                 **common,
             )
         factor = 1.0 - S / L if L != 0 else np.inf
         closed = abs(2.0 * factor) * float(lambda_max_sym(lyapunov_paper_code(A0)))
-        details = {"pointwise_L_max": float((alpha + excess).max()), "factor_1_minus_S_over_L": float(factor)}
+        details = {"pointwise_L_max": L, "factor_1_minus_S_over_L": float(factor)}
         if not L < 0:
             return Certificate(
                 feasible=False, gamma=None, P=None, eps=None,
@@ -832,6 +824,20 @@ class PaperLevel(_SoundLevel):
             details=details,
             **common,
         )
+
+
+_NO_FINITE_M = "no finite transient constant M_K: the rightmost eigenvalue of A_K(0) is defective"
+
+
+def _lyapunov_at_origin(A0):
+    """``P~`` with ``A_K(0)^T P~ + P~ A_K(0) + I = 0`` and ``R_K = 1 / lambda_max(P~)``."""
+    P_tilde = solve_lyapunov(A0)
+    return P_tilde, float(1.0 / lambda_max_sym(P_tilde))
+
+
+def _decrease(P_tilde, V):
+    """``min -lambda_max(A^T P~ + P~ A)`` over the stack ``V``: the ``mu`` of the lyapunov level before residuals."""
+    return float(-lambda_max_sym(np.swapaxes(V, -1, -2) @ P_tilde + P_tilde @ V).max())
 
 
 def _not_hurwitz_reason(alpha0):
@@ -861,15 +867,9 @@ class LyapunovLevel(_SoundLevel):
         A, A0, G, poly, alpha0 = ctx["A_grid"], ctx["A0"], ctx["G"], ctx["poly"], ctx["alpha0"]
         if not alpha0 < 0:
             return self._result(plant, gains, region, ctx, feasible=False, reason=_not_hurwitz_reason(alpha0))
-        P_tilde = solve_lyapunov(A0)
-        R = float(1.0 / lambda_max_sym(P_tilde))
-        mu_grid = float(-lambda_max_sym(np.swapaxes(A, -1, -2) @ P_tilde + P_tilde @ A).max())
-        if self.bound_method == "grid":
-            mu = mu_grid
-        else:
-            V = poly.vertices
-            mu = float(-lambda_max_sym(np.swapaxes(V, -1, -2) @ P_tilde + P_tilde @ V).max())
-            mu -= _perturbation(P_tilde, poly)
+        P_tilde, R = _lyapunov_at_origin(A0)
+        mu_grid = _decrease(P_tilde, A)
+        mu = mu_grid if self.bound_method == "grid" else _decrease(P_tilde, poly.vertices) - _perturbation(P_tilde, poly)
         closed = 2.0 * float(spectral_norm(P_tilde @ G)) / mu if mu > 0 else None
         details = {"mu": mu, "mu_sampled": mu_grid}
         fields = dict(L=-mu, R=R, P_tilde=P_tilde, closed_form_gamma=closed, details=details)
@@ -879,14 +879,8 @@ class LyapunovLevel(_SoundLevel):
             return self._result(plant, gains, region, ctx, feasible=False,
                                 reason=f"mu(Omega) = {mu:.4g} <= 0: P~ is not a common Lyapunov matrix on the region "
                                        f"({_bound_word(self)})", **fields)
-        P = (2.0 / mu) * P_tilde
-        gamma, validity, check = self._storage(plant, gains, region, ctx, P, closed)
-        details["storage_check"] = check
-        if gamma is None:
-            return self._result(plant, gains, region, ctx, feasible=False,
-                                reason=_check_failed_reason("(2/mu) P~", check, P_tilde), **fields)
-        return self._result(
-            plant, gains, region, ctx, feasible=True, P=P, gamma=gamma, validity=validity, eps=2.0,
+        return self._checked_result(
+            plant, gains, region, ctx, (2.0 / mu) * P_tilde, closed, what="(2/mu) P~",
             reason=f"mu(Omega) = {mu:.4g} > 0: P~ decreases along every A_K on the region ({_bound_word(self)})",
             **fields,
         )
@@ -920,8 +914,6 @@ class LMILevel(_SoundLevel):
                  interval_budget=DEFAULT_INTERVAL_BUDGET, **extra_solver_params):
         super().__init__(bounds=bounds, max_vertices=max_vertices, include_rates=include_rates, partition=partition,
                          u_samples=u_samples, safety=safety, interval_budget=interval_budget)
-        if solver is not None and not isinstance(solver, str):
-            raise TypeError(f"solver: expected a cvxpy solver name, got {type(solver).__name__}")
         if solver is not None:
             from .lmi import check_solver
 
@@ -940,8 +932,7 @@ class LMILevel(_SoundLevel):
         A0, G, poly, alpha0 = ctx["A0"], ctx["G"], ctx["poly"], ctx["alpha0"]
         if not alpha0 < 0:
             return self._result(plant, gains, region, ctx, feasible=False, reason=_not_hurwitz_reason(alpha0))
-        P_tilde = solve_lyapunov(A0)
-        R = float(1.0 / lambda_max_sym(P_tilde))
+        P_tilde, R = _lyapunov_at_origin(A0)
         fields = dict(R=R, P_tilde=P_tilde)
         if ctx["jb"].failed:
             return self._result(plant, gains, region, ctx, feasible=False, reason=_grid_failed_reason(ctx["jb"]), **fields)
@@ -963,8 +954,7 @@ class LMILevel(_SoundLevel):
         # The lyapunov level's storage (2/mu) P~ is a feasible point of the same LMI: it is checked
         # exactly as LyapunovLevel checks it, so gamma_lmi <= gamma_lyapunov whenever that level certifies,
         # and it still certifies when the solver fails (its answer is then not used at all).
-        mu = float(-lambda_max_sym(np.swapaxes(V, -1, -2) @ P_tilde + P_tilde @ V).max())
-        mu -= _perturbation(P_tilde, poly)
+        mu = _decrease(P_tilde, V) - _perturbation(P_tilde, poly)
         candidates, lyap = [], None
         if mu > 0:
             P_y = (2.0 / mu) * P_tilde
