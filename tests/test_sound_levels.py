@@ -263,6 +263,25 @@ def test_frozen_ju_warning_only_where_ju_varies_with_u():
     assert c.feasible and not any(warn in a for a in c.assumptions)
 
 
+def test_ju_probe_runs_once_per_plant_and_region(monkeypatch):
+    import sys
+
+    module = sys.modules["mimopi.certify"]
+    calls = []
+    probe = module._probe_ju
+    monkeypatch.setattr(module, "_probe_ju", lambda plant, region: calls.append(region) or probe(plant, region))
+    lin = linear_plant([[-1.0, 0.5], [0.0, -2.0]], [[1.0, 0.0], [0.2, 1.0]])
+    K = lqr_gains(lin)
+    box = Box([-1.0, -1.0], [1.0, 1.0])
+    for level in LEVEL_NAMES[:2]:
+        for eps in (0.0, 0.1, 0.2):
+            certify(lin, K.perturbed(eps), box, level=level)
+    certify(lin, K, box, convention="paper-code")
+    assert len(calls) == 1  # it does not depend on K or the level
+    certify(lin, K, Box([-0.5, -1.0], [1.0, 1.0]), level="lyapunov")
+    assert len(calls) == 2
+
+
 def test_precomputed_bounds_are_reused_and_checked():
     r = REGIONS["Omega2"].with_u_box(SMALL_U)
     jb = jacobian_bounds(UAV, r, partition=2)

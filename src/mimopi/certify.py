@@ -401,8 +401,16 @@ def _ju_varies_with_u(plant, region):
     """Whether J_u changes when u moves away from u_ref, on a few points of the region.
 
     A cheap probe, not a proof: it decides whether the frozen-J_u assumption deserves a
-    warning, never whether a certificate is issued.
+    warning, never whether a certificate is issued. It does not depend on K, so it is
+    cached with the plant's bounds (certifying many gains on one region probes once).
     """
+    lim = plant.limits
+    key = (region.lo.tobytes(), region.hi.tobytes(), plant.u_ref.tobytes(),
+           None if lim is None else (lim.u_min.tobytes(), lim.u_max.tobytes()))
+    return _per_plant_cached(plant, "ju_probe", key, lambda: _probe_ju(plant, region))
+
+
+def _probe_ju(plant, region):
     lim = plant.limits
     if lim is not None and np.all(np.isfinite(lim.u_min)) and np.all(np.isfinite(lim.u_max)):
         span = 0.5 * (np.asarray(lim.u_max, dtype=float) - np.asarray(lim.u_min, dtype=float))
@@ -615,10 +623,10 @@ class _SoundLevel(CertificateLevel):
 
 
 # JacobianBounds depend only on the plant, the region (with its input box and samples), u_ref and
-# the bound options, not on K: certifying many gains on one region reuses them. Keyed weakly on the
-# plant object, so a plant that is garbage-collected takes its bounds with it.
-_BOUNDS_CACHE = weakref.WeakKeyDictionary()
-_BOUNDS_CACHE_PER_PLANT = 16
+# the bound options, not on K, and so does the J_u probe: certifying many gains on one region reuses
+# them. Keyed weakly on the plant object, so a plant that is garbage-collected takes its entries with it.
+_PLANT_CACHE = weakref.WeakKeyDictionary()
+_PLANT_CACHE_SIZE = 16
 
 
 def _bounds_key(plant, region, method, options):
@@ -628,18 +636,22 @@ def _bounds_key(plant, region, method, options):
 
 
 def _cached_bounds(plant, region, method, options):
-    key = _bounds_key(plant, region, method, options)
+    return _per_plant_cached(plant, "bounds", _bounds_key(plant, region, method, options),
+                             lambda: jacobian_bounds(plant, region, method=method, **options))
+
+
+def _per_plant_cached(plant, kind, key, compute):
+    """``compute()``, remembered for ``plant`` under ``(kind, key)``; at most ``_PLANT_CACHE_SIZE`` keys per kind, oldest out."""
     try:
-        per_plant = _BOUNDS_CACHE.setdefault(plant, {})
+        per_plant = _PLANT_CACHE.setdefault(plant, {})
     except TypeError:  # not weak-referenceable: no cache
-        return jacobian_bounds(plant, region, method=method, **options)
-    jb = per_plant.get(key)
-    if jb is None:
-        jb = jacobian_bounds(plant, region, method=method, **options)
-        if len(per_plant) >= _BOUNDS_CACHE_PER_PLANT:
-            per_plant.pop(next(iter(per_plant)))
-        per_plant[key] = jb
-    return jb
+        return compute()
+    entries = per_plant.setdefault(kind, {})
+    if key not in entries:
+        if len(entries) >= _PLANT_CACHE_SIZE:
+            entries.pop(next(iter(entries)))
+        entries[key] = compute()
+    return entries[key]
 
 
 def _m_note(M, M_method, A0):
