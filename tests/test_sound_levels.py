@@ -236,6 +236,21 @@ def test_certificate_roundtrip_keeps_validity_and_vertices():
     assert "u(t) stays in the input box" in back.assumptions[0]
 
 
+def test_unbounded_validity_level_round_trips_through_json():
+    # C = [1, 1] determines neither e1 nor e2 and there are no rate limits: no face bounds s, rho = inf.
+    # The certificate stands (the axes' staying in the region is an assumption) and must still serialise.
+    import json
+
+    p = linear_plant([[-1.0, 0.3], [0.0, -2.0]], [[1.0], [0.5]], integral_outputs=[[1.0, 1.0]])
+    c = certify(p, lqr_gains(p), Box([-1, -1], [1, 1], samples=3), level="lyapunov")
+    assert c.feasible and c.validity.rho == np.inf and c.validity.uncovered_axes == ("e1", "e2")
+    d = json.loads(c.to_json())
+    assert d["validity"]["rho"] is None and d["validity"]["max_energy"] is None
+    back = Certificate.from_dict(d)
+    assert back.validity.rho == np.inf and back.validity.rho_region == np.inf
+    assert json.loads(back.to_json()) == d
+
+
 def test_assumptions_name_what_is_covered():
     frozen = certify(UAV, K_STAR, REGIONS["Omega1"], level="lyapunov")
     boxed = certify(UAV, K_STAR, REGIONS["Omega3"].with_u_box(SMALL_U), level="lyapunov")

@@ -116,15 +116,20 @@ class ValidityRegion:
         return self.level(s0) + self.gamma**2 * np.asarray(energy, dtype=float) < self.rho
 
     def to_dict(self):
+        """JSON-ready dict; the levels are null where infinite (no face of the box and no rate limit constrains s)."""
+
+        def num(x):
+            return float(x) if np.isfinite(x) else None
+
         def arr(a):
-            return [None if not np.isfinite(x) else float(x) for x in np.asarray(a, dtype=float)]
+            return [num(x) for x in np.asarray(a, dtype=float)]
 
         return {
-            "rho": float(self.rho),
-            "rho_region": float(self.rho_region),
-            "rho_rate": None if not np.isfinite(self.rho_rate) else float(self.rho_rate),
+            "rho": num(self.rho),
+            "rho_region": num(self.rho_region),
+            "rho_rate": num(self.rho_rate),
             "binding": self.binding,
-            "max_energy": float(self.max_energy),
+            "max_energy": num(self.max_energy),
             "rates_covered": bool(self.rates_covered),
             "rates_could_be_active": bool(self.rates_could_be_active),
             "uncovered_axes": list(self.uncovered_axes),
@@ -151,7 +156,7 @@ class ValidityRegion:
         return cls(
             P=np.asarray(P, dtype=float),
             gamma=float(gamma),
-            rho=float(d["rho"]),
+            rho=num(d["rho"]),
             rho_region=num(d.get("rho_region")),
             rho_rate=num(d.get("rho_rate")),
             binding=d.get("binding", ""),
