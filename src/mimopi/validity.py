@@ -245,18 +245,18 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
     # e_i = w^T (C e) needs C^T w = unit_i: solvable iff e_i is in C's row space.
     W, *_ = np.linalg.lstsq(C.T, np.eye(n), rcond=None)  # (p, n): column i is w for e_i
     covered = np.linalg.norm(C.T @ W - np.eye(n), axis=0) <= 1e-10 * max(1.0, np.abs(C).max())
-    rho_faces = []
-    for i in range(n):
-        if not covered[i]:
-            continue
-        c = np.zeros(q)
-        c[n:] = W[:, i]
-        d = float(_quad_inv(L, c)[0])
-        b = min(-float(region.lo[i]), float(region.hi[i]))
-        rho_faces.append((b * b / d, f"face |{plant.state_names[i]}| <= {b:g}"))
+    axes = np.flatnonzero(covered)
+    c = np.zeros((axes.size, q))
+    c[:, n:] = W[:, axes].T  # c_i^T s = e_i for each covered axis
+    # c_i^T P^-1 c_i (e_i^2 <= rho d_i on the level set rho), one solve per axis: a multi-column solve
+    # rounds differently in the last bit for badly scaled P, and the published validity numbers are kept.
+    d = np.array([_quad_inv(L, ci)[0] for ci in c])
+    b = np.minimum(-region.lo, region.hi)[axes]
     uncovered = tuple(plant.state_names[i] for i in range(n) if not covered[i])
-    if rho_faces:
-        rho_region, face = min(rho_faces, key=lambda x: x[0])
+    if axes.size:
+        rho_faces = b * b / d
+        k = int(np.argmin(rho_faces))
+        rho_region, face = rho_faces[k], f"face |{plant.state_names[axes[k]]}| <= {b[k]:g}"
     else:
         rho_region, face = np.inf, "no face of the box constrains s"
     limits = plant.limits
@@ -277,11 +277,7 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
     rates_covered = bool(rho <= rho_rate)
     rates_active = bool(rho_region > rho_rate)
     e_ext = np.full(n, np.nan)
-    for i in range(n):
-        if covered[i]:
-            c = np.zeros(q)
-            c[n:] = W[:, i]
-            e_ext[i] = np.sqrt(rho * float(_quad_inv(L, c)[0]))
+    e_ext[axes] = np.sqrt(rho * d)
     edot = np.sqrt(rho * _quad_inv(L, np.eye(q)[:n]))
     rate_ext = np.sqrt(rho * kq)
     return ValidityRegion(
