@@ -303,18 +303,34 @@ def verify_storage(P, gamma, vertices, G, residual=0.0, residual_matrix=None):
     StorageCheck
         ``worst_eig`` and ``tolerance`` in the balanced coordinates.
     """
+    return _storage_checker(P, vertices, G, residual, residual_matrix)(gamma)
+
+
+def _storage_checker(P, vertices, G, residual, residual_matrix):
+    """:func:`verify_storage` for one ``P`` as a function of gamma.
+
+    The gamma-independent parts (:class:`_Prepared`) are formed on the first finite
+    gamma and reused, so a ladder of gammas (:func:`verified_gamma`) prepares once.
+    """
     P, V, G = _as_stack(P, vertices, G)
-    gamma = float(gamma)
-    p_min = float(np.linalg.eigvalsh(P)[0]) if np.isfinite(P).all() else float("nan")
-    if not (gamma > 0 and np.isfinite(gamma)) or not np.isfinite(P).all():
-        return StorageCheck(ok=False, worst_eig=np.inf, tolerance=0.0, p_min_eig=p_min,
-                            detail="gamma <= 0" if not gamma > 0 else "not finite")
-    E = None if residual_matrix is None else np.asarray(residual_matrix, dtype=float)[None]
-    prep = _Prepared(P[None], V[None], G, np.array([float(residual)]), E)
-    worst, tol = _check_rung(prep, np.array([0]), np.array([gamma]))
-    worst, tol = float(worst[0]), float(tol[0])
-    ok = bool(worst <= -tol and prep.p_ok[0])
-    return StorageCheck(ok=ok, worst_eig=worst, tolerance=tol, p_min_eig=p_min)
+    finite = bool(np.isfinite(P).all())
+    p_min = float(np.linalg.eigvalsh(P)[0]) if finite else float("nan")
+    prep = None
+
+    def check(gamma):
+        nonlocal prep
+        gamma = float(gamma)
+        if not (gamma > 0 and np.isfinite(gamma)) or not finite:
+            return StorageCheck(ok=False, worst_eig=np.inf, tolerance=0.0, p_min_eig=p_min,
+                                detail="gamma <= 0" if not gamma > 0 else "not finite")
+        if prep is None:
+            E = None if residual_matrix is None else np.asarray(residual_matrix, dtype=float)[None]
+            prep = _Prepared(P[None], V[None], G, np.array([float(residual)]), E)
+        worst, tol = _check_rung(prep, np.array([0]), np.array([gamma]))
+        worst, tol = float(worst[0]), float(tol[0])
+        return StorageCheck(ok=bool(worst <= -tol and prep.p_ok[0]), worst_eig=worst, tolerance=tol, p_min_eig=p_min)
+
+    return check
 
 
 def _gamma_for(P, vertices, G, residual, residual_matrix=None):
@@ -333,12 +349,8 @@ def _gamma_for(P, vertices, G, residual, residual_matrix=None):
         X = (U.T @ P @ G) / np.sqrt(-ev)[:, None]
         t_need = max(t_need, float(np.linalg.eigvalsh(X.T @ X)[-1]) if X.size else 0.0)
     gamma = np.sqrt(t_need) if t_need > 0 else 1e-300
-    for bump in (1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2):
-        g = float(np.nextafter(gamma * (1 + bump), np.inf))
-        chk = verify_storage(P, g, vertices, G, residual, residual_matrix)
-        if chk.ok:
-            return g, chk
-    return None
+    g, chk = verified_gamma(P, gamma, vertices, G, residual, _SCHUR_BUMPS, residual_matrix=residual_matrix)
+    return None if g is None else (g, chk)
 
 
 def certify_storage(P, vertices, G, residual=0.0, reference=None,
@@ -374,6 +386,9 @@ def certify_storage(P, vertices, G, residual=0.0, reference=None,
 #: Relative enlargements of a closed-form gamma tried by :func:`verified_gamma`, in order.
 GAMMA_BUMPS = (0.0, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6)
 
+#: The coarser ladder of :func:`_gamma_for` (its gamma is a Schur-complement bound computed from a solver's P).
+_SCHUR_BUMPS = (1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2)
+
 
 def verified_gamma(P, gamma, vertices, G, residual=0.0, bumps=GAMMA_BUMPS, *, residual_matrix=None):
     """The smallest ``gamma (1 + b)`` over ``bumps`` that :func:`verify_storage` accepts for ``P``.
@@ -382,10 +397,11 @@ def verified_gamma(P, gamma, vertices, G, residual=0.0, bumps=GAMMA_BUMPS, *, re
     (it is the least gamma for its P), so rounding needs a tiny enlargement.
     Returns ``(gamma, check)``; ``gamma`` is None when no bump passes.
     """
+    check = _storage_checker(P, vertices, G, residual, residual_matrix)
     chk = None
     for b in bumps:
         g = float(np.nextafter(gamma * (1.0 + b), np.inf))
-        chk = verify_storage(P, g, vertices, G, residual, residual_matrix)
+        chk = check(g)
         if chk.ok:
             return g, chk
     return None, chk
