@@ -469,12 +469,12 @@ SCALINGS = ("raw", "normalised", "balanced", "balanced-normalised")
 BADLY_SCALED = 64.0
 
 
-def _balance_spread(V):
+def _vertex_balancing(V):
+    """The diagonal ``d`` that balances the vertices' entry magnitudes (``D^-1 |A| D``, scipy's matrix_balance)."""
     from scipy.linalg import matrix_balance
 
     _, T = matrix_balance(np.abs(V).max(axis=0) + 1e-300, permute=False, separate=True)
-    d = np.asarray(T[0], dtype=float)
-    return float(d.max() / d.min())
+    return np.asarray(T[0], dtype=float)
 
 
 def _normalised(V, G, W, residual, P_guess):
@@ -489,21 +489,22 @@ def _normalised(V, G, W, residual, P_guess):
         "tau": tau, "sigma": sigma, "g": g}
 
 
-def _scaled_problem(V, G, residual, scaling, P_guess, residual_matrix=None):
+def _scaled_problem(V, G, residual, scaling, P_guess, residual_matrix=None, d=None):
     """The vertex data in the coordinates of one formulation, and the map back.
 
     Every formulation is a congruence or similarity of the original LMI, so a
     feasible point maps to a feasible point; ``W`` is the weight that replaces
-    the identity of ``+ I`` in the top-left block.
+    the identity of ``+ I`` in the top-left block. ``d``: :func:`_vertex_balancing`
+    of ``V`` if already known.
     """
-    nv, q, _ = V.shape
+    q = V.shape[1]
     if scaling == "raw":
         return V, G, np.eye(q), residual, lambda P, t: (P, t), {}
     if scaling == "normalised":
         return _normalised(V, G, np.eye(q), residual, P_guess)
     if scaling == "balanced-normalised":
         # Both: balance the states, then normalise the balanced data (badly scaled plants need the two).
-        Vb, Gb, Wb, rb, back_b, info_b = _scaled_problem(V, G, residual, "balanced", None, residual_matrix)
+        Vb, Gb, Wb, rb, back_b, info_b = _scaled_problem(V, G, residual, "balanced", None, residual_matrix, d)
         d = np.asarray(info_b["D"])
         guess = None if P_guess is None else d[:, None] * P_guess * d[None, :]
         Vn, Gn, Wn, rn, back_n, info_n = _normalised(Vb, Gb, Wb, rb, guess)
@@ -511,10 +512,7 @@ def _scaled_problem(V, G, residual, scaling, P_guess, residual_matrix=None):
     # "balanced": the state similarity s = D s^ that balances the vertices' magnitudes
     # (D^-1 A D, D^-1 G, weight D^2, P = D^-1 P^ D^-1); the residual grows by at most cond(D), and
     # an entry-wise bound E transforms exactly (|D^-1 dA D| <= D^-1 E D).
-    from scipy.linalg import matrix_balance
-
-    _, T = matrix_balance(np.abs(V).max(axis=0) + 1e-300, permute=False, separate=True)
-    d = np.asarray(T[0], dtype=float)
+    d = _vertex_balancing(V) if d is None else d
     Dinv = 1.0 / d
     Vb = Dinv[None, :, None] * V * d[None, None, :]
     Gb = Dinv[:, None] * G
@@ -527,7 +525,7 @@ def _scaled_problem(V, G, residual, scaling, P_guess, residual_matrix=None):
 
 
 def _solve_once(cp, Vs, Gs, W, r_s, solver, solver_params):
-    nv, q, _ = Vs.shape
+    q = Vs.shape[1]
     l = Gs.shape[1]
     P = cp.Variable((q, q), symmetric=True)
     t = cp.Variable(nonneg=True)
@@ -574,8 +572,9 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
     normalised by ``||A||``, ``||G||`` and the scale of ``P_guess``; state-
     balanced; both) until one is solved with status ``"optimal"`` *and* its
     answer passes :func:`verify_storage` in the original coordinates. When the
-    first to pass is not the raw problem (badly scaled data), the remaining
-    ones are solved too and the smallest verified gamma is kept.
+    first to pass is not the raw problem, or the vertex data are badly scaled
+    (balancing spread above :data:`BADLY_SCALED`), the remaining ones are
+    solved too and the smallest verified gamma is kept.
 
     Parameters
     ----------
@@ -616,11 +615,13 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
     won = None
     # Badly scaled data (states or rates many orders of magnitude apart): the raw problem's "optimal"
     # can be visibly suboptimal, so the rescaled formulations are solved as well.
-    badly_scaled = _balance_spread(V) > BADLY_SCALED
+    d = _vertex_balancing(V)
+    badly_scaled = float(d.max() / d.min()) > BADLY_SCALED
+    reference = candidates[0] if len(candidates) else None
     for sc in scalings:
         if won is not None and won["scaling"] == "raw" and not badly_scaled:
             break
-        Vs, Gs, W, r_s, back, info = _scaled_problem(V, G, residual, sc, P_guess, residual_matrix)
+        Vs, Gs, W, r_s, back, info = _scaled_problem(V, G, residual, sc, P_guess, residual_matrix, d)
         status, Ps, ts, elapsed, iters, norm_bound = _solve_once(cp, Vs, Gs, W, r_s, solver, solver_params)
         total += elapsed
         attempt = {"scaling": sc, "status": status, "seconds": elapsed, "iterations": iters, **info}
@@ -629,15 +630,14 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
             continue
         P, t = back(0.5 * (Ps + Ps.T), ts)
         solver_gamma = float(np.sqrt(max(t, 0.0)))
-        reference = candidates[0] if len(candidates) else None
         found = certify_storage(P, V, G, residual, reference=reference, residual_matrix=residual_matrix)
         attempt["verified"] = found is not None
         if found is None:
             continue
         attempt["verified_gamma"] = found[0]
-        # The raw problem solved: done. A rescaled one solved where the raw one did not: the data are
-        # badly scaled and an "optimal" answer may still be far from the optimum, so the remaining
-        # formulations are tried too and the smallest verified gamma is kept.
+        # The raw problem solved well-scaled data: done (the check at the top of the loop). A rescaled
+        # one solved where the raw one did not, or the data are badly scaled: an "optimal" answer may
+        # still be far from the optimum, so the remaining formulations are tried and the smallest kept.
         if won is None or found[0] < won["found"][0]:
             won = {"scaling": sc, "found": found, "status": status, "solver_gamma": solver_gamma, "iters": iters,
                    "norm_bound": norm_bound}
