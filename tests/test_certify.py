@@ -98,10 +98,12 @@ def test_certificate_satisfies_theorem_1_at_every_sample(uav, eps, name):
     P, e = cert.P, cert.eps
     A = mp.closed_loop_matrix(uav, cert.K, np.vstack([REGIONS[name].grid(), np.zeros(2)]))
     worst = np.linalg.eigvalsh(np.swapaxes(A, 1, 2) @ P + P @ A + e * np.eye(4)).max()
-    assert worst <= 1e-9
+    assert worst < 0  # not tight (the largest over these cases is -0.18): no rounding allowance needed
     G = disturbance_matrix(uav)
     second = (1 - e) * np.eye(4) + P @ G @ G.T @ P / cert.gamma**2
-    assert np.linalg.eigvalsh(second).max() <= 1e-9
+    # Tight by construction (gamma = ||P G|| rounded up): its largest eigenvalue is 0 up to the
+    # rounding of forming an O(1) matrix (measured <= 1.2e-16).
+    assert np.linalg.eigvalsh(second).max() <= 1e-14
     np.testing.assert_allclose(P, P.T, atol=1e-12)
     assert np.linalg.eigvalsh(P).min() > 0
 
@@ -190,7 +192,8 @@ def test_certificate_roundtrip(uav, tmp_path):
     cert.to_json(path)
     back = mp.Certificate.from_json(path)
     assert back.gamma == cert.gamma and back.feasible and back.K == cert.K
-    np.testing.assert_allclose(back.P, cert.P)
+    assert np.array_equal(back.P, cert.P)  # JSON keeps every bit of a float
+    assert json.loads(back.to_json()) == json.loads(cert.to_json())
     assert back.region.to_dict() == cert.region.to_dict()
     data = json.loads(path.read_text())
     for key in ("feasible", "gamma", "L", "S", "M", "R", "reason"):

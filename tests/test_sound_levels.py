@@ -167,9 +167,7 @@ def test_storage_holds_on_dense_samples(level):
     e = region.lo + (region.hi - region.lo) * rng.random((N, 2))
     u = u_box[0] + (np.array(u_box[1]) - u_box[0]) * rng.random((N, 2))
     A = closed_loop_matrix(UAV, K_STAR, e, u)
-    chk = verify_storage(c.P, c.gamma, A, disturbance_matrix(UAV))
-    assert chk.ok
-    assert chk.worst_eig < 0
+    assert verify_storage(c.P, c.gamma, A, disturbance_matrix(UAV)).ok  # ok: worst eigenvalue <= -its tolerance
 
 
 def test_validity_region_geometry():
@@ -302,7 +300,8 @@ def test_precomputed_bounds_are_reused_and_checked():
     jb = jacobian_bounds(UAV, r, partition=2)
     a = certify(UAV, K_STAR, r, level="lmi", bounds=jb)
     b = certify(UAV, K_STAR, r, level="lmi", partition=2)
-    assert a.gamma == pytest.approx(b.gamma, rel=1e-7)
+    # The same bounds either way, so the same polytope and the same (deterministic) solve.
+    assert np.array_equal(a.vertices, b.vertices) and a.gamma == b.gamma
     with pytest.raises(ValueError, match="^bounds"):
         certify(UAV, K_STAR, REGIONS["Omega1"], level="lmi", bounds=jb)
 
