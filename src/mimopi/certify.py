@@ -440,7 +440,7 @@ def _base_assumptions(plant, region, n_points):
     )
 
 
-def _not_hurwitz(plant, gains, region, level, convention, A0, alpha0, n_points, M=np.nan, M_method=""):
+def _not_hurwitz(plant, gains, region, level, convention, alpha0, n_points, M=np.nan, M_method=""):
     return Certificate(
         feasible=False,
         gamma=None,
@@ -796,7 +796,7 @@ class PaperLevel(_SoundLevel):
         M, M_method = transient_constant(A0, self.m_method)
         M, M_method = float(M), str(M_method)
         if not alpha0 < 0:
-            return _not_hurwitz(plant, gains, region, self.name, self.convention, A0, alpha0, n_points, M, M_method)
+            return _not_hurwitz(plant, gains, region, self.name, self.convention, alpha0, n_points, M, M_method)
         P_tilde, R = _lyapunov_at_origin(A0)
         alpha = spectral_abscissa(A)
         excess = spectral_norm(A - A0) * M**2 if np.isfinite(M) else np.full(alpha.shape, np.inf)
