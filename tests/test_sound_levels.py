@@ -305,6 +305,13 @@ def test_precomputed_bounds_are_reused_and_checked():
     with pytest.raises(ValueError, match="^bounds"):
         certify(UAV, K_STAR, REGIONS["Omega1"], level="lmi", bounds=jb)
 
+    # Another plant's bounds on the same box: its C would build the polytope of another closed loop.
+    lin = linear_plant([[-1.0, 0.5], [0.0, -2.0]], [[1.0, 0.0], [0.2, 1.0]])
+    box = Box([-1.0, -1.0], [1.0, 1.0])
+    other = linear_plant([[-1.0, 0.5], [0.0, -2.0]], [[1.0, 0.0], [0.2, 1.0]], integral_outputs=5.0 * np.eye(2))
+    with pytest.raises(ValueError, match="^bounds: .*integral_outputs"):
+        certify(lin, lqr_gains(lin), box, level="lyapunov", bounds=jacobian_bounds(other, box))
+
 
 def test_partition_tightens_the_lmi():
     r = REGIONS["Omega1"].with_u_box(([-np.pi / 6, 0.5], [np.pi / 6, 1.5]))

@@ -512,9 +512,12 @@ class _SoundLevel(CertificateLevel):
                 and (jb.u_box is None) == (region.u_box is None)
                 and (jb.u_box is None or all(np.array_equal(a, b) for a, b in zip(jb.u_box, region.u_box)))
                 and np.array_equal(jb.u_ref, plant.u_ref)
+                # the polytope is composed with the bounds' own C (as in the cache key)
+                and np.array_equal(jb.integral_outputs, plant.integral_outputs)
             )
             if not same:
-                raise ValueError("bounds: the JacobianBounds were computed for another region, input box or u_ref")
+                raise ValueError("bounds: the JacobianBounds were computed for another region, input box, u_ref "
+                                 "or integral_outputs")
             return jb
         return _cached_bounds(plant, region, self.bounds, self.bound_options)
 
