@@ -167,9 +167,7 @@ def test_storage_holds_on_dense_samples(level):
     e = region.lo + (region.hi - region.lo) * rng.random((N, 2))
     u = u_box[0] + (np.array(u_box[1]) - u_box[0]) * rng.random((N, 2))
     A = closed_loop_matrix(UAV, K_STAR, e, u)
-    chk = verify_storage(c.P, c.gamma, A, disturbance_matrix(UAV))
-    assert chk.ok
-    assert chk.worst_eig < 0
+    assert verify_storage(c.P, c.gamma, A, disturbance_matrix(UAV)).ok  # ok: worst eigenvalue <= -its tolerance
 
 
 def test_validity_region_geometry():
@@ -236,6 +234,21 @@ def test_certificate_roundtrip_keeps_validity_and_vertices():
     assert "u(t) stays in the input box" in back.assumptions[0]
 
 
+def test_unbounded_validity_level_round_trips_through_json():
+    # C = [1, 1] determines neither e1 nor e2 and there are no rate limits: no face bounds s, rho = inf.
+    # The certificate stands (the axes' staying in the region is an assumption) and must still serialise.
+    import json
+
+    p = linear_plant([[-1.0, 0.3], [0.0, -2.0]], [[1.0], [0.5]], integral_outputs=[[1.0, 1.0]])
+    c = certify(p, lqr_gains(p), Box([-1, -1], [1, 1], samples=3), level="lyapunov")
+    assert c.feasible and c.validity.rho == np.inf and c.validity.uncovered_axes == ("e1", "e2")
+    d = json.loads(c.to_json())
+    assert d["validity"]["rho"] is None and d["validity"]["max_energy"] is None
+    back = Certificate.from_dict(d)
+    assert back.validity.rho == np.inf and back.validity.rho_region == np.inf
+    assert json.loads(back.to_json()) == d
+
+
 def test_assumptions_name_what_is_covered():
     frozen = certify(UAV, K_STAR, REGIONS["Omega1"], level="lyapunov")
     boxed = certify(UAV, K_STAR, REGIONS["Omega3"].with_u_box(SMALL_U), level="lyapunov")
@@ -263,14 +276,41 @@ def test_frozen_ju_warning_only_where_ju_varies_with_u():
     assert c.feasible and not any(warn in a for a in c.assumptions)
 
 
+def test_ju_probe_runs_once_per_plant_and_region(monkeypatch):
+    import sys
+
+    module = sys.modules["mimopi.certify"]
+    calls = []
+    probe = module._probe_ju
+    monkeypatch.setattr(module, "_probe_ju", lambda plant, region: calls.append(region) or probe(plant, region))
+    lin = linear_plant([[-1.0, 0.5], [0.0, -2.0]], [[1.0, 0.0], [0.2, 1.0]])
+    K = lqr_gains(lin)
+    box = Box([-1.0, -1.0], [1.0, 1.0])
+    for level in LEVEL_NAMES[:2]:
+        for eps in (0.0, 0.1, 0.2):
+            certify(lin, K.perturbed(eps), box, level=level)
+    certify(lin, K, box, convention="paper-code")
+    assert len(calls) == 1  # it does not depend on K or the level
+    certify(lin, K, Box([-0.5, -1.0], [1.0, 1.0]), level="lyapunov")
+    assert len(calls) == 2
+
+
 def test_precomputed_bounds_are_reused_and_checked():
     r = REGIONS["Omega2"].with_u_box(SMALL_U)
     jb = jacobian_bounds(UAV, r, partition=2)
     a = certify(UAV, K_STAR, r, level="lmi", bounds=jb)
     b = certify(UAV, K_STAR, r, level="lmi", partition=2)
-    assert a.gamma == pytest.approx(b.gamma, rel=1e-7)
+    # The same bounds either way, so the same polytope and the same (deterministic) solve.
+    assert np.array_equal(a.vertices, b.vertices) and a.gamma == b.gamma
     with pytest.raises(ValueError, match="^bounds"):
         certify(UAV, K_STAR, REGIONS["Omega1"], level="lmi", bounds=jb)
+
+    # Another plant's bounds on the same box: its C would build the polytope of another closed loop.
+    lin = linear_plant([[-1.0, 0.5], [0.0, -2.0]], [[1.0, 0.0], [0.2, 1.0]])
+    box = Box([-1.0, -1.0], [1.0, 1.0])
+    other = linear_plant([[-1.0, 0.5], [0.0, -2.0]], [[1.0, 0.0], [0.2, 1.0]], integral_outputs=5.0 * np.eye(2))
+    with pytest.raises(ValueError, match="^bounds: .*integral_outputs"):
+        certify(lin, lqr_gains(lin), box, level="lyapunov", bounds=jacobian_bounds(other, box))
 
 
 def test_partition_tightens_the_lmi():

@@ -303,18 +303,34 @@ def verify_storage(P, gamma, vertices, G, residual=0.0, residual_matrix=None):
     StorageCheck
         ``worst_eig`` and ``tolerance`` in the balanced coordinates.
     """
+    return _storage_checker(P, vertices, G, residual, residual_matrix)(gamma)
+
+
+def _storage_checker(P, vertices, G, residual, residual_matrix):
+    """:func:`verify_storage` for one ``P`` as a function of gamma.
+
+    The gamma-independent parts (:class:`_Prepared`) are formed on the first finite
+    gamma and reused, so a ladder of gammas (:func:`verified_gamma`) prepares once.
+    """
     P, V, G = _as_stack(P, vertices, G)
-    gamma = float(gamma)
-    p_min = float(np.linalg.eigvalsh(P)[0]) if np.isfinite(P).all() else float("nan")
-    if not (gamma > 0 and np.isfinite(gamma)) or not np.isfinite(P).all():
-        return StorageCheck(ok=False, worst_eig=np.inf, tolerance=0.0, p_min_eig=p_min,
-                            detail="gamma <= 0" if not gamma > 0 else "not finite")
-    E = None if residual_matrix is None else np.asarray(residual_matrix, dtype=float)[None]
-    prep = _Prepared(P[None], V[None], G, np.array([float(residual)]), E)
-    worst, tol = _check_rung(prep, np.array([0]), np.array([gamma]))
-    worst, tol = float(worst[0]), float(tol[0])
-    ok = bool(worst <= -tol and prep.p_ok[0])
-    return StorageCheck(ok=ok, worst_eig=worst, tolerance=tol, p_min_eig=p_min)
+    finite = bool(np.isfinite(P).all())
+    p_min = float(np.linalg.eigvalsh(P)[0]) if finite else float("nan")
+    prep = None
+
+    def check(gamma):
+        nonlocal prep
+        gamma = float(gamma)
+        if not (gamma > 0 and np.isfinite(gamma)) or not finite:
+            return StorageCheck(ok=False, worst_eig=np.inf, tolerance=0.0, p_min_eig=p_min,
+                                detail="gamma <= 0" if not gamma > 0 else "not finite")
+        if prep is None:
+            E = None if residual_matrix is None else np.asarray(residual_matrix, dtype=float)[None]
+            prep = _Prepared(P[None], V[None], G, np.array([float(residual)]), E)
+        worst, tol = _check_rung(prep, np.array([0]), np.array([gamma]))
+        worst, tol = float(worst[0]), float(tol[0])
+        return StorageCheck(ok=bool(worst <= -tol and prep.p_ok[0]), worst_eig=worst, tolerance=tol, p_min_eig=p_min)
+
+    return check
 
 
 def _gamma_for(P, vertices, G, residual, residual_matrix=None):
@@ -333,12 +349,8 @@ def _gamma_for(P, vertices, G, residual, residual_matrix=None):
         X = (U.T @ P @ G) / np.sqrt(-ev)[:, None]
         t_need = max(t_need, float(np.linalg.eigvalsh(X.T @ X)[-1]) if X.size else 0.0)
     gamma = np.sqrt(t_need) if t_need > 0 else 1e-300
-    for bump in (1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2):
-        g = float(np.nextafter(gamma * (1 + bump), np.inf))
-        chk = verify_storage(P, g, vertices, G, residual, residual_matrix)
-        if chk.ok:
-            return g, chk
-    return None
+    g, chk = verified_gamma(P, gamma, vertices, G, residual, _SCHUR_BUMPS, residual_matrix=residual_matrix)
+    return None if g is None else (g, chk)
 
 
 def certify_storage(P, vertices, G, residual=0.0, reference=None,
@@ -374,6 +386,9 @@ def certify_storage(P, vertices, G, residual=0.0, reference=None,
 #: Relative enlargements of a closed-form gamma tried by :func:`verified_gamma`, in order.
 GAMMA_BUMPS = (0.0, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6)
 
+#: The coarser ladder of :func:`_gamma_for` (its gamma is a Schur-complement bound computed from a solver's P).
+_SCHUR_BUMPS = (1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-2)
+
 
 def verified_gamma(P, gamma, vertices, G, residual=0.0, bumps=GAMMA_BUMPS, *, residual_matrix=None):
     """The smallest ``gamma (1 + b)`` over ``bumps`` that :func:`verify_storage` accepts for ``P``.
@@ -382,10 +397,11 @@ def verified_gamma(P, gamma, vertices, G, residual=0.0, bumps=GAMMA_BUMPS, *, re
     (it is the least gamma for its P), so rounding needs a tiny enlargement.
     Returns ``(gamma, check)``; ``gamma`` is None when no bump passes.
     """
+    check = _storage_checker(P, vertices, G, residual, residual_matrix)
     chk = None
     for b in bumps:
         g = float(np.nextafter(gamma * (1.0 + b), np.inf))
-        chk = verify_storage(P, g, vertices, G, residual, residual_matrix)
+        chk = check(g)
         if chk.ok:
             return g, chk
     return None, chk
@@ -453,12 +469,12 @@ SCALINGS = ("raw", "normalised", "balanced", "balanced-normalised")
 BADLY_SCALED = 64.0
 
 
-def _balance_spread(V):
+def _vertex_balancing(V):
+    """The diagonal ``d`` that balances the vertices' entry magnitudes (``D^-1 |A| D``, scipy's matrix_balance)."""
     from scipy.linalg import matrix_balance
 
     _, T = matrix_balance(np.abs(V).max(axis=0) + 1e-300, permute=False, separate=True)
-    d = np.asarray(T[0], dtype=float)
-    return float(d.max() / d.min())
+    return np.asarray(T[0], dtype=float)
 
 
 def _normalised(V, G, W, residual, P_guess):
@@ -473,21 +489,22 @@ def _normalised(V, G, W, residual, P_guess):
         "tau": tau, "sigma": sigma, "g": g}
 
 
-def _scaled_problem(V, G, residual, scaling, P_guess, residual_matrix=None):
+def _scaled_problem(V, G, residual, scaling, P_guess, residual_matrix=None, d=None):
     """The vertex data in the coordinates of one formulation, and the map back.
 
     Every formulation is a congruence or similarity of the original LMI, so a
     feasible point maps to a feasible point; ``W`` is the weight that replaces
-    the identity of ``+ I`` in the top-left block.
+    the identity of ``+ I`` in the top-left block. ``d``: :func:`_vertex_balancing`
+    of ``V`` if already known.
     """
-    nv, q, _ = V.shape
+    q = V.shape[1]
     if scaling == "raw":
         return V, G, np.eye(q), residual, lambda P, t: (P, t), {}
     if scaling == "normalised":
         return _normalised(V, G, np.eye(q), residual, P_guess)
     if scaling == "balanced-normalised":
         # Both: balance the states, then normalise the balanced data (badly scaled plants need the two).
-        Vb, Gb, Wb, rb, back_b, info_b = _scaled_problem(V, G, residual, "balanced", None, residual_matrix)
+        Vb, Gb, Wb, rb, back_b, info_b = _scaled_problem(V, G, residual, "balanced", None, residual_matrix, d)
         d = np.asarray(info_b["D"])
         guess = None if P_guess is None else d[:, None] * P_guess * d[None, :]
         Vn, Gn, Wn, rn, back_n, info_n = _normalised(Vb, Gb, Wb, rb, guess)
@@ -495,10 +512,7 @@ def _scaled_problem(V, G, residual, scaling, P_guess, residual_matrix=None):
     # "balanced": the state similarity s = D s^ that balances the vertices' magnitudes
     # (D^-1 A D, D^-1 G, weight D^2, P = D^-1 P^ D^-1); the residual grows by at most cond(D), and
     # an entry-wise bound E transforms exactly (|D^-1 dA D| <= D^-1 E D).
-    from scipy.linalg import matrix_balance
-
-    _, T = matrix_balance(np.abs(V).max(axis=0) + 1e-300, permute=False, separate=True)
-    d = np.asarray(T[0], dtype=float)
+    d = _vertex_balancing(V) if d is None else d
     Dinv = 1.0 / d
     Vb = Dinv[None, :, None] * V * d[None, None, :]
     Gb = Dinv[:, None] * G
@@ -511,7 +525,7 @@ def _scaled_problem(V, G, residual, scaling, P_guess, residual_matrix=None):
 
 
 def _solve_once(cp, Vs, Gs, W, r_s, solver, solver_params):
-    nv, q, _ = Vs.shape
+    q = Vs.shape[1]
     l = Gs.shape[1]
     P = cp.Variable((q, q), symmetric=True)
     t = cp.Variable(nonneg=True)
@@ -558,8 +572,9 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
     normalised by ``||A||``, ``||G||`` and the scale of ``P_guess``; state-
     balanced; both) until one is solved with status ``"optimal"`` *and* its
     answer passes :func:`verify_storage` in the original coordinates. When the
-    first to pass is not the raw problem (badly scaled data), the remaining
-    ones are solved too and the smallest verified gamma is kept.
+    first to pass is not the raw problem, or the vertex data are badly scaled
+    (balancing spread above :data:`BADLY_SCALED`), the remaining ones are
+    solved too and the smallest verified gamma is kept.
 
     Parameters
     ----------
@@ -600,11 +615,13 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
     won = None
     # Badly scaled data (states or rates many orders of magnitude apart): the raw problem's "optimal"
     # can be visibly suboptimal, so the rescaled formulations are solved as well.
-    badly_scaled = _balance_spread(V) > BADLY_SCALED
+    d = _vertex_balancing(V)
+    badly_scaled = float(d.max() / d.min()) > BADLY_SCALED
+    reference = candidates[0] if len(candidates) else None
     for sc in scalings:
         if won is not None and won["scaling"] == "raw" and not badly_scaled:
             break
-        Vs, Gs, W, r_s, back, info = _scaled_problem(V, G, residual, sc, P_guess, residual_matrix)
+        Vs, Gs, W, r_s, back, info = _scaled_problem(V, G, residual, sc, P_guess, residual_matrix, d)
         status, Ps, ts, elapsed, iters, norm_bound = _solve_once(cp, Vs, Gs, W, r_s, solver, solver_params)
         total += elapsed
         attempt = {"scaling": sc, "status": status, "seconds": elapsed, "iterations": iters, **info}
@@ -613,15 +630,14 @@ def min_gain_storage(vertices, G, residual=0.0, *, solver=None, P_guess=None, ca
             continue
         P, t = back(0.5 * (Ps + Ps.T), ts)
         solver_gamma = float(np.sqrt(max(t, 0.0)))
-        reference = candidates[0] if len(candidates) else None
         found = certify_storage(P, V, G, residual, reference=reference, residual_matrix=residual_matrix)
         attempt["verified"] = found is not None
         if found is None:
             continue
         attempt["verified_gamma"] = found[0]
-        # The raw problem solved: done. A rescaled one solved where the raw one did not: the data are
-        # badly scaled and an "optimal" answer may still be far from the optimum, so the remaining
-        # formulations are tried too and the smallest verified gamma is kept.
+        # The raw problem solved well-scaled data: done (the check at the top of the loop). A rescaled
+        # one solved where the raw one did not, or the data are badly scaled: an "optimal" answer may
+        # still be far from the optimum, so the remaining formulations are tried and the smallest kept.
         if won is None or found[0] < won["found"][0]:
             won = {"scaling": sc, "found": found, "status": status, "solver_gamma": solver_gamma, "iters": iters,
                    "norm_bound": norm_bound}
