@@ -115,12 +115,13 @@ def test_closed_form_equals_cvxpy_evp(uav, eps, name):
     cert = mp.certify(uav, K0.perturbed(eps), REGIONS[name])
     res = certificate_evp(cert, uav)
     assert res.status == "optimal"
-    assert res.value == pytest.approx(cert.gamma, rel=1e-5)
+    # CLARABEL's default tolerances (1e-8) against the closed form: measured <= 4.2e-8 relative.
+    assert res.value == pytest.approx(cert.gamma, rel=1e-6)
     # the Theorem's own form at epsilon = 2 gives the same number
     G = disturbance_matrix(uav)
     res2 = paper_evp(cert.P_tilde, G, 1 - cert.S / cert.L, epsilon=2.0)
     assert res2.status == "optimal"
-    assert res2.value == pytest.approx(cert.gamma, rel=1e-5)
+    assert res2.value == pytest.approx(cert.gamma, rel=1e-6)
     # and epsilon = 2 is the optimum: any other epsilon gives a larger gamma
     res3 = paper_evp(cert.P_tilde, G, 1 - cert.S / cert.L, epsilon=3.0)
     assert res3.value > cert.gamma * (1 + 1e-3)
@@ -132,7 +133,7 @@ def test_closed_form_equals_cvxpy_evp_linear_plant():
     cert = mp.certify(plant, K, mp.Box([-1, -1], [1, 1]))
     res = certificate_evp(cert, plant, solver="SCS", eps=1e-9)
     assert res.solver == "SCS"
-    assert res.value == pytest.approx(cert.gamma, rel=1e-5)
+    assert res.value == pytest.approx(cert.gamma, rel=1e-8)  # SCS at eps 1e-9: measured 1e-12
 
 
 # ----------------------------------------------------------- attitude (n = 6)

@@ -121,7 +121,8 @@ def test_lmi_equals_hinf_norm_for_linear_plant(seed):
     hinf_hi, hinf_sweep = _hinf_norm(AK, disturbance_matrix(p))
     assert hinf_sweep <= hinf_hi  # the frequency sweep is a lower bound, the bisection an upper one
     assert c.gamma >= hinf_sweep * (1 - 1e-9)  # a certificate can never beat the true gain
-    assert c.gamma == pytest.approx(hinf_hi, rel=1e-5)
+    # The LMI's optimum is the H-infinity norm (bounded-real lemma); CLARABEL reaches it to ~1e-8 (measured <= 9.9e-9).
+    assert c.gamma == pytest.approx(hinf_hi, rel=1e-7)
     # With one vertex and no residual all three levels exist; paper = lyapunov = 2 ||P~ G||.
     certs = _three(p, K, Box.symmetric([1.0, 1.0], samples=3))
     assert certs["paper"].gamma == pytest.approx(certs["lyapunov"].gamma, rel=1e-9)
@@ -152,7 +153,7 @@ def test_lmi_other_solver_agrees():
     a = certify(UAV, K_STAR, REGIONS["Omega2"], level="lmi")
     b = certify(UAV, K_STAR, REGIONS["Omega2"], level="lmi", solver="SCS", eps=1e-9, max_iters=200000)
     assert b.feasible and b.solver["solver"] == "SCS"
-    assert b.gamma == pytest.approx(a.gamma, rel=1e-3)
+    assert b.gamma == pytest.approx(a.gamma, rel=1e-6)  # two solvers, one SDP: measured 1.1e-9 apart
 
 
 @pytest.mark.parametrize("level", LEVEL_NAMES)
