@@ -77,8 +77,12 @@ def test_a_one_signed_field_keeps_white_at_zero(uav):
     mesh = next(c for c in ax.collections if isinstance(c, QuadMesh))
     assert mesh.norm(field.values).max() < 0.5 and mesh.norm(0.0) == 0.5
     assert mesh.colorbar.ax.get_ylim() == pytest.approx((field.values.min(), field.values.max()))
-    # no zero line is drawn, so the legend names none
-    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["origin"]
+    # no zero line is drawn; the legend says why instead of leaving the reader to look for it
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        r"no zero line: $\mathcal{L}_K(e) < 0$ on the whole slice", "origin"]
+    from matplotlib.contour import ContourSet
+
+    assert not any(isinstance(c, ContourSet) for c in ax.collections)
     for values in (field.values, -field.values):  # and either sign through the shared norm
         norm = plots.field_norm(values)
         assert norm(0.0) == 0.5 and np.all((norm(values) < 0.5) == (values < 0))

@@ -69,14 +69,19 @@ def _crosses_zero(Z):
     return bool(np.nanmin(Z) < 0 < np.nanmax(Z))
 
 
-def _legend_with_zero_line(ax, zero_line, extra=(), **kwargs):
-    """The axes' legend, led by a proxy for the contour ``L_K(e) = 0`` when it is drawn."""
+def _legend_with_zero_line(ax, Z, extra=(), show=True, **kwargs):
+    """The axes' legend, led by a proxy for the contour ``L_K(e) = 0`` when the slice ``Z`` crosses zero,
+    or by a note that it does not (a reader looking for the zero line should not have to guess)."""
     from matplotlib.lines import Line2D
 
     handles, labels = ax.get_legend_handles_labels()
-    if zero_line:
+    if show and _crosses_zero(Z):
         handles = [Line2D([], [], color="k", ls="--", lw=1.4)] + handles
         labels = [r"zero line $\mathcal{L}_K(e)=0$"] + labels
+    elif show:
+        sign = "<" if np.nanmax(Z) < 0 else ">"
+        handles = [Line2D([], [], ls="none")] + handles
+        labels = [rf"no zero line: $\mathcal{{L}}_K(e) {sign} 0$ on the whole slice"] + labels
     for handle, label in extra:
         handles.append(handle)
         labels.append(label)
@@ -141,14 +146,13 @@ def plot_field(field, ax=None, dims=None, zero_line=True, origin=True, cmap="RdB
             cb = ax.figure.colorbar(mesh, ax=ax)
             cb.set_label(r"$\mathcal{L}_K(e)$ [1/s]")
             cb.ax.set_ylim(*_color_range(Z, vmin, vmax))  # a one-signed range: not the unused half of the norm
-        drawn = zero_line and _crosses_zero(Z)
-        if drawn:
+        if zero_line and _crosses_zero(Z):
             ax.contour(X, Y, Z, levels=[0.0], colors="k", linewidths=1.4, linestyles="--")
         if origin:
             ax.plot([0], [0], marker="*", color="gold", markeredgecolor="k", markersize=12, ls="none", label="origin")
         ax.set_xlabel(axis_label(names[dx], units[dx]))
         ax.set_ylabel(axis_label(names[dy], units[dy]))
-        _legend_with_zero_line(ax, drawn, loc="best", fontsize=8, framealpha=0.85)
+        _legend_with_zero_line(ax, Z, show=zero_line, loc="best", fontsize=8, framealpha=0.85)
     if title is None:
         title = rf"Pointwise index $\mathcal{{L}}_K(e)$ ({field.plant_name}, $M_K$={field.M:.3g}, {field.convention})"
     ax.set_title(title, fontsize=10)
@@ -407,7 +411,7 @@ def plot_phase_portrait(trajectories, ax=None, field=None, dims=(0, 1), conventi
 
     ends = [(Line2D([], [], marker="o", color="0.3", ls="none"), "start"),
             (Line2D([], [], marker="x", color="0.3", ls="none"), "end (t_end)")]
-    _legend_with_zero_line(ax, _crosses_zero(_field_slice(field, dims)[2]), ends, fontsize=7, loc="best",
+    _legend_with_zero_line(ax, _field_slice(field, dims)[2], ends, fontsize=7, loc="best",
                            framealpha=0.85)
     if title is None:
         title = rf"Phase portrait over $\mathcal{{L}}_K(e)$ ({tr0.metadata.get('plant')}, {convention})"
