@@ -28,6 +28,9 @@ import mimopi
 #: Names whose examples are too slow for this module (marked ``+SKIP``), and the test that runs them instead.
 SLOW_EXAMPLES = {"reproduce": "tests/test_reproduce.py::quick_run runs the skipped examples"}
 
+#: Examples that need an optional extra, and the module that extra installs: they skip without it.
+EXTRA_EXAMPLES = {"closed_loop_system": "control", "Plant.from_control": "control", "Certificate.closed_loop": "control"}
+
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 NAMESPACES = [name for name in mimopi.__all__ if inspect.ismodule(getattr(mimopi, name))]
 
@@ -232,6 +235,8 @@ DOCTESTS = _doctests()
 
 @pytest.mark.parametrize("test", [pytest.param(t, id=t.name) for t, _owner in DOCTESTS])
 def test_examples_run(test, tmp_path, monkeypatch):
+    if test.name in EXTRA_EXAMPLES:
+        pytest.importorskip(EXTRA_EXAMPLES[test.name])
     monkeypatch.chdir(tmp_path)  # an example that writes a file writes it here
     runner = doctest.DocTestRunner(optionflags=FLAGS)
     report = []

@@ -85,6 +85,7 @@ from ._tuning import (
     tune,
 )
 from ._validity import ValidityRegion, validity_region
+from ._to_control import closed_loop_system
 from ._version import __version__  # noqa: E402
 from .exceptions import (
     ComputationError,
@@ -106,6 +107,7 @@ __all__ = [
     "velocity_form",
     "closed_loop_matrix",
     "disturbance_matrix",
+    "closed_loop_system",
     "spectral_abscissa",
     "transient_constant",
     "pointwise_index",

@@ -337,6 +337,43 @@ class Certificate:
         """
         return cls.from_dict(read_json(path, "certificate"))
 
+    def closed_loop(self, plant):
+        """The linear loops this certificate covers, as python-control systems (needs ``mimopi[control]``).
+
+        One ``control.StateSpace`` ``ds/dt = A_i s + G dw/dt``, output ``s``, per vertex ``A_i``
+        of the polytope the level checked (every ``A_K(e, u)`` of the region lies in its convex
+        hull, up to the norm-bounded residual in ``details["polytope"]``). ``gamma`` bounds the
+        H-infinity norm of each; for a linear plant there is one vertex, ``A_K(0)``, and the lmi
+        level's gamma is its H-infinity norm.
+
+        Parameters
+        ----------
+        plant : Plant
+            The plant the certificate is about (for ``G`` and the signal names).
+
+        Returns
+        -------
+        list of control.StateSpace
+
+        Raises
+        ------
+        InputError
+            The certificate kept no vertices (level paper under ``paper-code``), or ``plant`` is
+            another plant.
+
+        Examples
+        --------
+        >>> import mimopi as mp
+        >>> from mimopi.examples import K_STAR, REGIONS, uav_guidance
+        >>> uav = uav_guidance()
+        >>> systems = mp.certify(uav, K_STAR, REGIONS["Omega1"], level="lmi").closed_loop(uav)
+        >>> len(systems), systems[0].nstates
+        (2, 4)
+        """
+        from ._to_control import vertex_systems
+
+        return vertex_systems(self, plant)
+
     def summary(self):
         """A readable multi-line summary (what the CLI prints, and ``str(certificate)``).
 

@@ -535,6 +535,107 @@ class Plant:
         plant.expressions = exprs
         return plant
 
+    @classmethod
+    def from_control(
+        cls,
+        sys,
+        x_op=None,
+        u_op=None,
+        *,
+        params=None,
+        inputs=None,
+        disturbances=None,
+        Gamma=None,
+        integral_outputs=None,
+        t=0.0,
+        **kwargs,
+    ):
+        """Build a plant from a python-control system at an operating point (needs ``mimopi[control]``).
+
+        The system ``dx/dt = updfcn(t, x, v, params)`` (a ``control.NonlinearIOSystem``, or a
+        ``control.StateSpace`` ``dx/dt = A x + B v``) is taken around ``(x_op, u_op)``, which must
+        be an equilibrium. The error is the set-point minus the state, ``e = x_op - x``
+        (``e = r - y``), so ``f(e, u) = -updfcn(t, x_op - e, u)`` and ``u = K_P e + K_I int(C e)``
+        is ordinary negative feedback; a disturbance entering the system as ``Gamma_x w``
+        enters the plant as ``Gamma = -Gamma_x``.
+
+        Parameters
+        ----------
+        sys : control.StateSpace or control.NonlinearIOSystem
+            A continuous-time system.
+        x_op : array_like, shape (nstates,), optional
+            The operating point (set-point) of the state; default zeros.
+        u_op : array_like, shape (m,), optional
+            The controlled inputs there (the plant's ``u_trim``); default zeros. Disturbance
+            inputs are zero at the operating point.
+        params : dict, optional
+            Parameter values for ``updfcn``, over ``sys.params`` (nonlinear systems only).
+        inputs : sequence of str or int, optional
+            The system inputs the controller drives (names or indices); default every input
+            not listed in ``disturbances``.
+        disturbances : sequence of str or int, optional
+            System inputs that are disturbances ``w``; their matrix ``d updfcn / dw`` must be
+            constant (checked). Default none.
+        Gamma : array_like, shape (nstates, l), optional
+            Instead of ``disturbances``: the matrix through which ``w`` enters ``dx/dt``.
+            Without either, ``w`` is added to the controlled inputs (``Gamma_x = d updfcn / du``
+            at the operating point: input disturbances).
+        integral_outputs : array_like (p, nstates) or "outputs", optional
+            What the integrator acts on, as in :class:`Plant`; ``"outputs"`` integrates the
+            system's outputs ``y_op - y = C e`` (a StateSpace with no feedthrough from the
+            controlled inputs). Default the identity.
+        t : float
+            The time at which ``updfcn`` is evaluated (the plant is time-invariant).
+        **kwargs
+            Passed to :class:`Plant` (``limits``, ``reference_gains``, ``default_region``, ...);
+            ``name``, ``state_names`` and ``input_names`` default to the system's labels.
+
+        Returns
+        -------
+        Plant
+            With ``x_op`` as an attribute; analytic Jacobians (``A`` and ``-B``) for a StateSpace,
+            complex-step (or central differences) for a nonlinear system.
+
+        Raises
+        ------
+        InputError
+            ``(x_op, u_op)`` is not an equilibrium, a discrete-time system, an unknown input
+            name, disturbances that do not enter linearly.
+        ImportError
+            python-control is not installed.
+
+        See Also
+        --------
+        closed_loop_system : the closed loop back as a ``control.StateSpace``.
+
+        Examples
+        --------
+        >>> import control
+        >>> import mimopi as mp
+        >>> sys = control.ss([[0.0, 1.0], [-2.0, -0.5]], [[0.0, 0.0], [1.0, 0.3]], [[1.0, 0.0]], 0,
+        ...                  inputs=["u", "w"], states=["pos", "vel"], name="mass")
+        >>> plant = mp.Plant.from_control(sys, disturbances=["w"], integral_outputs="outputs")
+        >>> plant.n, plant.m, plant.l, plant.p, plant.state_names
+        (2, 1, 1, 1, ('pos', 'vel'))
+        >>> plant.Gamma.ravel().tolist()
+        [-0.0, -0.3]
+        """
+        from ._from_control import plant_from_control
+
+        return plant_from_control(
+            cls,
+            sys,
+            x_op,
+            u_op,
+            params=params,
+            inputs=inputs,
+            disturbances=disturbances,
+            Gamma=Gamma,
+            integral_outputs=integral_outputs,
+            t=t,
+            **kwargs,
+        )
+
     def with_u_ref(self, u_ref):
         """A copy of this plant whose certificate Jacobian ``J_u`` is taken at ``u_ref``.
 
