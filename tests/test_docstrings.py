@@ -29,7 +29,11 @@ import mimopi
 SLOW_EXAMPLES = {"reproduce": "tests/test_reproduce.py::quick_run runs the skipped examples"}
 
 #: Examples that need an optional extra, and the module that extra installs: they skip without it.
-EXTRA_EXAMPLES = {"closed_loop_system": "control", "Plant.from_control": "control", "Certificate.closed_loop": "control"}
+EXTRA_EXAMPLES = {
+    "closed_loop_system": "control",
+    "Plant.from_control": "control",
+    "Certificate.closed_loop": "control",
+}
 
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 NAMESPACES = [name for name in mimopi.__all__ if inspect.ismodule(getattr(mimopi, name))]

@@ -169,7 +169,8 @@ def save(fig, path, dpi=150):
     True
     """
     plt = pyplot()
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:  # the API's own figures are laid out by constrained layout
+        fig.tight_layout()
     atomic_savefig(fig, path, dpi=dpi)
     plt.close(fig)
 
@@ -235,6 +236,12 @@ def rate_unit(unit):
 
 def signal_label(name, unit, derivative=False, absolute=False):
     """Mathtext label of a signal, e.g. ``$\\dot{e}_{\\chi}$ [rad/s]``; no unit bracket when ``unit`` is None."""
+    if not re.fullmatch(r"[A-Za-z0-9_]+", name):  # "h1 err": plain text (mathtext would drop the space)
+        text = f"d({name})/dt" if derivative else name
+        if derivative and unit is not None:
+            unit = rate_unit(unit)
+        text = f"|{text}|" if absolute else text
+        return f"{text} [{unit}]" if unit and unit != "-" else text
     base, sub = _split_name(name)
     if derivative:
         base = rf"\dot{{{base}}}"

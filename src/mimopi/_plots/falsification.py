@@ -55,7 +55,7 @@ def plot_falsification(result, axes=None):
     """
     plt = pyplot()
     if axes is None:
-        fig, axes = plt.subplots(2, 2, figsize=(12, 7.5))
+        fig, axes = plt.subplots(2, 2, figsize=(12, 7.5), layout="constrained")
     axes = np.asarray(axes).reshape(-1)
     ax = axes[0]
     runs = result.history

@@ -78,7 +78,7 @@ def plot_field(
         dims = check_dims(dims, len(field.axes))
     plt = pyplot()
     if ax is None:
-        _, ax = plt.subplots(figsize=(7, 4.5))
+        _, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     if len(dims) == 1 or len(free) == 1:
         d = dims[0]
         idx = tuple(slice(None) if i == d else 0 for i in range(len(field.axes)))

@@ -46,7 +46,9 @@ def plot_trajectory(trajectory, axes=None, title=None):
     sn, su, un, uu = signal_names(tr)
     m = tr.m
     if axes is None:
-        fig, axes = plt.subplots(1 + m, 2, figsize=(11, 2.3 * (1 + m) + 0.6), sharex=True, squeeze=False)
+        fig, axes = plt.subplots(
+            1 + m, 2, figsize=(11, 2.3 * (1 + m) + 0.6), sharex=True, squeeze=False, layout="constrained"
+        )
     else:
         axes = np.asarray(axes).reshape(1 + m, 2)
         fig = axes[0, 0].figure
@@ -136,7 +138,7 @@ def plot_time_response(trajectories, axes=None, components=None, log=False, titl
     plt = pyplot()
     trs = _as_list(trajectories)
     if axes is None:
-        fig, axes = plt.subplots(2, 1, figsize=(8, 6.2), sharex=True)
+        fig, axes = plt.subplots(2, 1, figsize=(8, 6.2), sharex=True, layout="constrained")
     axes = np.asarray(axes).reshape(-1)
     styles = ["-", "--", ":", "-."]
     sn, su, _, _ = signal_names(trs[0])
@@ -244,7 +246,7 @@ def plot_phase_portrait(
     tr0 = trs[0]
     dx, dy = dims
     if ax is None:
-        _, ax = plt.subplots(figsize=(8, 5.6))
+        _, ax = plt.subplots(figsize=(8, 5.6), layout="constrained")
     if field is None:
         if tr0.plant is None or tr0.gains is None:
             raise InputError("field: the trajectory carries no plant; pass field=pointwise_index(...)")
@@ -338,7 +340,7 @@ def plot_dissipation(check, ax=None, title=None):
     """
     plt = pyplot()
     if ax is None:
-        _, ax = plt.subplots(figsize=(7.5, 4.2))
+        _, ax = plt.subplots(figsize=(7.5, 4.2), layout="constrained")
     if not check.applies:
         ax.text(
             0.5,

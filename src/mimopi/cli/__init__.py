@@ -27,9 +27,16 @@ class UsageError(Exception):
     """A bad command line (exit code 2)."""
 
 
+#: RST inline literals (the modules' docstrings are the commands' descriptions): shown bare in --help.
+_RST_LITERAL = re.compile(r"``(.+?)``", re.S)
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, no usage dump
         raise UsageError(f"{self.prog}: error: {message}")
+
+    def format_help(self):
+        return _RST_LITERAL.sub(r"\1", super().format_help())
 
 
 def build_parser():
