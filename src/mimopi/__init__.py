@@ -66,6 +66,7 @@ from ._simulation import (
     metrics,
     simulate,
 )
+from ._to_control import closed_loop_system
 
 # tuning: the method and objective objects of tune()
 from ._tuning import (
@@ -85,7 +86,6 @@ from ._tuning import (
     tune,
 )
 from ._validity import ValidityRegion, validity_region
-from ._to_control import closed_loop_system
 from ._version import __version__  # noqa: E402
 from .exceptions import (
     ComputationError,
