@@ -98,7 +98,17 @@ def plot_field(
         if zero_line and crosses_zero(Z):
             ax.contour(X, Y, Z, levels=[0.0], colors="k", linewidths=1.4, linestyles="--")
         if origin:
-            ax.plot([0], [0], marker="*", color="gold", markeredgecolor="k", markersize=12, ls="none", label="origin")
+            ax.plot(
+                [0],
+                [0],
+                marker="*",
+                color="gold",
+                markeredgecolor="k",
+                markersize=12,
+                ls="none",
+                label="origin",
+                zorder=5,
+            )
         ax.set_xlabel(axis_label(names[dx], units[dx]))
         ax.set_ylabel(axis_label(names[dy], units[dy]))
         legend_with_zero_line(ax, Z, show=zero_line, loc="best", fontsize=8, framealpha=0.85)

@@ -22,7 +22,11 @@ def paper_trajectories(plant, t_end):
     runs = []
     for chi0, gam0 in uav.PAPER_INITIAL_ATTITUDES:
         e0 = uav.paper_initial_error(chi0, gam0)
-        label = rf"$\chi(0)$ = {pi_fraction(chi0)}, $\gamma(0)$ = {pi_fraction(gam0)}"
+        # on error axes, the run is named by its error e(0) = x_c - x(0); the attitude it starts from follows
+        label = (
+            rf"$e(0)$ = ({pi_fraction(e0[0])}, {pi_fraction(e0[1])}): "
+            rf"$\chi(0)$ = {pi_fraction(chi0)}, $\gamma(0)$ = {pi_fraction(gam0)}"
+        )
         runs.append((label, paper_run(plant, uav.K_STAR, e0, t_end, label=label)))
     return tuple(runs)
 
@@ -58,7 +62,7 @@ class FieldWithRuns(FigurePiece):
         return cls(field, paper_trajectories(plant, 10.0 if quick else 40.0), quick)
 
     def draw(self):
-        fig, ax = pyplot().subplots(figsize=(9.5, 6))
+        fig, ax = pyplot().subplots(figsize=(9.5, 7), layout="constrained")
         plot_phase_portrait(
             [t for _, t in self.trajectories],
             ax=ax,
@@ -66,6 +70,11 @@ class FieldWithRuns(FigurePiece):
             grid=QUICK_GRID if self.quick else None,
             title=r"Fig. 2: $\mathcal{L}_{K^*}(e)$ with its zero line and four error trajectories (paper set-up)",
         )
+        # the legend below the axes: inside, it covers the zero line and the starting points
+        legend = ax.get_legend()
+        handles, labels = legend.legend_handles, [t.get_text() for t in legend.get_texts()]
+        legend.remove()
+        ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=8, frameon=False)
         return fig
 
     def write(self, out):

@@ -31,16 +31,33 @@ def spearman(x, y):
     return float(np.corrcoef(rx, ry)[0, 1])
 
 
+def label_offsets(x, close=0.06):
+    """Per point (x sorted), the offset and alignment of its label: above right, except for two points
+    within ``close`` of the x range of each other, whose labels spread outwards (above left, below right)."""
+    span = max(float(np.ptp(x)), 1e-12)
+    near = [b - a < close * span for a, b in zip(x[:-1], x[1:])]
+    out = []
+    for i in range(len(x)):
+        if i + 1 < len(x) and near[i]:
+            out.append(((-3, 4), "right"))
+        elif i > 0 and near[i - 1]:
+            out.append(((4, -11), "left"))
+        else:
+            out.append(((3, 4), "left"))
+    return out
+
+
 def _panel(ax, x, eps_list, run_metrics, attr, ylabel, comps, title):
     for c, name in enumerate(comps):
         y = [getattr(run_metrics[e], attr)[c] for e in eps_list]
         ax.plot(x, y, "o-" if c == 0 else "s--", color=f"C{c}", label=f"${name}$")
-    for xi, e in zip(x, eps_list):
+    for xi, e, (offset, ha) in zip(x, eps_list, label_offsets(x)):
         ax.annotate(
             rf"$\varepsilon$={e:g}",
             (xi, getattr(run_metrics[e], attr)[0]),
             textcoords="offset points",
-            xytext=(3, 4),
+            xytext=offset,
+            ha=ha,
             fontsize=7,
         )
     ax.set_xlabel(r"$W_K$ [rad] (paper-code rule)")

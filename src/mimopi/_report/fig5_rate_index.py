@@ -25,6 +25,15 @@ def _draw_gamma_panel(ax, rows):
     )
     ax.legend()
     ax.grid(alpha=0.3)
+    _eps_axis(ax, rows)
+
+
+def _eps_axis(ax, rows):
+    """The epsilon of each gain on a second x axis at the top (each R_K belongs to one epsilon)."""
+    pts = sorted((r.R_K, r.eps) for r in rows)
+    top = ax.secondary_xaxis("top")
+    top.set_xticks([R for R, _ in pts], [f"{e:g}" for _, e in pts], fontsize=8)
+    top.set_xlabel(r"$\varepsilon$ of $K = K_0 - \varepsilon [I, I]$", fontsize=8)
 
 
 def _draw_width_panel(ax, rows):
@@ -63,7 +72,7 @@ class RateIndex(FigurePiece):
         return cls(tuple(r for r in table_rows if r.eps in TABLE_EPSILONS))
 
     def draw(self):
-        fig, (a, b) = pyplot().subplots(1, 2, figsize=(12, 4.6))
+        fig, (a, b) = pyplot().subplots(1, 2, figsize=(12, 4.8), layout="constrained")
         _draw_gamma_panel(a, self.rows)
         _draw_width_panel(b, self.rows)
         fig.suptitle(
