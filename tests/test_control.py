@@ -90,6 +90,12 @@ def test_state_space_becomes_the_plant_with_e_equal_r_minus_y():
     # positive gains on e = r - y are negative feedback: they stabilise the mass-spring-damper
     K = mp.PIGains(KP=[[2.0, 1.5]], KI=[[1.0]])
     assert mp.certify(plant, K, mp.Box([-1, -1], [1, 1]), level="lmi").feasible
+    # a PI on the measured output only: u = K_P (y_op - y) + K_I int(y_op - y), checked against the H-infinity norm
+    pi = mp.Plant.from_control(sys_, x_op, u_op, integral_outputs="outputs", outputs="outputs")
+    K_y = mp.PIGains(KP=[[2.0]], KI=[[1.0]])
+    cert = mp.certify(pi, K_y, mp.Box([-1, -1], [1, 1]), level="lmi")
+    assert cert.K.KP.tolist() == [[2.0, 0.0]]
+    assert cert.gamma == pytest.approx(hinf_norm(mp.closed_loop_system(pi, K_y)), rel=2e-5)
     minus = mp.PIGains(KP=-K.KP, KI=-K.KI)  # the same gains for e = y - r: not stabilising
     assert "not Hurwitz" in mp.certify(plant, minus, mp.Box([-1, -1], [1, 1]), level="lmi").reason
 

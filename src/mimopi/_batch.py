@@ -241,9 +241,7 @@ def as_gain_stack(gains, plant, name="gains"):
     if isinstance(gains, PIGains):
         gains = [gains]
     if isinstance(gains, (list, tuple)) and gains and all(isinstance(g, PIGains) for g in gains):
-        for i, g in enumerate(gains):
-            g.check_fits(plant, f"{name}[{i}]")
-        return np.stack([g.K for g in gains])
+        return np.stack([g.check_fits(plant, f"{name}[{i}]").K for i, g in enumerate(gains)])
     if isinstance(gains, (str, bytes)):
         raise InputTypeError(f"{name}: expected an array (N, {plant.m}, {q}) or a list of PIGains, got a string")
     try:
@@ -252,6 +250,8 @@ def as_gain_stack(gains, plant, name="gains"):
         raise InputTypeError(f"{name}: expected an array (N, {plant.m}, {q}) or a list of PIGains") from None
     if K.ndim == 2:
         K = K[None]
+    if plant.outputs is not None and K.ndim == 3 and K.shape[1:] == (plant.m, plant.r + plant.p):
+        K = np.concatenate([K[:, :, : plant.r] @ plant.outputs, K[:, :, plant.r :]], axis=2)  # [K_P C_y, K_I]
     if K.ndim != 3 or K.shape[1:] != (plant.m, q):
         raise InputError(f"{name}: expected shape (N, {plant.m}, {q}) of stacked [K_P, K_I], got {np.shape(gains)}")
     if K.shape[0] == 0:

@@ -39,6 +39,7 @@ def plant_from_control(
     disturbances=None,
     Gamma=None,
     integral_outputs=None,
+    outputs=None,
     t=0.0,
     **kwargs,
 ):
@@ -83,7 +84,8 @@ def plant_from_control(
         len(u_idx),
         G,
         u_trim=u_op,
-        integral_outputs=_integral_outputs(sys, integral_outputs, u_idx, linear),
+        integral_outputs=_output_matrix(sys, integral_outputs, u_idx, linear, "integral_outputs"),
+        outputs=_output_matrix(sys, outputs, u_idx, linear, "outputs"),
         **kwargs,
     )
     plant.x_op = x_op
@@ -212,14 +214,13 @@ def _input_matrix(rhs, e, u, wrt):
     return np.stack(cols, axis=1)
 
 
-def _integral_outputs(sys, integral_outputs, u_idx, linear):
-    if not (isinstance(integral_outputs, str) and integral_outputs == "outputs"):
-        return integral_outputs
+def _output_matrix(sys, value, u_idx, linear, what):
+    """``value``, or for ``"outputs"`` the system's output matrix ``C`` (``y_op - y = C e``)."""
+    if not (isinstance(value, str) and value == "outputs"):
+        return value
     if not linear:
-        raise InputError(
-            "integral_outputs: 'outputs' needs a control.StateSpace (a linear output map); pass a matrix (p, n)"
-        )
+        raise InputError(f"{what}: 'outputs' needs a control.StateSpace (a linear output map); pass a matrix (p, n)")
     D = np.asarray(sys.D, dtype=float)[:, u_idx]
     if np.any(D != 0):
-        raise InputError("integral_outputs: the outputs of sys feed the inputs through (D != 0); pass a matrix (p, n)")
+        raise InputError(f"{what}: the outputs of sys feed the inputs through (D != 0); pass a matrix")
     return np.asarray(sys.C, dtype=float)

@@ -86,7 +86,12 @@ class PIGains:
         return np.hstack([self.KP, self.KI])
 
     def check_fits(self, plant, name="K"):
-        """These gains, checked to fit ``plant``.
+        """These gains, checked to fit ``plant``, as the loop applies them.
+
+        For a plant with measured outputs ``y = C_y e`` (``Plant(..., outputs=C_y)``),
+        ``KP`` may be (m, r), acting on ``y``; the loop then applies the full-state
+        gain ``K_P C_y``, which is what is returned. A full-state ``KP`` (m, n) is
+        accepted for such a plant only if it acts through ``y`` (``KP = K C_y``).
 
         Parameters
         ----------
@@ -97,17 +102,30 @@ class PIGains:
         Returns
         -------
         PIGains
-            ``self``.
+            ``self``, or ``[K_P C_y, K_I]`` for output feedback with ``KP`` (m, r).
 
         Raises
         ------
         InputError
-            ``KP`` is not (m, n) or ``KI`` is not (m, p) for the plant.
+            ``KP`` is not (m, n) (or (m, r)) or ``KI`` is not (m, p) for the plant, or a
+            full-state ``KP`` uses errors the plant does not measure.
         """
-        if self.KP.shape != (plant.m, plant.n):
-            raise InputError(f"{name}: KP has shape {self.KP.shape}, plant '{plant.name}' needs ({plant.m}, {plant.n})")
+        Cy = getattr(plant, "outputs", None)
+        on_outputs = Cy is not None and self.KP.shape == (plant.m, Cy.shape[0])  # the plant forbids a square C_y
+        if not on_outputs and self.KP.shape != (plant.m, plant.n):
+            want = f"({plant.m}, {plant.n})" if Cy is None else f"({plant.m}, {Cy.shape[0]}) on its outputs"
+            raise InputError(f"{name}: KP has shape {self.KP.shape}, plant '{plant.name}' needs {want}")
         if self.KI.shape != (plant.m, plant.p):
             raise InputError(f"{name}: KI has shape {self.KI.shape}, plant '{plant.name}' needs ({plant.m}, {plant.p})")
+        if on_outputs:
+            return PIGains(self.KP @ Cy, self.KI)
+        if Cy is not None:
+            unmeasured = self.KP - (self.KP @ np.linalg.pinv(Cy)) @ Cy
+            if np.abs(unmeasured).max() > 1e-9 * max(1.0, np.abs(self.KP).max()):
+                raise InputError(
+                    f"{name}: KP ({plant.m}, {plant.n}) acts on errors plant '{plant.name}' does not measure "
+                    f"(outputs y = C_y e, {Cy.shape[0]} rows); give KP of shape ({plant.m}, {Cy.shape[0]})"
+                )
         return self
 
     # ------------------------------------------------------------ factories
@@ -222,11 +240,13 @@ def as_gains(K, plant=None, name="K"):
         if plant is None:
             raise InputTypeError(f"{name}: a stacked gain array needs a plant to split it; pass PIGains")
         arr = as_float_array(K, name, ndim=2)
-        if arr.shape != (plant.m, plant.n + plant.p):
-            raise InputError(f"{name}: expected shape ({plant.m}, {plant.n + plant.p}) for [KP, KI], got {arr.shape}")
-        gains = PIGains.from_stacked(arr, plant.n)
+        widths = {plant.n + plant.p: plant.n, getattr(plant, "r", plant.n) + plant.p: getattr(plant, "r", plant.n)}
+        if arr.shape[0] != plant.m or arr.shape[1] not in widths:
+            want = " or ".join(f"({plant.m}, {w})" for w in sorted(widths))
+            raise InputError(f"{name}: expected shape {want} for [KP, KI], got {arr.shape}")
+        gains = PIGains.from_stacked(arr, widths[arr.shape[1]])
     else:
         raise InputTypeError(f"{name}: expected PIGains or an array [KP, KI], got {type(K).__name__}")
     if plant is not None:
-        gains.check_fits(plant, name)
+        gains = gains.check_fits(plant, name)
     return gains

@@ -59,6 +59,11 @@ class Plant:
         identity (the paper's structure). A plant with fewer inputs than states
         needs ``p <= m``: with ``C = I`` and ``m < n`` the closed loop has
         ``n - m`` eigenvalues at zero for every gain.
+    outputs : array_like, shape (r, n), optional
+        The measured outputs ``y = C_y e`` the proportional action acts on (output
+        feedback): ``u = K_P C_y e + K_I int(C e)`` with ``K_P`` of shape (m, r).
+        Default: every error is measured (``C_y = I``, ``K_P`` (m, n)). The loop and
+        every certificate then use the full-state gain ``K_P C_y``.
     limits : Limits, optional
         Actuator magnitude and rate limits.
     reference_gains : PIGains, optional
@@ -110,6 +115,7 @@ class Plant:
         *,
         u_trim=None,
         integral_outputs=None,
+        outputs=None,
         limits=None,
         reference_gains=None,
         default_region=None,
@@ -146,6 +152,20 @@ class Plant:
         C = C.copy()
         C.setflags(write=False)
         self.integral_outputs = C
+
+        if outputs is None:
+            self.outputs = None
+        else:
+            Cy = as_float_array(outputs, "outputs", ndim=2).copy()
+            if Cy.shape[1] != self.n or Cy.shape[0] < 1:
+                raise InputError(f"outputs: expected shape (r, {self.n}), got {Cy.shape}")
+            if Cy.shape[0] == self.n:  # KP (m, n) would be ambiguous: on e, or on y = C_y e?
+                raise InputError(
+                    f"outputs: a square C_y ({self.n} rows) is a change of the error coordinates, not a choice of "
+                    "measurements; write f in those coordinates, or omit outputs"
+                )
+            Cy.setflags(write=False)
+            self.outputs = Cy
 
         self.u_trim = None if u_trim is None else as_vector(u_trim, "u_trim", self.m)
         if u_ref is None:
@@ -207,6 +227,11 @@ class Plant:
     def p(self):
         """Number of integrated errors (rows of ``integral_outputs``)."""
         return self.integral_outputs.shape[0]
+
+    @property
+    def r(self):
+        """Number of measured outputs the proportional gain acts on (``n`` without ``outputs``)."""
+        return self.n if self.outputs is None else self.outputs.shape[0]
 
     @property
     def l(self):  # noqa: E743 - the paper's symbol for the disturbance size
@@ -547,6 +572,7 @@ class Plant:
         disturbances=None,
         Gamma=None,
         integral_outputs=None,
+        outputs=None,
         t=0.0,
         **kwargs,
     ):
@@ -584,6 +610,10 @@ class Plant:
             What the integrator acts on, as in :class:`Plant`; ``"outputs"`` integrates the
             system's outputs ``y_op - y = C e`` (a StateSpace with no feedthrough from the
             controlled inputs). Default the identity.
+        outputs : array_like (r, nstates) or "outputs", optional
+            The measurements the proportional gain acts on, as in :class:`Plant`;
+            ``"outputs"``: the system's outputs (output feedback ``u = K_P (y_op - y) + ...``).
+            Default every state.
         t : float
             The time at which ``updfcn`` is evaluated (the plant is time-invariant).
         **kwargs
@@ -632,6 +662,7 @@ class Plant:
             disturbances=disturbances,
             Gamma=Gamma,
             integral_outputs=integral_outputs,
+            outputs=outputs,
             t=t,
             **kwargs,
         )
@@ -665,7 +696,7 @@ class Plant:
         Returns
         -------
         dict
-            ``name``, ``n``, ``m``, ``l``, ``p``, ``u_ref``, ``u_trim``,
+            ``name``, ``n``, ``m``, ``l``, ``p``, ``outputs``, ``u_ref``, ``u_trim``,
             ``jacobian_methods``, ``state_names``, ``input_names``.
         """
         return {
@@ -674,6 +705,7 @@ class Plant:
             "m": self.m,
             "l": self.l,
             "p": self.p,
+            "outputs": None if self.outputs is None else self.outputs.tolist(),
             "u_ref": self.u_ref.tolist(),
             "u_trim": None if self.u_trim is None else self.u_trim.tolist(),
             "jacobian_methods": dict(self.jacobian_methods),

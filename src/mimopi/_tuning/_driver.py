@@ -259,6 +259,11 @@ def tune(
     t0 = time.perf_counter()
     if not isinstance(plant, Plant):
         raise InputTypeError(f"plant: expected a mimopi.Plant, got {type(plant).__name__}")
+    if plant.outputs is not None:  # the methods search full-state K_P; one that acts through y is not searched yet
+        raise InputError(
+            f"plant: '{plant.name}' has outputs= (output feedback); tune searches full-state gains only: "
+            "tune a plant without outputs with a structure mask, or certify candidate gains with certify_many"
+        )
     region = resolve_region(plant, region)
     if not isinstance(level, str) or level not in LEVELS:
         raise InputError(f"level: must be one of {', '.join(map(repr, LEVELS))}; got {level!r}")
