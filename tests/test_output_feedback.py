@@ -86,3 +86,24 @@ def test_reference_gains_on_outputs_and_json_round_trip(tmp_path):
     # the certificate records the gain the loop applies, K_P C_y, which certifies again to the same gamma
     assert back.K.KP.shape == (2, 3)
     assert mp.certify(plant, back.K, level="lmi").gamma == cert.gamma
+
+
+def test_weights_on_the_integrated_part_and_on_the_disturbance_are_exact():
+    """integral_outputs = W_z C with K_I W_z^-1, Gamma = Gamma W_w^-1: the same loop, gamma of the weighted gain."""
+    from _hinf import hinf_lower_bound
+
+    W_z, W_w = np.diag([10.0, 0.5]), np.diag([2.0, 1.0, 4.0])
+    base = linear_plant(A, B, integral_outputs=CY, name="three")
+    weighted = linear_plant(A, B, Gamma=np.linalg.inv(W_w), integral_outputs=W_z @ CY, name="three")
+    K = mp.PIGains(KP=K_Y.KP @ CY, KI=K_Y.KI)
+    K_w = mp.PIGains(KP=K.KP, KI=K.KI @ np.linalg.inv(W_z))
+    # the same controller: u_dot = K_P e_dot + K_I C e in both
+    A_base = mp.closed_loop_matrix(base, K, np.zeros(3))[0]
+    T = np.diag(np.r_[np.ones(3), np.diag(W_z)])  # s_weighted = T s
+    np.testing.assert_allclose(mp.closed_loop_matrix(weighted, K_w, np.zeros(3))[0], T @ A_base @ np.linalg.inv(T))
+    gamma_w = mp.certify(weighted, K_w, REGION, level="lmi").gamma
+    # independent: the H-infinity norm from W_w w_dot to [e_dot; W_z C e] of the unweighted loop
+    G = np.vstack([np.eye(3), np.zeros((2, 3))]) @ np.linalg.inv(W_w)
+    peak = hinf_lower_bound(T @ A_base @ np.linalg.inv(T), T @ G)
+    assert peak <= gamma_w <= peak * (1 + 2e-5)
+    assert abs(gamma_w - mp.certify(base, K, REGION, level="lmi").gamma) > 0.1  # the weights matter
