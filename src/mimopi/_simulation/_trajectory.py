@@ -38,9 +38,9 @@ class Trajectory:
         Rate limiter slewing (applied input lagging the command at the rate limit).
     integrals : dict of ndarray
         Running integrals from 0 to each output time: ``norm_e`` (int ||e||),
-        ``abs_e``, ``abs_e_dot`` (int |e_i|, int |de_i/dt|), ``s_sq`` (int ||s||^2),
+        ``abs_e``, ``abs_e_dot`` (``int |e_i|``, ``int |de_i/dt|``), ``s_sq`` (int ||s||^2),
         ``omega_dot_sq`` (int ||dw/dt||^2; inf after a jump of w),
-        ``magnitude_excess`` (int |u_cmd - sat(u_cmd)| per channel) and
+        ``magnitude_excess`` (``int |u_cmd - sat(u_cmd)|`` per channel) and
         ``rate_limited_time`` (time spent slewing per channel).
     metadata : dict
         Plant, gains, preset, limits, anti-windup, integrator and its settings, e0, status
