@@ -84,8 +84,8 @@ def test_partitioned_bounds_contain_dense_sample():
         _assert_contains(jb, UAV, r)
 
 
-def test_numeric_jacobian_plant_uses_sampled_bounds():
-    # The UAV without analytic Jacobians: complex-step derivatives cannot run on intervals.
+def test_numeric_jacobian_plant_runs_f_on_intervals():
+    # The UAV without analytic Jacobians: f itself runs on intervals with forward-mode derivatives.
     k, gc = 9.81 / 25, np.pi / 12
 
     def f(e, u):
@@ -94,9 +94,29 @@ def test_numeric_jacobian_plant_uses_sampled_bounds():
     p = Plant(f, 2, 2, -np.eye(2), u_trim=[0.0, np.cos(gc)], name="uav-numeric")
     r = REGIONS["Omega3"].with_u_box(SMALL_U)
     jb = jacobian_bounds(p, r)
-    assert {e.method for e in jb.entries} <= {"monotone", "curvature", "monotone+curvature"}
-    assert "e" in jb.details["interval_unavailable"]
+    assert {e.method for e in jb.entries} == {"interval"} and jb.sound and not jb.sampled_entries
+    assert jb.details["interval_unavailable"] == {}
     _assert_contains(jb, p, r)
+    # Against the plant's analytic Jacobians: the same entries, the f route at most slightly wider.
+    ref = jacobian_bounds(uav_guidance(), r)
+    assert np.all(jb.J_u_lo <= ref.J_u_lo + 1e-12) and np.all(jb.J_u_hi >= ref.J_u_hi - 1e-12)
+    assert np.allclose(jb.J_u_lo, ref.J_u_lo, atol=1e-3) and np.allclose(jb.J_u_hi, ref.J_u_hi, atol=1e-3)
+
+
+def test_plant_that_branches_on_values_falls_back_to_sampled_bounds():
+    # np.where on a comparison that has two outcomes on a sub-box cannot run on intervals.
+    def f(e, u):
+        return np.stack(
+            [-e[:, 0] + np.where(e[:, 1] > 0, 0.1, -0.1) * e[:, 1] ** 2 + u[:, 0], -e[:, 1] + u[:, 1]], axis=-1
+        )
+
+    with pytest.warns(UserWarning, match="central differences"):
+        p = Plant(f, 2, 2, np.eye(2), name="branchy")
+    r = Box.symmetric([1.0, 1.0])
+    jb = jacobian_bounds(p, r)
+    assert not jb.sound and "J_e[0,1]" in jb.sampled_entries
+    assert "e" in jb.details["interval_unavailable"]
+    assert jb.summary().startswith("sampled, not a guarantee")
     with pytest.raises(ValueError, match="interval bounds unavailable"):
         jacobian_bounds(p, r, method="interval")
 

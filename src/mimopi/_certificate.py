@@ -85,6 +85,10 @@ class Certificate:
         Vertices of the polytope of ``A_K`` the sound levels checked.
     solver : dict or None
         Level lmi: solver name, status, solve time, verification.
+    caveat : str
+        What the certificate is not, in one line, shown first (summary, JSON, CLI): "sampled, not a
+        guarantee: ..." when the sup over the region or the Jacobian ranges rest on samples; empty
+        for a certificate whose bounds are guarantees.
 
     See Also
     --------
@@ -127,6 +131,7 @@ class Certificate:
     validity: ValidityRegion | None = None
     vertices: np.ndarray | None = None
     solver: dict | None = None
+    caveat: str = ""
 
     def __post_init__(self):
         # The one rule every level obeys: no gamma, no storage without feasibility.
@@ -154,6 +159,7 @@ class Certificate:
             return None if a is None else _jsonable(np.asarray(a, dtype=float))
 
         return {
+            "caveat": self.caveat,
             "feasible": bool(self.feasible),
             "gamma": _finite_or_none(self.gamma),
             "L": _finite_or_none(self.L),
@@ -315,6 +321,7 @@ class Certificate:
             validity=_validity_from(d),
             vertices=mat("vertices", 3),
             solver=mapping("solver", None),
+            caveat=text("caveat", ""),
         )
 
     @classmethod
@@ -360,7 +367,7 @@ class Certificate:
             ("plant", self.plant),
             ("level", f"{self.level} (convention {self.convention})"),
             ("region", "" if self.region is None else _fmt_region(self.region)),
-            ("certified", "yes" if self.feasible else "NO"),
+            ("certified", ("yes" + (" (sampled, not a guarantee)" if self.caveat else "")) if self.feasible else "NO"),
             ("gamma", f"{self.gamma:.6g}" if self.feasible else "not certified"),
             ("L_K(Omega)", _fmt(self.L)),
             ("S_K(Omega)", _fmt(self.S)),
@@ -401,7 +408,7 @@ class Certificate:
                 (("-mu(Omega)", v) if k == "L_K(Omega)" else (k, v)) for k, v in rows if k not in ("S_K(Omega)", "M_K")
             ]
         width = max(len(k) for k, _ in rows)
-        lines = [f"{k.ljust(width)}  {v}" for k, v in rows]
+        lines = ([self.caveat] if self.caveat else []) + [f"{k.ljust(width)}  {v}" for k, v in rows]
         if self.validity is not None:
             lines.append("validity region:")
             lines.extend(f"  {x}" for x in self.validity.summary_lines())

@@ -82,7 +82,31 @@ class Interval:
     def _undecidable(self, *args):
         raise IntervalError("comparison or conversion of an interval is undecidable")
 
-    __lt__ = __le__ = __gt__ = __ge__ = _undecidable
+    # A comparison is answered when it has one answer for every point of both intervals (so
+    # np.maximum, np.clip, np.sign and np.where on such a comparison stay sound); otherwise it raises.
+    def _decide(self, other, strict, less):
+        o = _coerce(other)
+        if o is NotImplemented:
+            return o
+        a, b = (self, o) if less else (o, self)
+        if (a.hi < b.lo) if strict else (a.hi <= b.lo):
+            return True
+        if (a.lo >= b.hi) if strict else (a.lo > b.hi):
+            return False
+        raise IntervalError("comparison of overlapping intervals is undecidable")
+
+    def __lt__(self, other):
+        return self._decide(other, True, True)
+
+    def __le__(self, other):
+        return self._decide(other, False, True)
+
+    def __gt__(self, other):
+        return self._decide(other, True, False)
+
+    def __ge__(self, other):
+        return self._decide(other, False, False)
+
     __bool__ = __float__ = __int__ = __index__ = _undecidable
 
     def __eq__(self, other):  # pragma: no cover - only to keep numpy from guessing
@@ -209,7 +233,10 @@ class Interval:
 
     # ------------------------------------------------ elementary functions
     def _monotone(self, fn, increasing=True):
-        a, b = fn(self.lo), fn(self.hi)
+        try:
+            a, b = fn(self.lo), fn(self.hi)
+        except (OverflowError, ValueError):
+            raise IntervalError(f"{fn.__name__} overflows or leaves its domain on [{self.lo}, {self.hi}]") from None
         if not increasing:
             a, b = b, a
         return Interval(_down(a, LIBM_ULPS), _up(b, LIBM_ULPS))
@@ -220,10 +247,7 @@ class Interval:
         return Interval(max(0.0, _down(math.sqrt(self.lo))), _up(math.sqrt(self.hi)))
 
     def exp(self):
-        try:
-            return self._monotone(math.exp)
-        except OverflowError:
-            raise IntervalError("exp overflow") from None
+        return self._monotone(math.exp)
 
     def log(self):
         if self.lo <= 0.0:
@@ -247,6 +271,22 @@ class Interval:
     def cosh(self):
         lo = 1.0 if self.lo <= 0.0 <= self.hi else math.cosh(min(abs(self.lo), abs(self.hi)))
         return Interval(max(1.0, _down(lo, LIBM_ULPS)), _up(math.cosh(max(abs(self.lo), abs(self.hi))), LIBM_ULPS))
+
+    def expm1(self):
+        return self._monotone(math.expm1)
+
+    def log1p(self):
+        if self.lo <= -1.0:
+            raise IntervalError("log1p of an interval reaching -1 or below")
+        return self._monotone(math.log1p)
+
+    def log2(self):
+        if self.lo <= 0.0:
+            raise IntervalError("log2 of an interval reaching 0 or below")
+        return self._monotone(math.log2)
+
+    def arcsinh(self):
+        return self._monotone(math.asinh)
 
     def arcsin(self):
         if self.lo < -1.0 or self.hi > 1.0:

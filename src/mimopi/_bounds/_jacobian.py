@@ -25,7 +25,7 @@ from ._options import (
     check_bound_options,
 )
 from ._polytope import BoxPolytope
-from ._ranges import BOUND_METHODS, as_bound_method
+from ._ranges import BOUND_METHODS, SAMPLED_WAYS, as_bound_method
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,7 +40,8 @@ class EntryBound:
     lo, hi : float
         The bound: every value over the box lies in ``[lo, hi]``.
     method : str
-        "interval", "monotone", "curvature", "monotone+curvature" or "grid".
+        "interval" or "stated" (guaranteed), or "monotone", "curvature", "monotone+curvature",
+        "grid" (resting on samples).
     sampled_lo, sampled_hi : float
         Min and max over the bounding grid (for comparison).
     detail : str
@@ -105,7 +106,14 @@ class JacobianBounds:
     method : str
         The requested method's name ("auto", "interval", "sampled", "grid").
     sound : bool
-        False only for ``method="grid"`` (a sample, not a bound).
+        True when every entry's range is a guarantee (interval arithmetic, or a
+        bound the user stated); False when some range rests on samples
+        (:attr:`sampled_entries`) or the method is not sound.
+    between_samples : bool
+        False only for ``method="grid"``: the ranges are the samples' min/max, and
+        the levels take their conditions over the samples themselves.
+    sampled_entries : tuple of str
+        The entries whose range rests on samples, not on a guarantee.
     region : Box
     u_box : tuple (u_lo, u_hi) or None
         Inputs covered; None means J_u at ``u_ref`` only.
@@ -156,6 +164,8 @@ class JacobianBounds:
     failed: tuple = ()
     assumptions: tuple = ()
     details: dict = field(default_factory=dict)
+    between_samples: bool = True
+    sampled_entries: tuple = ()
     # Grid samples kept for the levels' sampled diagnostics (not serialised).
     samples: dict = field(default_factory=dict, repr=False)
 
@@ -173,6 +183,23 @@ class JacobianBounds:
     def n_cells(self):
         """Number of cells of the partition of the (e, u) box."""
         return int(self.cell_lo.shape[0])
+
+    def not_guaranteed(self):
+        """Why these ranges are not a guarantee, in one line ("" when they are).
+
+        Returns
+        -------
+        str
+        """
+        if self.sound:
+            return ""
+        if not self.between_samples:
+            return f"the ranges are the min/max of {self.n_samples} grid samples, not bounds between them"
+        which = ", ".join(self.sampled_entries) or "the entries"
+        return (
+            f"the ranges of {which} rest on {self.n_samples} grid samples (a feature between samples is missed); "
+            "give interval-ready code or state a bound (SampledBounds(curvature=...))"
+        )
 
     def covers(self):
         """One line: which (e, u) the bounds cover.
@@ -268,6 +295,7 @@ class JacobianBounds:
         return {
             "method": self.method,
             "sound": bool(self.sound),
+            "sampled_entries": list(self.sampled_entries),
             "covers": self.covers(),
             "u_box": None if self.u_box is None else [self.u_box[0].tolist(), self.u_box[1].tolist()],
             "u_ref": self.u_ref.tolist(),
@@ -289,6 +317,8 @@ class JacobianBounds:
         """
         cells = f", {self.n_cells} cells" if self.n_cells > 1 else ""
         lines = [f"Jacobian entry bounds over {self.covers()} ({self.n_samples} samples{cells}):"]
+        if not self.sound:
+            lines.insert(0, f"sampled, not a guarantee: {self.not_guaranteed()}")
         for e in self.entries:
             lines.append(
                 f"  {e.label:10s} [{e.lo:.8g}, {e.hi:.8g}]  {e.method:18s} sampled [{e.sampled_lo:.8g}, {e.sampled_hi:.8g}]"
@@ -369,10 +399,11 @@ def jacobian_bounds(
     n, m = plant.n, plant.m
     E = n * n + n * m
     ranges = method.bound(grid, options, np.ones(E, dtype=bool))
+    labels = entry_labels(n, m)
+    sampled = tuple(labels[k] for k in range(E) if not ranges.how[k] or ranges.how[k] & SAMPLED_WAYS)
     cell_lo, cell_hi = ranges.cell_lo, ranges.cell_hi
     samp_lo, samp_hi = grid.values.min(axis=0), grid.values.max(axis=0)
     lo, hi = cell_lo.min(axis=0), cell_hi.max(axis=0)
-    labels = entry_labels(n, m)
     entries = []
     for k in range(E):
         if hi[k] > lo[k]:
@@ -419,7 +450,9 @@ def jacobian_bounds(
         cell_hi=cell_hi,
         cell_boxes=grid.cell_boxes,
         method=method.name,
-        sound=method.sound,
+        sound=bool(method.sound and method.between_samples and not sampled),
+        between_samples=bool(method.between_samples),
+        sampled_entries=sampled,
         region=region,
         u_box=region.u_box,
         u_ref=plant.u_ref.copy(),

@@ -47,6 +47,10 @@ def _probe_ju(plant, region):
     return bool(np.max(np.abs(j1 - j0)) > 1e-9 * scale)
 
 
+def _grid_caveat(n_points):
+    return f"sampled, not a guarantee: the sup over the region is taken on {n_points} grid samples, not bounded"
+
+
 def _base_assumptions(plant, region, n_points):
     return (
         f"the sup over the region is taken on {n_points} sampled points, not bounded over the continuous box",
@@ -82,6 +86,7 @@ def _not_hurwitz(plant, gains, region, level, convention, alpha0, n_points, M=np
         u_ref=tuple(plant.u_ref.tolist()),
         n_points=n_points,
         assumptions=_base_assumptions(plant, region, n_points),
+        caveat=_grid_caveat(n_points),
     )
 
 
@@ -148,8 +153,16 @@ def _not_hurwitz_reason(alpha0):
     return f"A_K(0) is not Hurwitz: spectral abscissa {alpha0:.6g} >= 0, no gain K stabilises the origin this way"
 
 
-def _bound_word(level):
-    return "sampled sup, not a bound" if level.bound_method == "grid" else "sound bound over the polytope"
+def _bound_word(jb):
+    """How the condition was taken over the region, for the reason line (from the bounds' own soundness)."""
+    if not jb.between_samples:
+        return "sampled sup, not a bound"
+    return "sound bound over the polytope" if jb.sound else "sampled ranges, not a guarantee"
+
+
+def _sampled_caveat(jb):
+    """The certificate's first line when its bounds rest on samples ("" when they are a guarantee)."""
+    return "" if jb.sound else f"sampled, not a guarantee: {jb.not_guaranteed()}"
 
 
 _PLANT_CACHE = weakref.WeakKeyDictionary()

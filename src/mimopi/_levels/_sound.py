@@ -29,7 +29,7 @@ from .._validity import validity_region
 from ..exceptions import InputError, InputTypeError
 from ._base import CertificateLevel
 from ._batched import OriginJacobians
-from ._common import _check_failed_reason, _ju_varies_with_u, _per_plant_cached
+from ._common import _check_failed_reason, _ju_varies_with_u, _per_plant_cached, _sampled_caveat
 
 
 @dataclass(frozen=True, eq=False)
@@ -129,7 +129,7 @@ class _SoundLevel(CertificateLevel):
         A0 = closed_loop_at_origin(plant, gains.K)
         # The origin (e = 0, u = u_ref) is always a sample: sup alpha >= alpha(A_K(0)).
         A_grid = np.concatenate([compose(Je, Ju, plant.integral_outputs, gains.K), A0[None]], axis=0)
-        poly = Polytope.of_samples(A_grid) if not jb.sound else self.polytope.build(jb, gains.K)
+        poly = Polytope.of_samples(A_grid) if not jb.between_samples else self.polytope.build(jb, gains.K)
         return SoundSetup(
             bounds=jb,
             polytope=poly,
@@ -148,7 +148,7 @@ class _SoundLevel(CertificateLevel):
         vals = jb.samples["values"]
         first, _ = distinct(vals)
         Je, Ju = _sample_jacobians(jb, plant, first)
-        prepared = self.polytope.prepare(jb) if jb.sound else None
+        prepared = self.polytope.prepare(jb) if jb.between_samples else None
         return kernel_class(
             origin=OriginJacobians.of(plant),
             G=disturbance_matrix(plant),
@@ -247,6 +247,7 @@ class _SoundLevel(CertificateLevel):
             assumptions=self._assumptions(plant, setup, validity),
             validity=validity,
             details=details,
+            caveat=_sampled_caveat(setup.bounds),
             **base,
         )
 

@@ -172,7 +172,7 @@ class LMILevel(_SoundLevel):
                 validity=validity,
                 reason=(
                     f"LMI feasible at all {poly.n_vertices} vertices ({res.solver}: {res.status}, verified in "
-                    f"numpy; {_bound_word(self)})"
+                    f"numpy; {_bound_word(setup.bounds)})"
                 ),
                 closed_form_gamma=res.gamma,
                 solver=solver_info,
@@ -214,7 +214,7 @@ class LMILevel(_SoundLevel):
             validity=validity,
             reason=(
                 f"{failure}; certified with the lyapunov level's storage (2/mu) P~ (mu = {mu:.4g}), a feasible "
-                f"point of the same LMI, verified in numpy at all {poly.n_vertices} vertices ({_bound_word(self)})"
+                f"point of the same LMI, verified in numpy at all {poly.n_vertices} vertices ({_bound_word(setup.bounds)})"
             ),
             closed_form_gamma=g_y,
             solver=solver_info,

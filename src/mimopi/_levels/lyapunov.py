@@ -93,7 +93,7 @@ class LyapunovLevel(_SoundLevel):
                 setup,
                 feasible=False,
                 reason=f"mu(Omega) = {mu:.4g} <= 0: P~ is not a common Lyapunov matrix on the region "
-                f"({_bound_word(self)})",
+                f"({_bound_word(setup.bounds)})",
                 **fields,
             )
         return self._checked_result(
@@ -104,7 +104,7 @@ class LyapunovLevel(_SoundLevel):
             (2.0 / mu) * P_tilde,
             closed,
             what="(2/mu) P~",
-            reason=f"mu(Omega) = {mu:.4g} > 0: P~ decreases along every A_K on the region ({_bound_word(self)})",
+            reason=f"mu(Omega) = {mu:.4g} > 0: P~ decreases along every A_K on the region ({_bound_word(setup.bounds)})",
             **fields,
         )
 

@@ -17,6 +17,7 @@ from ._batched import GroupCondition, OriginJacobians, SoundKernel, by_eigen_typ
 from ._common import (
     _NO_FINITE_M,
     _base_assumptions,
+    _grid_caveat,
     _bound_word,
     _grid_failed_reason,
     _lyapunov_at_origin,
@@ -153,7 +154,7 @@ class PaperLevel(_SoundLevel):
             closed,
             what="P = 2 (1 - S/L) P~",
             reason=(
-                f"L_K(Omega) = {L:.4g} < 0 (sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}, {_bound_word(self)})"
+                f"L_K(Omega) = {L:.4g} < 0 (sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}, {_bound_word(setup.bounds)})"
                 f"{_m_note(M, M_method, A0)}"
             ),
             **fields,
@@ -191,6 +192,7 @@ class PaperLevel(_SoundLevel):
             u_ref=tuple(plant.u_ref.tolist()),
             n_points=n_points,
             assumptions=_base_assumptions(plant, region, n_points),
+            caveat=_grid_caveat(n_points),
         )
         if not np.isfinite(M):
             return Certificate(feasible=False, gamma=None, P=None, eps=None, reason=_NO_FINITE_M, **common)

@@ -119,8 +119,8 @@ def sound_jacobian_vertices(plant, region, max_entries=12, **bound_options):
     """Vertices of the box of **sound** ranges of the varying Jacobian entries (the default of ``method="lmi"``).
 
     The ranges come from :func:`mimopi.jacobian_bounds` (interval arithmetic through the plant's
-    Jacobian code, or verified monotonicity, or a sample plus a curvature margin), so every
-    ``A_K(e, u)`` on the region (and its ``u_box``) is a convex combination of the vertices.
+    code, or a bound the user stated), so every ``A_K(e, u)`` on the region (and its ``u_box``) is
+    a convex combination of the vertices; where a range rests on samples instead, ``sound`` is False.
     ``bound_options`` pass through to ``jacobian_bounds`` (``method``, ``u_samples``, ...).
     """
     from .._bounds._jacobian import jacobian_bounds

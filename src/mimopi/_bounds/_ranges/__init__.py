@@ -2,7 +2,7 @@
 
 from ..._validation import check_choice
 from ...exceptions import InputTypeError
-from ._base import BoundMethod, EntryRanges
+from ._base import SAMPLED_WAYS, BoundMethod, EntryRanges
 from .auto import AutoBounds
 from .grid import GridBounds
 from .interval import IntervalBounds
@@ -30,6 +30,7 @@ def as_bound_method(method, name="method"):
 __all__ = [
     "BoundMethod",
     "EntryRanges",
+    "SAMPLED_WAYS",
     "AutoBounds",
     "IntervalBounds",
     "SampledBounds",

@@ -7,6 +7,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+#: The ways of bounding an entry that rest on samples of the grid: estimates, not guarantees.
+SAMPLED_WAYS = frozenset({"monotone", "curvature", "monotone+curvature", "constant", "grid"})
+
+
 @dataclass(frozen=True, eq=False)
 class EntryRanges:
     """Per-cell ranges of the Jacobian entries a method bounded.
@@ -19,8 +23,9 @@ class EntryRanges:
     cell_lo, cell_hi : ndarray (n_cells, E)
         Every value of entry k over cell c lies in ``[cell_lo[c, k], cell_hi[c, k]]``.
     how : tuple of frozenset of str
-        Per entry, the ways it was bounded ("interval", "monotone", "curvature",
-        "monotone+curvature", "constant", "grid").
+        Per entry, the ways it was bounded: "interval" (interval arithmetic) and "stated" (a bound
+        the user stated) are guarantees; "monotone", "curvature", "monotone+curvature", "constant"
+        and "grid" rest on samples (:data:`SAMPLED_WAYS`).
     detail : tuple of str
         Per entry, how the bound was obtained (axes, margins).
     failed : tuple of str
@@ -67,8 +72,11 @@ class EntryRanges:
 class BoundMethod:
     """A way to bound the ranges of the Jacobian entries over the cells of a :class:`BoundingGrid`.
 
-    Subclasses set ``name`` (recorded in :attr:`JacobianBounds.method`) and
-    ``sound`` (False: the ranges are samples, not bounds) and implement
+    Subclasses set ``name`` (recorded in :attr:`JacobianBounds.method`),
+    ``sound`` (False: the ranges are estimated from samples, not guaranteed;
+    an entry's ``how`` in :data:`SAMPLED_WAYS` also makes the bounds unsound) and
+    ``between_samples`` (False: the ranges are the samples' min/max only, and the
+    levels take their conditions over the samples themselves) and implement
     :meth:`bound`, which returns an :class:`EntryRanges`. Instances are compared
     by value (the levels cache bounds on them): make subclasses frozen
     dataclasses. The strings "auto", "interval", "sampled" and "grid" are
@@ -93,6 +101,7 @@ class BoundMethod:
 
     name = "base"
     sound = True
+    between_samples = True
 
     def bound(self, grid, options, need):  # pragma: no cover - interface
         """Ranges of the Jacobian entries ``need`` over every cell of ``grid``.

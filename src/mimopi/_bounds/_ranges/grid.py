@@ -26,6 +26,7 @@ class GridBounds(BoundMethod):
 
     name = "grid"
     sound = False
+    between_samples = False
 
     def bound(self, grid, options, need):
         V = grid.V

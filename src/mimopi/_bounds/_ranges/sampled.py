@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..._region import grid_points
+from ..._validation import as_positive_float
+from ...exceptions import InputError
 from ._base import BoundMethod, EntryRanges
 
 _EPS = np.finfo(float).eps
@@ -23,20 +25,98 @@ class SampledBounds(BoundMethod):
     the largest sampled second derivative along axis j. The one assumption
     (second derivatives at most ``safety`` times their largest sample) is checked
     at every cell midpoint of the grid; an entry that fails is reported in
-    :attr:`JacobianBounds.failed` and no certificate uses it.
+    :attr:`JacobianBounds.failed` and no certificate uses it. The margins are
+    estimated from the samples, so these ranges are **not a guarantee** (a
+    narrow feature between two samples is missed): certificates built on them
+    say "sampled, not a guarantee" at the top.
+
+    A bound the user states makes them one: ``curvature=C`` (every Jacobian
+    entry's second derivative along every axis of the (e, u) box is at most
+    ``C`` in absolute value) gives the margin ``sum_j C h_j^2 / 8`` of
+    multilinear interpolation, ``lipschitz=L`` (every entry is L-Lipschitz along
+    every axis) the margin ``sum_j L h_j / 2``; the bound is recorded as an
+    assumption and still checked at the cell midpoints.
+
+    Parameters
+    ----------
+    curvature : float, optional
+        A stated bound on the entries' second derivatives along each axis.
+    lipschitz : float, optional
+        A stated bound on the entries' slopes along each axis (give at most one of the two).
 
     Examples
     --------
     >>> import mimopi as mp
     >>> from mimopi.examples import REGIONS, uav_guidance
     >>> jb = mp.jacobian_bounds(uav_guidance(), REGIONS["Omega1"], method=mp.SampledBounds())
-    >>> [e.method for e in jb.entries], jb.failed
-    (['monotone'], ())
+    >>> [e.method for e in jb.entries], jb.failed, jb.sound
+    (['monotone'], (), False)
+    >>> stated = mp.jacobian_bounds(uav_guidance(), REGIONS["Omega1"], method=mp.SampledBounds(curvature=0.5))
+    >>> [e.method for e in stated.entries], stated.sound
+    (['stated'], True)
     """
+
+    curvature: float | None = None
+    lipschitz: float | None = None
 
     name = "sampled"
 
+    def __post_init__(self):
+        for key in ("curvature", "lipschitz"):
+            if getattr(self, key) is not None:
+                object.__setattr__(self, key, as_positive_float(getattr(self, key), key))
+        if self.curvature is not None and self.lipschitz is not None:
+            raise InputError("curvature: give a stated curvature or a Lipschitz bound, not both")
+
+    @property
+    def sound(self):
+        """True when the margins come from a bound the user stated, not from the samples."""
+        return self.curvature is not None or self.lipschitz is not None
+
     def bound(self, grid, options, need):
+        if self.sound:
+            return self._stated(grid, need)
+        return self._estimated(grid, options, need)
+
+    def _stated(self, grid, need):
+        """Per cell: the min/max of the grid values in the cell, widened by the stated bound's margin."""
+        axes, V = grid.axes, grid.V
+        E = V.shape[-1]
+        h = np.array([(a[-1] - a[0]) / (len(a) - 1) if len(a) > 1 else 0.0 for a in axes])
+        if self.curvature is not None:
+            margin, text = float(np.sum(self.curvature * h**2 / 8)), f"|second derivative| <= {self.curvature:g}"
+        else:
+            margin, text = float(np.sum(self.lipschitz * h / 2)), f"Lipschitz constant <= {self.lipschitz:g}"
+        found = EntryRanges.nothing(grid.n_cells, E)
+        lo, hi = found.cell_lo.copy(), found.cell_hi.copy()
+        mid_axes = [0.5 * (a[1:] + a[:-1]) if len(a) > 1 else a for a in axes]
+        mids = grid.entries_at(grid_points(mid_axes)).reshape(tuple(len(a) for a in mid_axes) + (E,))
+        failed = set()
+        for c, ci in enumerate(grid.cells):
+            blk = V[grid.cell_slices(ci)].reshape(-1, E)
+            top = np.abs(blk).max(axis=0)
+            lo[c] = blk.min(axis=0) - margin - 64 * _EPS * top
+            hi[c] = blk.max(axis=0) + margin + 64 * _EPS * top
+            mk = mids[grid.cell_slices(ci, offset=0)].reshape(-1, E)
+            if mk.size:
+                bad = need & ((mk.min(axis=0) < lo[c]) | (mk.max(axis=0) > hi[c]))
+                failed.update(grid.labels[k] for k in np.nonzero(bad)[0])
+        assumptions = (
+            f"stated by the user: every Jacobian entry has {text} along each axis of the box "
+            f"(margin {margin:.3g} on {grid.X.shape[0]} grid points)",
+        )
+        detail = (f"grid min/max plus the stated margin {margin:.3g}",) * E
+        return EntryRanges(
+            need.copy(),
+            lo,
+            hi,
+            (frozenset({"stated"}),) * E,
+            detail,
+            failed=tuple(sorted(failed)),
+            assumptions=assumptions,
+        )
+
+    def _estimated(self, grid, options, need):
         shape, axes, X = grid.shape, grid.axes, grid.X
         d = len(axes)
         labels = grid.labels
