@@ -17,8 +17,8 @@ from ._batched import GroupCondition, OriginJacobians, SoundKernel, by_eigen_typ
 from ._common import (
     _NO_FINITE_M,
     _base_assumptions,
-    _grid_caveat,
     _bound_word,
+    _grid_caveat,
     _grid_failed_reason,
     _lyapunov_at_origin,
     _m_note,

@@ -6,7 +6,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-
 #: The ways of bounding an entry that rest on samples of the grid: estimates, not guarantees.
 SAMPLED_WAYS = frozenset({"monotone", "curvature", "monotone+curvature", "constant", "grid"})
 

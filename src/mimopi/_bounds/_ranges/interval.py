@@ -8,9 +8,9 @@ import numpy as np
 
 from ..._interval import IntervalError, array_bounds, interval_array
 from ..._interval_dual import dual_bounds, dual_inputs
-from .._grid import split_points
 from ..._region import grid_points
 from ...exceptions import InputError
+from .._grid import split_points
 from ._base import BoundMethod, EntryRanges
 
 
