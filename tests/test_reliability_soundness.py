@@ -171,3 +171,83 @@ def test_undecidable_branch_raises_and_decided_comparisons_answer():
     with pytest.raises(IntervalError):
         np.maximum(np.array([d], dtype=object), 0.0)
     assert math.isclose(np.maximum(np.array([d], dtype=object), 5.0)[0], 5.0)
+
+
+# ---------------------------------------------------------------- item 2: loaded certificates are re-verified
+
+UAV = mp.examples.uav_guidance()
+REGIONS = mp.examples.REGIONS
+
+
+def _tampered(cert, **changes):
+    d = cert.to_dict()
+    d.update(changes)
+    return d
+
+
+def test_tampered_certificate_from_the_issue_is_refused():
+    # Before: feasible true, gamma 1e9, P = I for a gain with L_K(Omega) = +0.036 loaded and printed "certified yes".
+    K = mp.PIGains(mp.examples.K0.KP - 0.8 * np.eye(2), mp.examples.K0.KI - 0.8 * np.eye(2))
+    cert = mp.certify(UAV, K, REGIONS["Omega1"])
+    assert not cert.feasible and cert.L > 0.03
+    with pytest.raises(ValueError, match="certificate: does not verify: L_K"):
+        mp.Certificate.from_dict(_tampered(cert, feasible=True, gamma=1e9, P=np.eye(4).tolist()))
+    # With L edited too, the recorded vertices give it away.
+    assert cert.vertices is not None
+    with pytest.raises(ValueError, match="does not verify: A_i"):
+        mp.Certificate.from_dict(_tampered(cert, feasible=True, gamma=1e9, P=np.eye(4).tolist(), L=-1.0))
+
+
+@pytest.mark.parametrize(
+    ("P", "needle"),
+    [
+        (-np.eye(4), "not positive definite"),
+        (np.full((4, 4), None).tolist(), "NaN"),
+        (np.triu(np.ones((4, 4))) + np.eye(4), "not symmetric"),
+    ],
+)
+def test_bad_storage_matrices_are_refused(P, needle):
+    cert = mp.certify(UAV, mp.examples.K_STAR, REGIONS["Omega1"], level="lyapunov")
+    P = P if isinstance(P, list) else P.tolist()
+    with pytest.raises(ValueError, match=needle):
+        mp.Certificate.from_dict(_tampered(cert, P=P))
+
+
+def test_widened_region_and_bogus_level_do_not_verify_against_the_plant():
+    cert = mp.certify(UAV, mp.examples.K_STAR, REGIONS["Omega4"], level="lmi")
+    wide = mp.Certificate.from_dict(
+        _tampered(cert, region=REGIONS["Omega1"].to_dict())
+    )  # loads: plant-free checks pass
+    verdict = mp.verify_certificate(wide, UAV)
+    assert not verdict.ok and "does not verify" in verdict.reason
+    bogus = mp.Certificate.from_dict(_tampered(cert, level="bogus"))
+    assert not mp.verify_certificate(bogus, UAV).ok
+    # A run inside Omega1 that the widened certificate would be judged on: not judged at all.
+    run = mp.simulate(UAV, mp.examples.K_STAR, [0.05, 0.02], 5.0, disturbance=None, limits=None)
+    chk = mp.check_dissipation(run, wide)
+    assert not chk.applies and "does not verify" in chk.reason
+
+
+@pytest.mark.parametrize(
+    ("level", "kw"),
+    [("paper", {}), ("lyapunov", {}), ("lmi", {}), ("paper", {"convention": "paper-code"})],
+)
+def test_genuine_certificates_verify_after_a_round_trip(level, kw):
+    cert = mp.certify(UAV, mp.examples.K_STAR, REGIONS["Omega2"], level=level, **kw)
+    back = mp.Certificate.from_dict(json.loads(cert.to_json()))
+    v = mp.verify_certificate(back, UAV)
+    assert v.ok, v.reason
+    assert v.gamma == pytest.approx(cert.gamma, rel=1e-9)
+
+
+def test_cli_simulate_refuses_a_certificate_that_does_not_verify(tmp_path, capsys):
+    from _cli import assert_usage_error, run
+
+    cert = mp.certify(UAV, mp.examples.K_STAR, REGIONS["Omega4"], level="lmi")
+    path = tmp_path / "wide.json"
+    path.write_text(json.dumps(_tampered(cert, region=REGIONS["Omega1"].to_dict())))
+    code, out, err = run(
+        capsys, "simulate", "--certificate", str(path), "--e0", "0.05,0.02", "--t-end", "2", "--strict"
+    )
+    assert_usage_error(code, err, "--certificate:")
+    assert "does not verify" in err

@@ -85,6 +85,7 @@ from ._tuning import (
     tune,
 )
 from ._validity import ValidityRegion, validity_region
+from ._verify_certificate import CertificateVerification, verify_certificate  # reliability (issue 18)
 from ._version import __version__  # noqa: E402
 from .exceptions import (
     ComputationError,
@@ -181,6 +182,9 @@ __all__ = [
     "PulsesFamily",
     "ChirpFamily",
     "InitialStateFamily",
+    # reliability (issue 18): re-verifying a certificate read from outside
+    "verify_certificate",
+    "CertificateVerification",
     # the report
     "reproduce",
     # kernels

@@ -133,6 +133,9 @@ class Certificate:
     solver: dict | None = None
     caveat: str = ""
 
+    # True for a certificate read from a file: verify_certificate checks it against the plant before use.
+    _loaded = False
+
     def __post_init__(self):
         # The one rule every level obeys: no gamma, no storage without feasibility.
         if not self.feasible and (self.gamma is not None or self.P is not None):
@@ -235,7 +238,8 @@ class Certificate:
         Raises
         ------
         InputError
-            A required key is missing or a value has the wrong type or shape (the message names the key).
+            A required key is missing or a value has the wrong type or shape (the message names the key),
+            or a feasible certificate's numbers do not verify (:meth:`storage_problems`).
         InputTypeError
             ``d`` is not a mapping.
         """
@@ -294,7 +298,7 @@ class Certificate:
         n_points = d.get("n_points", 0)
         if isinstance(n_points, bool) or not isinstance(n_points, int):
             raise InputError(f"certificate: n_points: expected an integer, got {n_points!r}")
-        return cls(
+        cert = cls(
             feasible=d["feasible"],
             gamma=num("gamma", None),
             L=num("L"),
@@ -323,6 +327,59 @@ class Certificate:
             solver=mapping("solver", None),
             caveat=text("caveat", ""),
         )
+        problem = cert.storage_problems()
+        if problem:
+            raise InputError(f"certificate: does not verify: {problem}")
+        # Read from outside: the plant's own check (verify_certificate) is due before it is trusted.
+        object.__setattr__(cert, "_loaded", True)
+        return cert
+
+    def storage_problems(self):
+        """What is wrong with a feasible certificate's own numbers, checked without the plant ("" when nothing).
+
+        The storage must be a finite symmetric positive definite ``P``; the levels' own conditions
+        (``L_K(Omega) < 0`` for level paper, ``-mu(Omega) < 0`` for level lyapunov) must hold; at every
+        recorded vertex ``A_i`` the upper-left block of the dissipation LMI, ``A_i^T P + P A_i + I``,
+        must be negative definite (checked in numpy with a rounding margin); a validity region needs
+        a finite positive level ``rho``. A certificate read from a file is refused when this fails.
+
+        Returns
+        -------
+        str
+            The first problem found, in one line.
+        """
+        if not self.feasible:
+            return ""
+        P = None if self.P is None else np.asarray(self.P, dtype=float)
+        if P is None:
+            return "a feasible certificate without a storage matrix P"
+        if not np.isfinite(P).all():
+            return "P contains NaN or inf"
+        scale = float(np.abs(P).max())
+        if not scale > 0:
+            return "P is zero"
+        if float(np.abs(P - P.T).max()) > 1e-9 * scale:
+            return "P is not symmetric"
+        lam = np.linalg.eigvalsh(0.5 * (P + P.T))
+        if not lam[0] > 1e-12 * lam[-1]:
+            return f"P is not positive definite (smallest eigenvalue {lam[0]:.3g})"
+        if self.level in ("paper", "lyapunov") and np.isfinite(self.L) and not self.L < 0:
+            what = "L_K(Omega)" if self.level == "paper" else "-mu(Omega)"
+            return f"{what} = {self.L:.4g} >= 0: the level's condition fails, yet the certificate says feasible"
+        if self.vertices is not None:
+            V = np.asarray(self.vertices, dtype=float)
+            if V.shape[1:] != P.shape:
+                return f"the vertices have shape {V.shape[1:]}, P {P.shape}"
+            if not np.isfinite(V).all():
+                return "the vertices contain NaN or inf"
+            Q = np.swapaxes(V, -1, -2) @ P + P @ V + np.eye(P.shape[0])
+            worst = float(np.linalg.eigvalsh(0.5 * (Q + np.swapaxes(Q, -1, -2)))[:, -1].max())
+            tol = 64 * np.finfo(float).eps * P.shape[0] * (1.0 + 2.0 * float(np.abs(V).max()) * scale)
+            if not worst < tol:
+                return f"A_i^T P + P A_i + I is not negative definite at every recorded vertex (largest eigenvalue {worst:.3g})"
+        if self.validity is not None and not (np.isfinite(self.validity.rho) and self.validity.rho > 0):
+            return "the validity region's level rho is not a finite positive number"
+        return ""
 
     @classmethod
     def from_json(cls, path):

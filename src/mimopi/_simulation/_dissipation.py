@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import as_positive_float
+from .._verify_certificate import verify_certificate
 from ..exceptions import InputError, InputTypeError
 from ._trajectory import Trajectory
 
@@ -223,6 +224,10 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
 
     if not cert.feasible or cert.gamma is None or cert.P is None:
         return no(f"the certificate is not feasible ({cert.reason}): it promises nothing")
+    if cert._loaded and tr.plant is not None:
+        verdict = verify_certificate(cert, tr.plant)
+        if not verdict.ok:
+            return no(f"the certificate {verdict.reason}: it promises nothing")
     P = np.asarray(cert.P, dtype=float)
     if P.shape != (s.shape[1], s.shape[1]):
         raise InputError(f"certificate: P has shape {P.shape}, the run's s = [de/dt; C e] has {s.shape[1]} entries")

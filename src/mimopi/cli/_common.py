@@ -14,6 +14,7 @@ from .._io import check_figure_format
 from .._plant import Plant
 from .._plots._base import pyplot, save
 from .._region import Box
+from .._verify_certificate import verify_certificate
 from ..examples import BUILTIN_PLANTS
 from ..exceptions import InputError, PlantCodeError
 
@@ -107,12 +108,17 @@ def _renamed(exc, mapping):
     return f"{mapping[head]}:{rest}" if sep and head in mapping else msg
 
 
-def read_certificate(path, name="--certificate"):
-    """A certificate JSON file, with errors named after the option."""
+def read_certificate(path, name="--certificate", plant=None):
+    """A certificate JSON file, with errors named after the option; refused when it does not verify for ``plant``."""
     try:
-        return Certificate.from_json(path)
-    except (ValueError, TypeError) as exc:
+        cert = Certificate.from_json(path)
+    except (ValueError, TypeError, OverflowError) as exc:
         raise InputError(_renamed(exc, {"certificate": name})) from None
+    if plant is not None:
+        verdict = verify_certificate(cert, plant)
+        if not verdict.ok:
+            raise InputError(f"{name}: {path} {verdict.reason} for plant '{plant.name}'")
+    return cert
 
 
 def parse_ints(text, name, what, minimum=None):

@@ -174,7 +174,7 @@ def run(args):
     out = check_output_path(args.out, "--out")
     png = check_figure_path(args.plot, "--plot")
     plant = load_plant(args.plant)
-    cert = read_certificate(args.certificate) if args.certificate else None
+    cert = read_certificate(args.certificate, plant=plant) if args.certificate else None
     gains_given = args.kp is not None or args.ki is not None or getattr(args, "gains", None) is not None
     if cert is not None and cert.K is not None and not gains_given:
         gains = cert.K.check_fits(plant, "--certificate")

@@ -52,7 +52,7 @@ class SampledBounds(BoundMethod):
     >>> [e.method for e in jb.entries], jb.failed, jb.sound
     (['monotone'], (), False)
     >>> stated = mp.jacobian_bounds(uav_guidance(), REGIONS["Omega1"], method=mp.SampledBounds(curvature=0.5))
-    >>> [e.method for e in stated.entries], stated.sound
+    >>> sorted({e.method for e in stated.entries}), stated.sound
     (['stated'], True)
     """
 
