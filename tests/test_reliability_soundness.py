@@ -251,3 +251,45 @@ def test_cli_simulate_refuses_a_certificate_that_does_not_verify(tmp_path, capsy
     )
     assert_usage_error(code, err, "--certificate:")
     assert "does not verify" in err
+
+
+# ---------------------------------------------------------------- item 5: Gamma = 0
+
+
+def _no_disturbance_plant():
+    return mp.examples.linear_plant([[-1.0]], [[1.0]], Gamma=np.zeros((1, 1)))
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda p, K, r: mp.certify(p, K, r, level="paper"),
+        lambda p, K, r: mp.certify(p, K, r, level="paper", convention="paper-code"),
+        lambda p, K, r: mp.certify(p, K, r, level="lyapunov"),
+        lambda p, K, r: mp.certify(p, K, r, level="lmi"),
+        lambda p, K, r: mp.certify_many(p, np.array([K.K]), r),
+        lambda p, K, r: mp.tune(p, r, seed=0),
+        lambda p, K, r: mp.tune(p, r, method="lmi", gain_bound=10.0),
+    ],
+)
+def test_zero_gamma_is_refused_with_one_clear_message(call):
+    # Before: ZeroDivisionError (paper, lyapunov, tune), gamma = 4.94e-324 with a RuntimeWarning (lmi).
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(mp.InputError, match="Gamma: .*no disturbance enters"):
+            call(_no_disturbance_plant(), mp.PIGains([[-2.0]], [[-3.0]]), mp.Box([-1.0], [1.0]))
+
+
+def test_cli_zero_gamma_exits_2(tmp_path, capsys):
+    from _cli import assert_usage_error, run
+
+    src = tmp_path / "nodist.py"
+    src.write_text(
+        "import numpy as np, mimopi as mp\n"
+        "def make():\n"
+        "    return mp.examples.linear_plant([[-1.0]], [[1.0]], Gamma=np.zeros((1, 1)),\n"
+        "        reference_gains=mp.PIGains([[-2.0]], [[-3.0]]), default_region=mp.Box([-1.0], [1.0]))\n"
+    )
+    for cmd in ("certify", "tune"):
+        code, out, err = run(capsys, cmd, "--plant", f"{src}:make")
+        assert_usage_error(code, err, "Gamma:")

@@ -15,6 +15,7 @@ from ._distinct import distinct
 from ._gains import as_gains
 from ._plant import check_plant
 from ._validation import points_2d
+from .exceptions import InputError
 
 
 def velocity_matrices(Je, Ju, C):
@@ -94,6 +95,16 @@ def velocity_form(plant, e, u=None):
     return velocity_matrices(Je, Ju, plant.integral_outputs)
 
 
+def check_disturbance_enters(plant):
+    """Refuse a plant whose ``Gamma`` is zero (see :func:`disturbance_matrix`)."""
+    check_plant(plant)
+    if not np.any(plant.Gamma):
+        raise InputError(
+            f"Gamma: plant '{plant.name}' has Gamma = 0, so no disturbance enters the loop: its L2 gain from "
+            "dw/dt is exactly 0 on any region where it is stable, and there is no gamma to certify"
+        )
+
+
 def disturbance_matrix(plant):
     """``G = [[Gamma], [0]]``, the disturbance matrix of the velocity form.
 
@@ -106,13 +117,19 @@ def disturbance_matrix(plant):
     -------
     ndarray (q, l)
 
+    Raises
+    ------
+    InputError
+        ``Gamma`` is zero: no disturbance enters the loop, its L2 gain is exactly 0 and there is no
+        gamma to certify (every level, the tuning and the falsification refuse it the same way).
+
     Examples
     --------
     >>> import mimopi as mp
     >>> mp.disturbance_matrix(mp.examples.uav_guidance()).shape
     (4, 2)
     """
-    check_plant(plant)
+    check_disturbance_enters(plant)
     G = np.zeros((plant.q, plant.l))
     G[: plant.n] = plant.Gamma
     return G

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._certificate import Certificate
-from .._closedloop import closed_loop_at_origin, compose, distinct_jacobians
+from .._closedloop import check_disturbance_enters, closed_loop_at_origin, compose, distinct_jacobians
 from .._gains import as_gains
 from .._indices import CONVENTIONS, lk_excess, lk_field, squares, transient_method
 from .._linalg import lambda_max_sym, lyapunov_paper_code, spectral_abscissa, spectral_norm, transient_constant
@@ -163,6 +163,7 @@ class PaperLevel(_SoundLevel):
     def _certify_paper_code(self, plant, gains, region):
         if region.u_box is not None:
             raise InputError("region: convention 'paper-code' freezes J_u at u_ref as the paper does; drop the u_box")
+        check_disturbance_enters(plant)
         pts = region.grid()
         Je, Ju = plant.jacobians(pts, None)
         A = compose(Je, Ju, plant.integral_outputs, gains.K)
