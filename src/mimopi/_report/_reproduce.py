@@ -84,29 +84,29 @@ def reproduce(out_dir, quick=False, progress=True, stream=None):
     ...     print(str(exc).split(":")[0])
     out_dir
     """
-    out = OutputDir(out_dir)  # checked before any work
-    t_start = time.perf_counter()
-    stages = Stages(stream, progress)
-    plant = uav.uav_guidance()
-    with stages.stage("Table 3 (three ways)"):
-        table = Table3.compute(plant)
-        table.write(out)
-    with stages.stage("Fig. 1 (gamma over nested boxes)"):
-        fig1 = GammaMaps.compute(plant, quick)
-        fig1.write(out)
-    with stages.stage("Fig. 2 (L_K*(e) with zero line and trajectories)"):
-        fig2 = FieldWithRuns.compute(plant, quick)
-        fig2.write(out)
-    with stages.stage("Fig. 4 and Fig. 3 (time responses and metrics of the six K)"):
-        fig4 = TimeCurves.compute(plant, quick)
-        fig4.write(out)
-        fig3 = WidthVsPerformance.compute(table.rows, fig4.metrics, quick)
-        fig3.write(out)
-    with stages.stage("Fig. 5 (R_K against gamma and W_K)"):
-        fig5 = RateIndex.compute(table.rows)
-        fig5.write(out)
-    run_info = RunInfo({**stages.timings, "total": time.perf_counter() - t_start}, versions(), quick)
-    run_info.write(out)
-    with stages.stage("report"):
-        write_report(out, report_document(table, (fig1, fig2, fig4, fig3, fig5), run_info))
+    with OutputDir(out_dir) as out:  # checked and locked before any work; swapped in as a set at the end
+        t_start = time.perf_counter()
+        stages = Stages(stream, progress)
+        plant = uav.uav_guidance()
+        with stages.stage("Table 3 (three ways)"):
+            table = Table3.compute(plant)
+            table.write(out)
+        with stages.stage("Fig. 1 (gamma over nested boxes)"):
+            fig1 = GammaMaps.compute(plant, quick)
+            fig1.write(out)
+        with stages.stage("Fig. 2 (L_K*(e) with zero line and trajectories)"):
+            fig2 = FieldWithRuns.compute(plant, quick)
+            fig2.write(out)
+        with stages.stage("Fig. 4 and Fig. 3 (time responses and metrics of the six K)"):
+            fig4 = TimeCurves.compute(plant, quick)
+            fig4.write(out)
+            fig3 = WidthVsPerformance.compute(table.rows, fig4.metrics, quick)
+            fig3.write(out)
+        with stages.stage("Fig. 5 (R_K against gamma and W_K)"):
+            fig5 = RateIndex.compute(table.rows)
+            fig5.write(out)
+        run_info = RunInfo({**stages.timings, "total": time.perf_counter() - t_start}, versions(), quick)
+        run_info.write(out)
+        with stages.stage("report"):
+            write_report(out, report_document(table, (fig1, fig2, fig4, fig3, fig5), run_info))
     return ReproduceResult(out_dir=out.path, files=tuple(out.files), timings=run_info.timings, rows=table.rows)

@@ -95,6 +95,8 @@ def resolve(
     limits = base.limits if limits is PRESET else limits
     lim = resolve_limits(plant, limits)
     dist = as_disturbance(disturbance, plant.l, plant)
+    if t_eval is None:
+        check_output_size(t_end / dt, plant)
     times = output_times(t_eval, t_end, dt)
     spacing = min(dt, float(np.min(np.diff(times)))) if times.size > 1 else dt
     return RunSetup(
@@ -150,6 +152,27 @@ def _e_bound(e_bound, e0):
     if e_bound is None:
         return 100.0 * max(1.0, float(np.max(np.abs(e0))))
     return as_positive_float(e_bound, "e_bound")
+
+
+#: Memory a simulation's output may take (bytes); a run that would need more is refused before it starts.
+MAX_OUTPUT_BYTES = 2 * 2**30
+
+
+def check_output_size(n_times, plant):
+    """Refuse (naming ``dt``) a run whose ``n_times`` output samples would take more than :data:`MAX_OUTPUT_BYTES`.
+
+    Per output time the trajectory keeps t, e, de/dt, u, du/dt, u_cmd, u_int, the integral of Ce, w and
+    dw/dt, the flags and the running integrals, and the integrator holds its own copy of the state: about
+    three times ``8 (1 + 2n + 4m + p + 2l + 8)`` bytes.
+    """
+    per_time = 3 * 8 * (1 + 2 * plant.n + 4 * plant.m + plant.p + 2 * plant.l + 8)
+    need = float(n_times) * per_time
+    if need > MAX_OUTPUT_BYTES:
+        most = int(MAX_OUTPUT_BYTES // per_time)
+        raise InputError(
+            f"dt: {n_times:.3g} output times would need about {need / 2**30:.3g} GiB (at most {most} fit in "
+            f"{MAX_OUTPUT_BYTES / 2**30:g} GiB); use a larger dt or give t_eval"
+        )
 
 
 def output_times(t_eval, t_end, dt):

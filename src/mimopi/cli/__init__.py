@@ -3,18 +3,26 @@
 Exit codes follow the exception classes of :mod:`mimopi.exceptions`: bad input
 (InputError, PlantCodeError) 2, a computation that cannot finish
 (ComputationError) 1, anything else is a bug, 3; every error is one line on stderr.
+An interrupt ends every command the same way: SIGINT (Ctrl-C) and SIGTERM unwind the
+run (temporary files removed, no half-written output), one line, exit 128 + the
+signal's number (130 for Ctrl-C, 143 for SIGTERM), also when a command such as
+``tune`` keeps its best result so far.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import re
+import signal
 import sys
 
+from .._io import PENDING_TEMPORARIES
 from .._version import __version__
 from ..exceptions import ComputationError, InputError, PlantCodeError
+from ._common import _INTERRUPT, interrupted_exit_code, on_sigterm
 
 #: Exit codes by outcome.
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_BUG, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -25,6 +33,26 @@ COMMANDS = ["certify", "field", "reproduce", "tune", "simulate", "falsify"]
 
 class UsageError(Exception):
     """A bad command line (exit code 2)."""
+
+
+@contextlib.contextmanager
+def _sigterm_unwinds():
+    try:
+        previous = signal.signal(signal.SIGTERM, on_sigterm)
+    except ValueError:  # not the main thread (main() called from a worker): leave the handler alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _remove_pending_temporaries():
+    for tmp in list(PENDING_TEMPORARIES):
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        PENDING_TEMPORARIES.discard(tmp)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -65,6 +93,12 @@ def _attach_negative_values(argv):
 
 def main(argv=None):
     argv = _attach_negative_values(sys.argv[1:] if argv is None else list(argv))
+    _INTERRUPT["signal"] = signal.SIGINT
+    with _sigterm_unwinds():
+        return _main(argv)
+
+
+def _main(argv):
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
@@ -83,8 +117,9 @@ def main(argv=None):
         print(f"mimopi: error: {_first_line(exc)}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
+        _remove_pending_temporaries()
         print("mimopi: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return interrupted_exit_code()
     except BrokenPipeError:
         return EXIT_OK
     except OSError as exc:  # the file system said no (a full disk, a vanished directory)

@@ -4,19 +4,39 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import signal
 import sys
 
 import numpy as np
 
 from .._certificate import Certificate
 from .._gains import PIGains
-from .._io import check_figure_format
+from .._io import check_figure_format, output_target
 from .._plant import Plant
 from .._plots._base import pyplot, save
 from .._region import Box
 from .._verify_certificate import verify_certificate
 from ..examples import BUILTIN_PLANTS
 from ..exceptions import InputError, PlantCodeError
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the run is, so that it unwinds (and cleans up) like a Ctrl-C."""
+
+
+#: The signal that interrupted the run (SIGINT unless SIGTERM came).
+_INTERRUPT = {"signal": signal.SIGINT}
+
+
+def on_sigterm(signum, frame):
+    """The CLI's SIGTERM handler: remember the signal and unwind the run like a Ctrl-C."""
+    _INTERRUPT["signal"] = signum
+    raise Terminated()
+
+
+def interrupted_exit_code():
+    """128 + the number of the signal that interrupted the run (130 for Ctrl-C, 143 for SIGTERM)."""
+    return 128 + int(_INTERRUPT["signal"])
 
 
 def parse_matrix(text, name):
@@ -257,10 +277,13 @@ def check_figure_path(path, name):
 
 
 def check_output_path(path, name):
-    """Fail early (before any work) when an output file cannot be written."""
+    """Fail early (before any work) when an output file cannot be written (``-``: standard output)."""
     if path is None:
         return None
-    directory = os.path.dirname(os.path.abspath(path)) or "."
+    kind, target = output_target(path, name)
+    if kind != "file":
+        return path
+    directory = os.path.dirname(target) or "."
     if not os.path.isdir(directory):
         raise InputError(f"{name}: directory {directory!r} does not exist")
     if not os.access(directory, os.W_OK):

@@ -18,6 +18,7 @@ from .._levels import LEVELS
 from .._validation import as_positive_int, check_choice
 from ..exceptions import InputError
 from ._common import (
+    _renamed,
     add_plant_args,
     check_output_path,
     load_plant,
@@ -120,6 +121,10 @@ def run(args):
             )
         options["solver"] = args.solver.upper()
     cert = certify(plant, gains, region, level=args.level, convention=args.convention, **options)
-    text = cert.to_json(out)  # writes FILE too when --out is given
-    print(text if args.json else cert.summary(), file=sys.stdout)
+    try:
+        text = cert.to_json(out)  # writes FILE too when --out is given
+    except InputError as exc:  # the disk or device said no
+        raise InputError(_renamed(exc, {"output": "--out"})) from None
+    # With --out - the JSON is standard output; the summary then goes to standard error.
+    print(text if args.json else cert.summary(), file=sys.stderr if out == "-" else sys.stdout)
     return 1 if args.strict and not cert.feasible else 0

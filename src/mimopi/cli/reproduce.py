@@ -23,6 +23,11 @@ def run(args):
         out_dir = check_writable(args.out)
     except InputError as exc:
         raise InputError(_renamed(exc, {"out_dir": "--out"})) from None
-    result = reproduce(out_dir, quick=args.quick, progress=not args.quiet)
+    try:
+        result = reproduce(out_dir, quick=args.quick, progress=not args.quiet)
+    except InputError as exc:  # the folder is locked by another run
+        if not str(exc).startswith("out_dir:"):
+            raise
+        raise InputError(_renamed(exc, {"out_dir": "--out"})) from None
     print(f"wrote {len(result.files)} files to {result.out_dir} in {result.timings['total']:.1f} s; open report.html")
     return 0

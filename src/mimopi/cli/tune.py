@@ -15,6 +15,7 @@ from ._common import (
     add_plant_args,
     check_figure_path,
     check_output_path,
+    interrupted_exit_code,
     load_plant,
     parse_intervals,
     parse_region,
@@ -114,10 +115,16 @@ def run(args):
         if str(exc).startswith("limits: the LMI synthesis needs"):
             raise InputError("--no-limits: the LMI synthesis needs the plant's rate limits or --gain-bound") from None
         raise InputError(_renamed(exc, {"bounds": "--bounds"})) from None
-    text = result.to_json(out)  # writes FILE too when --out is given
+    try:
+        text = result.to_json(out)  # writes FILE too when --out is given
+    except InputError as exc:  # the disk or device said no
+        raise InputError(_renamed(exc, {"output": "--out"})) from None
     if png:
         save_plot(png, result.plot, (6.5, 4))
-    print(text if args.json else result.summary(), file=sys.stdout)
+    print(text if args.json else result.summary(), file=sys.stderr if args.out == "-" else sys.stdout)
+    if result.interrupted:  # the best gains so far are written, but the run did not finish: as for every command
+        print("mimopi: interrupted", file=sys.stderr)
+        return interrupted_exit_code()
     return 0
 
 
