@@ -293,6 +293,12 @@ class Certificate:
                 raise InputError(f"certificate: {key}: expected a mapping, got {type(x).__name__}")
             return x
 
+        def numbers_of(key):
+            xs = seq(key)
+            if any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in xs):
+                raise InputError(f"certificate: {key}: expected a list of numbers, got {list(xs)!r}"[:200])
+            return tuple(float(x) for x in xs)
+
         if not isinstance(d["feasible"], bool):
             raise InputError(f"certificate: feasible: expected true or false, got {d['feasible']!r}")
         n_points = d.get("n_points", 0)
@@ -318,7 +324,7 @@ class Certificate:
             K=None if d.get("K") is None else PIGains.from_dict(d["K"], name="certificate: K"),
             region=None if d.get("region") is None else Box.from_dict(d["region"], name="certificate: region"),
             plant=text("plant", ""),
-            u_ref=tuple(float(x) for x in seq("u_ref")),
+            u_ref=numbers_of("u_ref"),
             n_points=n_points,
             assumptions=seq("assumptions"),
             details=mapping("details", {}) or {},
@@ -435,6 +441,28 @@ class Certificate:
             ("samples", str(self.n_points)),
             ("reason", self.reason),
         ]
+        try:
+            self._detail_rows(rows)
+        except (TypeError, KeyError, AttributeError, ValueError, IndexError):
+            rows.insert(-1, ("details", "malformed (edited?): the solver, polytope or bounds records are not shown"))
+        if self.level == "lmi":
+            rows = [r for r in rows if r[0] not in ("L_K(Omega)", "S_K(Omega)", "M_K")]
+        elif self.level == "lyapunov":
+            rows = [
+                (("-mu(Omega)", v) if k == "L_K(Omega)" else (k, v)) for k, v in rows if k not in ("S_K(Omega)", "M_K")
+            ]
+        width = max(len(k) for k, _ in rows)
+        lines = ([self.caveat] if self.caveat else []) + [f"{k.ljust(width)}  {v}" for k, v in rows]
+        if self.validity is not None:
+            lines.append("validity region:")
+            lines.extend(f"  {x}" for x in self.validity.summary_lines())
+        if self.assumptions:
+            lines.append("assumes:")
+            lines.extend(f"  - {a}" for a in self.assumptions)
+        return "\n".join(lines)
+
+    def _detail_rows(self, rows):
+        """Insert the rows read from ``details`` and ``solver`` (records that a file may carry in any shape)."""
         poly = self.details.get("polytope") if isinstance(self.details, dict) else None
         if self.vertices is not None:
             text = str(len(self.vertices))
@@ -458,21 +486,6 @@ class Certificate:
                     f"{self.solver.get('solve_time', float('nan')):.3g} s",
                 ),
             )
-        if self.level == "lmi":
-            rows = [r for r in rows if r[0] not in ("L_K(Omega)", "S_K(Omega)", "M_K")]
-        elif self.level == "lyapunov":
-            rows = [
-                (("-mu(Omega)", v) if k == "L_K(Omega)" else (k, v)) for k, v in rows if k not in ("S_K(Omega)", "M_K")
-            ]
-        width = max(len(k) for k, _ in rows)
-        lines = ([self.caveat] if self.caveat else []) + [f"{k.ljust(width)}  {v}" for k, v in rows]
-        if self.validity is not None:
-            lines.append("validity region:")
-            lines.extend(f"  {x}" for x in self.validity.summary_lines())
-        if self.assumptions:
-            lines.append("assumes:")
-            lines.extend(f"  - {a}" for a in self.assumptions)
-        return "\n".join(lines)
 
     def __str__(self):
         return self.summary()

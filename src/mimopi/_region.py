@@ -90,10 +90,13 @@ class Box:
         elif isinstance(self.samples, numbers.Integral) and not isinstance(self.samples, bool):
             samples = (int(self.samples),) * n
         else:
-            try:
-                samples = tuple(int(s) for s in self.samples)
-            except (TypeError, ValueError):
-                raise InputTypeError(f"samples: expected an int or {n} ints, got {self.samples!r}") from None
+            # A string is not a sequence of counts ("55" is not (5, 5)), and 2.9 is not 2.
+            if isinstance(self.samples, (str, bytes)) or not hasattr(self.samples, "__iter__"):
+                raise InputTypeError(f"samples: expected an int or {n} ints, got {self.samples!r}")
+            items = list(self.samples)
+            if any(isinstance(s, bool) or not isinstance(s, numbers.Integral) for s in items):
+                raise InputTypeError(f"samples: expected an int or {n} ints, got {self.samples!r}")
+            samples = tuple(int(s) for s in items)
             if len(samples) != n:
                 raise InputError(f"samples: expected {n} entries (one per axis), got {len(samples)}")
         if any(s < 2 for s in samples):

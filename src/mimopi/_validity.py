@@ -228,6 +228,8 @@ class ValidityRegion:
             "edot_extent": arr(self.edot_extent),
             "rate_extent": arr(self.rate_extent),
             "rate_limit": arr(self.rate_limit),
+            "state_names": list(self.state_names),
+            "input_names": list(self.input_names),
             "statement": self.statement(),
             **self.details,
         }
@@ -274,6 +276,8 @@ class ValidityRegion:
             rate_extent=arr(d.get("rate_extent")),
             rate_limit=rl,
             details={"include_rates": d.get("include_rates", True)},
+            state_names=tuple(str(x) for x in d.get("state_names") or ()),
+            input_names=tuple(str(x) for x in d.get("input_names") or ()),
         )
 
     def statement(self):

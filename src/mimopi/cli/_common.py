@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import re
 import signal
 import sys
 
@@ -39,6 +40,40 @@ def interrupted_exit_code():
     return 128 + int(_INTERRUPT["signal"])
 
 
+# Plain decimal numbers only: Python's float() and int() also take "1_7", Arabic-Indic digits and
+# surrounding spaces, which no one means on a command line. inf and nan are read so that the
+# callers can refuse them by name.
+_DECIMAL = re.compile(
+    r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:inf|infinity|nan)", re.IGNORECASE
+)
+_INTEGER = re.compile(r"[+-]?[0-9]+")
+
+
+def number(text):
+    """A plain decimal number (``12``, ``-0.7``, ``1e-3``); ValueError for anything else (argparse ``type``)."""
+    if not isinstance(text, str) or not _DECIMAL.fullmatch(text):
+        raise ValueError(f"not a plain decimal number: {text!r}")
+    return float(text)
+
+
+def integer(text):
+    """A plain decimal integer (``40``, ``-3``); ValueError for anything else (argparse ``type``)."""
+    if not isinstance(text, str) or not _INTEGER.fullmatch(text):
+        raise ValueError(f"not a plain decimal integer: {text!r}")
+    return int(text)
+
+
+def _entries(text):
+    """The entries of ``"a,b c"`` (split by commas and spaces); ValueError for an empty entry (``"1,,2"``)."""
+    out = []
+    for part in str(text).split(","):
+        bits = part.split()
+        if not bits:
+            raise ValueError("an empty entry between commas")
+        out.extend(bits)
+    return out
+
+
 def parse_matrix(text, name):
     """``"a,b;c,d"`` -> 2-d float array (rows split by ';', entries by ',' or spaces)."""
     if text is None:
@@ -48,9 +83,8 @@ def parse_matrix(text, name):
         raise InputError(f"{name}: malformed matrix {text!r}: expected rows like 'a,b;c,d'")
     out = []
     for r in rows:
-        parts = [p for p in r.replace(",", " ").split() if p]
         try:
-            out.append([float(p) for p in parts])
+            out.append([number(p) for p in _entries(r)])
         except ValueError:
             raise InputError(f"{name}: malformed matrix {text!r}: {r!r} is not a list of numbers") from None
     widths = {len(r) for r in out}
@@ -63,9 +97,8 @@ def parse_matrix(text, name):
 
 
 def parse_vector(text, name, length=None):
-    parts = [p for p in str(text).replace(",", " ").split() if p]
     try:
-        vec = np.array([float(p) for p in parts], dtype=float)
+        vec = np.array([number(p) for p in _entries(text)], dtype=float)
     except ValueError:
         raise InputError(f"{name}: expected comma-separated numbers, got {text!r}") from None
     if vec.size == 0:
@@ -88,7 +121,7 @@ def parse_intervals(text, name):
                 f"{name}: malformed interval {part!r} in {text!r}: expected lo:hi per axis, comma-separated"
             )
         try:
-            a, b = float(bits[0]), float(bits[1])
+            a, b = number(bits[0].strip()), number(bits[1].strip())
         except ValueError:
             raise InputError(f"{name}: malformed interval {part!r} in {text!r}: lo and hi must be numbers") from None
         if not (np.isfinite(a) and np.isfinite(b)):
@@ -143,9 +176,8 @@ def read_certificate(path, name="--certificate", plant=None):
 
 def parse_ints(text, name, what, minimum=None):
     """``"40,20"`` -> 40 or (40, 20); ``what`` says what the integers count (e.g. "points per axis")."""
-    parts = [p for p in str(text).replace(",", " ").split() if p]
     try:
-        vals = [int(p) for p in parts]
+        vals = [integer(p) for p in _entries(text)]
     except ValueError:
         raise InputError(f"{name}: expected integers ({what}), got {text!r}") from None
     if not vals:

@@ -21,6 +21,7 @@ from ._common import (
     _renamed,
     add_plant_args,
     check_output_path,
+    integer,
     load_plant,
     parse_gains,
     parse_intervals,
@@ -47,7 +48,7 @@ def register(sub):
     p.add_argument("--bounds", default="auto", help="auto | interval | sampled | grid (grid is NOT a bound) [auto]")
     p.add_argument("--partition", default="1", help="cells per axis of the (e, u) box, an int or one per axis [1]")
     p.add_argument(
-        "--max-vertices", dest="max_vertices", type=int, default=None, help="cap on polytope vertices [1024]"
+        "--max-vertices", dest="max_vertices", type=integer, default=None, help="cap on polytope vertices [1024]"
     )
     p.add_argument("--solver", help="cvxpy solver of level lmi [CLARABEL]")
     p.add_argument("--json", action="store_true", help="print the certificate as JSON")

@@ -15,7 +15,16 @@ import json
 from .._io import atomic_write_text
 from .._validation import as_positive_float, as_positive_int, check_choice
 from ..exceptions import InputError
-from ._common import add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains, parse_ints
+from ._common import (
+    add_plant_args,
+    check_figure_path,
+    check_output_path,
+    integer,
+    load_plant,
+    number,
+    parse_gains,
+    parse_ints,
+)
 
 
 def register(sub):
@@ -31,13 +40,15 @@ def register(sub):
         "--u-box", dest="u_box", metavar="BOX", help='inputs covered by J_u: "lo:hi,lo:hi" or "limits" [J_u at u_ref]'
     )
     p.add_argument("--partition", default="1", help="cells per axis of the (e, u) box (sound levels) [1]")
-    p.add_argument("--budget", type=int, default=None, help="number of simulations [200]")
-    p.add_argument("--seed", type=int, default=0, help="seed of the search (results are deterministic given it) [0]")
-    p.add_argument("--t-end", dest="t_end", type=float, default=None, help="horizon in s [10/|alpha(A_K(0))|]")
+    p.add_argument("--budget", type=integer, default=None, help="number of simulations [200]")
+    p.add_argument(
+        "--seed", type=integer, default=0, help="seed of the search (results are deterministic given it) [0]"
+    )
+    p.add_argument("--t-end", dest="t_end", type=number, default=None, help="horizon in s [10/|alpha(A_K(0))|]")
     p.add_argument(
         "--max-level",
         dest="max_level",
-        type=float,
+        type=number,
         default=1.0,
         help="largest (s0'Ps0 + gamma^2 int||dw/dt||^2)/rho searched; 1 = the validity region [1]",
     )
@@ -50,7 +61,7 @@ def register(sub):
     p.add_argument(
         "--gamma-scale",
         dest="gamma_scale",
-        type=float,
+        type=number,
         default=None,
         help="test the certificate with gamma multiplied by this factor (e.g. 0.5: NOT a guarantee; "
         "shows that the search can break a certificate)",

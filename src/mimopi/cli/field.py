@@ -10,7 +10,16 @@ from .._indices import CONVENTIONS, dissipativity_width, pointwise_index
 from .._region import MAX_GRID_POINTS
 from .._validation import check_choice
 from ..exceptions import InputError
-from ._common import add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains, save_plot
+from ._common import (
+    add_plant_args,
+    check_figure_path,
+    check_output_path,
+    integer,
+    load_plant,
+    number,
+    parse_gains,
+    save_plot,
+)
 
 
 def parse_axes(text, plant):
@@ -23,10 +32,10 @@ def parse_axes(text, plant):
         bits = part.split(":")
         try:
             if len(bits) == 1:
-                spec = (float(bits[0]),)
+                spec = (number(bits[0].strip()),)
                 ok = np.isfinite(spec[0])
             elif len(bits) == 3:
-                spec = (float(bits[0]), float(bits[1]), int(bits[2]))
+                spec = (number(bits[0].strip()), number(bits[1].strip()), integer(bits[2].strip()))
                 ok = np.isfinite(spec[0]) and np.isfinite(spec[1]) and spec[0] < spec[1] and spec[2] >= 2
             else:
                 ok = False
@@ -58,7 +67,9 @@ def register(sub):
     add_plant_args(p)
     p.add_argument("--axes", help='grid "lo:hi:num,..." per state; a number fixes a coordinate [plant default]')
     p.add_argument("--convention", default="theorem", help="theorem | paper-code [theorem]")
-    p.add_argument("--width-axis", type=int, default=None, help="axis along which W_K is measured [last varying axis]")
+    p.add_argument(
+        "--width-axis", type=integer, default=None, help="axis along which W_K is measured [last varying axis]"
+    )
     p.add_argument("--out", metavar="CSV", help="write the field as CSV")
     p.add_argument("--plot", metavar="PNG", help="write the heatmap with its zero line")
     p.add_argument("--json", action="store_true", help="print a JSON summary")

@@ -20,6 +20,7 @@ from ._common import (
     check_figure_path,
     check_output_path,
     load_plant,
+    number,
     parse_gains,
     parse_vector,
     read_certificate,
@@ -81,7 +82,7 @@ def register(sub):
     p = sub.add_parser("simulate", help="simulate the loop with actuator limits and a disturbance", description=__doc__)
     add_plant_args(p)
     p.add_argument("--e0", help='initial error "a,b,..." [plant default; uav: -pi/3,-pi/6]')
-    p.add_argument("--t-end", type=float, default=None, help="horizon in s [40, or the preset's]")
+    p.add_argument("--t-end", type=number, default=None, help="horizon in s [40, or the preset's]")
     p.add_argument("--preset", choices=["paper"], help="paper: the set-up behind the paper's figures")
     p.add_argument(
         "--limits",
@@ -97,7 +98,7 @@ def register(sub):
         help="anti-windup scheme [back-calculation; preset paper: none]",
     )
     p.add_argument(
-        "--tracking-time", type=float, default=None, help="back-calculation tracking time T_t in s [||K_P||/||K_I||]"
+        "--tracking-time", type=number, default=None, help="back-calculation tracking time T_t in s [||K_P||/||K_I||]"
     )
     p.add_argument("--u-int0", default=None, help='initial integrator output: zero | trim | "a,b,..." [zero]')
     p.add_argument(
@@ -105,10 +106,10 @@ def register(sub):
     )
     p.add_argument("--disturbance", default="plant", help=DISTURBANCE_HELP)
     p.add_argument("--method", default=None, help="RK45 | RK23 | DOP853 | Radau | BDF | LSODA | RK4 [RK45]")
-    p.add_argument("--rtol", type=float, default=None, help="relative tolerance [1e-6; preset paper: 1e-3]")
-    p.add_argument("--atol", type=float, default=None, help="absolute tolerance [1e-9; preset paper: 1e-6]")
-    p.add_argument("--dt", type=float, default=0.01, help="output spacing in s [0.01]")
-    p.add_argument("--step", type=float, default=None, help="RK4 step in s [--dt]")
+    p.add_argument("--rtol", type=number, default=None, help="relative tolerance [1e-6; preset paper: 1e-3]")
+    p.add_argument("--atol", type=number, default=None, help="absolute tolerance [1e-9; preset paper: 1e-6]")
+    p.add_argument("--dt", type=number, default=0.01, help="output spacing in s [0.01]")
+    p.add_argument("--step", type=number, default=None, help="RK4 step in s [--dt]")
     p.add_argument(
         "--certificate",
         metavar="FILE",

@@ -15,8 +15,10 @@ from ._common import (
     add_plant_args,
     check_figure_path,
     check_output_path,
+    integer,
     interrupted_exit_code,
     load_plant,
+    number,
     parse_intervals,
     parse_region,
     parse_samples,
@@ -38,15 +40,15 @@ def register(sub):
     p.add_argument("--structure", default="full", help="search: full | diagonal | coupled [full]")
     p.add_argument("--strategy", default="de", help="search: de | multistart | grid [de]")
     p.add_argument("--bounds", help='search box per parameter "lo:hi,lo:hi,..." [around the reference gains]')
-    p.add_argument("--seed", type=int, default=None, help="random seed (deterministic search)")
-    p.add_argument("--maxiter", type=int, default=60, help="search: differential-evolution generations [60]")
-    p.add_argument("--popsize", type=int, default=15, help="search: population per parameter [15]")
-    p.add_argument("--grid-points", type=int, default=5, help="search, strategy grid: points per parameter [5]")
+    p.add_argument("--seed", type=integer, default=None, help="random seed (deterministic search)")
+    p.add_argument("--maxiter", type=integer, default=60, help="search: differential-evolution generations [60]")
+    p.add_argument("--popsize", type=integer, default=15, help="search: population per parameter [15]")
+    p.add_argument("--grid-points", type=integer, default=5, help="search, strategy grid: points per parameter [5]")
     p.add_argument("--no-local", action="store_true", help="search: skip the Nelder-Mead refinement")
     p.add_argument("--no-limits", action="store_true", help="ignore the plant's actuator limits")
-    p.add_argument("--gain-bound", type=float, default=None, help="lmi: bound on ||K||_2")
+    p.add_argument("--gain-bound", type=number, default=None, help="lmi: bound on ||K||_2")
     p.add_argument("--executor", default=None, help="search: 'process' to spread certification over local cores")
-    p.add_argument("--workers", type=int, default=None, help="process pool size [all cores]")
+    p.add_argument("--workers", type=integer, default=None, help="process pool size [all cores]")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--out", metavar="FILE", help="write the result JSON (gains under 'K') to FILE")
     p.add_argument("--plot", metavar="PNG", help="search: write the convergence plot")
