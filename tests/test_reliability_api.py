@@ -46,6 +46,11 @@ def _sweep():
     return _cache["sweep"]
 
 
+def f_branch(e, u):
+    """-e + u, with a branch on values (a comparison that has two outcomes on a sub-box: no interval run)."""
+    return -e + u + np.where(e.real > 0.05, 0.0, 0.0) * e
+
+
 def f_lin(e, u):
     return -e + u
 
@@ -60,6 +65,7 @@ def _raises_zero(e, u):
 
 # (public name, call, exception type, the argument the message starts with)
 CASES = [
+    ("verify_certificate", lambda: mp.verify_certificate({"gamma": 1.0}, UAV), TypeError, "certificate:"),
     ("Plant", lambda: mp.Plant(1, 2, 2, np.eye(2)), TypeError, "f:"),
     ("Plant", lambda: mp.Plant(f_lin, 0, 1, np.eye(1)), ValueError, "n:"),
     ("Plant", lambda: mp.Plant(f_lin, 2, 2.0, np.eye(2)), ValueError, "m:"),
@@ -364,7 +370,7 @@ CASES = [
     ("AutoBounds", lambda: mp.certify(UAV, K_STAR, BOX, bounds=mp.AutoBounds), TypeError, "bounds:"),
     (
         "IntervalBounds",
-        lambda: mp.jacobian_bounds(mp.Plant(f_lin, 2, 2, np.eye(2)), BOX, method=mp.IntervalBounds()),
+        lambda: mp.jacobian_bounds(mp.Plant(f_branch, 2, 2, np.eye(2)), BOX, method=mp.IntervalBounds()),
         ValueError,
         "method:",
     ),
@@ -599,6 +605,7 @@ def test_table_covers_every_public_name():
     # falsify's result types are built by falsify (rows above), not by users.
     # get_kernels takes no argument; exception classes and namespaces are not calls.
     skip = {"__version__", "FalsificationResult", "FalsificationRun", "get_kernels"}
+    skip |= {"CertificateVerification"}  # built by verify_certificate (row above)
     skip |= {n for n in mp.__all__ if isinstance(getattr(mp, n), type) and issubclass(getattr(mp, n), Exception)}
     skip |= {"disturbances", "examples", "exceptions", "plots"}
     missing = [n for n in mp.__all__ if n not in covered and n not in skip]
@@ -655,8 +662,8 @@ def test_jacobian_that_cannot_run_on_intervals_falls_back_to_sampled_bounds():
             raise RuntimeError("my code does not do intervals")
         return np.broadcast_to(-np.eye(2), (e.shape[0], 2, 2)) + 0.1 * np.sin(e)[:, :, None] * np.eye(2)
 
-    def f(e, u):
-        return -e + 0.1 * (1 - np.cos(e)) + u
+    def f(e, u):  # neither runs on intervals: the branch has two outcomes on some sub-boxes
+        return -e + 0.1 * (1 - np.cos(e)) + u + np.where(e.real > 0.05, 0.0, 0.0) * e
 
     p = mp.Plant(f, 2, 2, np.eye(2), jac_e=je, jac_u=jac(np.eye(2)), name="no-intervals")
     K = mp.PIGains(-np.eye(2), -np.eye(2))
@@ -666,6 +673,8 @@ def test_jacobian_that_cannot_run_on_intervals_falls_back_to_sampled_bounds():
     assert c.feasible, c.reason
     reasons = c.details["bounds"]["details"]["interval_unavailable"]
     assert "jac_e does not run on intervals (RuntimeError: my code does not do intervals)" in reasons["e"]
+    assert "f does not run on intervals (IntervalError" in reasons["e"]
+    assert c.caveat.startswith("sampled, not a guarantee")
     assert all("interval" not in e["method"] for e in c.details["bounds"]["entries"] if e["entry"].startswith("J_e"))
     with pytest.raises(ValueError, match="^method: interval bounds unavailable for plant 'no-intervals'"):
         mp.jacobian_bounds(p, box, method="interval")

@@ -29,6 +29,16 @@ class CertificateVerification:
         One line: what was checked, or why it does not verify.
     gamma : float or None
         The gamma of the re-certification at the certificate's own level (None if not certified).
+
+    Examples
+    --------
+    >>> import mimopi as mp
+    >>> from mimopi.examples import K_STAR, REGIONS, uav_guidance
+    >>> cert = mp.certify(uav_guidance(), K_STAR, REGIONS["Omega4"], level="lmi")
+    >>> wide = mp.Certificate.from_dict({**cert.to_dict(), "region": REGIONS["Omega1"].to_dict()})
+    >>> v = mp.verify_certificate(wide, uav_guidance())
+    >>> v.ok, v.reason.split(":")[0]
+    (False, 'does not verify')
     """
 
     ok: bool

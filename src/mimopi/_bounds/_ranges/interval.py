@@ -175,7 +175,7 @@ def _interval_cells(plant, region, cell_edges, budget):
         for key in ("e", "u"):
             if encl.get(key) is None:
                 encl[key] = None if from_f is None else from_f[key]
-                reasons[key] = why if from_f is None else None
+                reasons[key] = "; ".join(r for r in (reasons.get(key), why) if r) if from_f is None else None
                 source[key] = "f differentiated forward"
     out = {}
     for key, bounds in encl.items():
