@@ -96,6 +96,11 @@ def fmt(x, nd=4):
     return "-" if x is None else f"{x:.{nd}g}"
 
 
+def violation(x):
+    """A ratio in bold only when it is a violation (above 1)."""
+    return f"**{fmt(x)}**" if x is not None and x > 1 else fmt(x)
+
+
 def print_tables(rows, budget):
     print(
         "| region | level | gamma | worst ratio (certified) | time | worst ratio (gamma/2) | time | "
@@ -109,7 +114,7 @@ def print_tables(rows, budget):
         lvl = r["level"] + (" (input box)" if r["u_box"] else "")
         print(
             f"| {r['region']} | {lvl} | {fmt(r['gamma'])} | {fmt(c['worst_ratio'])} | {c['seconds']:.0f} s | "
-            f"**{fmt(h['worst_ratio'])}** | {h['seconds']:.0f} s | {fmt(c['predictions']['hinf_ratio'])} | "
+            f"{violation(h['worst_ratio'])} | {h['seconds']:.0f} s | {fmt(c['predictions']['hinf_ratio'])} | "
             f"{fmt(c['predictions']['linear_worst_ratio'])} |"
         )
     print()
@@ -122,7 +127,7 @@ def print_tables(rows, budget):
         op = c["operating_point"]
         where = "-" if op is None else f"{op[0]:.3f}, {op[1]:.3f}"
         print(
-            f"| {r['region']} | {r['level']} | {fmt(r['gamma'])} | **{fmt(c['worst_ratio'])}** | {where} | "
+            f"| {r['region']} | {r['level']} | {fmt(r['gamma'])} | {violation(c['worst_ratio'])} | {where} | "
             f"{c['seconds']:.0f} s |"
         )
     print(f"\nbudget {budget} simulations per search")

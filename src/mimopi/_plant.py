@@ -221,7 +221,9 @@ class Plant:
     def _call(self, fn, label, e, u, shape_tail):
         try:
             with np.errstate(all="ignore"):
-                out = fn(e, u)
+                # Copies: user code that writes into its arguments must not change the caller's state
+                # (the simulation's e is a view of the integrator's state vector).
+                out = fn(np.array(e, copy=True), np.array(u, copy=True))
         except PlantCodeError:
             raise  # a Plant built on another Plant: the inner one already named its function and point
         except Exception as exc:  # user code: re-raise with the point where it failed
@@ -357,6 +359,7 @@ class Plant:
         # Perturb every coordinate of every point in one batched call: (N*k, .).
         eye = np.eye(k)
         if method == "complex-step":
+            self._check_finite_f(e, u)
             xs = (x[:, None, :] + 1j * _COMPLEX_STEP * eye[None]).reshape(N * k, k)
             other = np.repeat(u if wrt == "e" else e, k, axis=0).astype(complex)
             args = (xs, other) if wrt == "e" else (other, xs)
@@ -372,6 +375,21 @@ class Plant:
             fm = self._call(self._f, "f", *((xm, other) if wrt == "e" else (other, xm)), (self.n,))
             J = ((fp - fm).reshape(N, k, self.n)) / (2 * h[:, :, None])
         return np.swapaxes(J, 1, 2)
+
+    def _check_finite_f(self, e, u):
+        """Refuse points where f itself is not finite: complex arithmetic runs past f's real domain (a square
+        root or logarithm of a negative number) and would return a finite but meaningless derivative there."""
+        try:
+            self._call(self._f, "f", e, u, (self.n,))
+        except PlantCodeError as exc:
+            text = str(exc)
+            if "returned NaN or inf" not in text:
+                raise
+            raise PlantCodeError(
+                text.replace(
+                    "f returned NaN or inf", "f is not finite (outside its domain?), so its Jacobian does not exist,"
+                )
+            ) from exc
 
     def _choose_jacobian_methods(self, forced):
         methods = {}

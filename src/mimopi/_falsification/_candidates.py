@@ -78,7 +78,9 @@ class FalsificationCandidates:
 class Batch:
     """Candidate runs ready to simulate: scaled disturbances and the initial conditions that realise them.
 
-    ``order`` is each run's position in the caller's list (kept through merges and slices).
+    ``order`` is each run's position in the caller's list (kept through merges and slices);
+    ``unreachable`` says, per run, why its initial state could not be set up ("" when it could): such a
+    run is excluded with that reason, never simulated.
     """
 
     families: tuple
@@ -92,10 +94,29 @@ class Batch:
     u0: np.ndarray
     u_int0: np.ndarray
     order: np.ndarray
+    unreachable: tuple = None
+
+    def __post_init__(self):
+        if self.unreachable is None:
+            object.__setattr__(self, "unreachable", ("",) * self.N)
 
     @property
     def N(self):
         return self.s0_target.shape[0]
+
+    def pick(self, idx):
+        """The runs at the indices ``idx`` (a list of ints), in that order."""
+        idx = list(idx)
+        arr = np.asarray(idx, dtype=int)
+
+        def sub(t):
+            return tuple(t[i] for i in idx)
+
+        return Batch(
+            sub(self.families), sub(self.phases), sub(self.xs), sub(self.info), self.level[arr],
+            self.atoms.take(arr), self.s0_target[arr], self.e0[arr], self.u0[arr], self.u_int0[arr],
+            self.order[arr], sub(self.unreachable),
+        )  # fmt: skip
 
     def take(self, sl):
         """The runs of the slice ``sl``."""
@@ -111,6 +132,7 @@ class Batch:
             self.u0[sl],
             self.u_int0[sl],
             self.order[sl],
+            self.unreachable[sl],
         )
 
     def numbered(self, offset):
@@ -136,13 +158,14 @@ class Batch:
             cat([b.u0 for b in batches]),
             cat([b.u_int0 for b in batches]),
             cat([b.order for b in batches]),
+            sum((b.unreachable for b in batches), ()),
         )
 
 
 def prepare(prob, candidates):
     """The :class:`Batch` of decoded candidates: scaled to their levels, with their initial conditions."""
     atoms, s0 = _scaled(prob, candidates)
-    atoms, e0, u0 = _initial_conditions(prob, atoms, s0, candidates.u_op)
+    atoms, e0, u0, unreachable = _initial_conditions(prob, atoms, s0, candidates.u_op)
     N = candidates.N
     return Batch(
         (candidates.family,) * N,
@@ -156,6 +179,7 @@ def prepare(prob, candidates):
         u0,
         u0 - e0 @ prob.KP.T,
         np.arange(N),
+        unreachable,
     )
 
 
@@ -193,17 +217,52 @@ def _initial_conditions(prob, atoms, s0, u_op):
     u = np.broadcast_to(np.asarray(sp.u_ref, dtype=float), (N, m)).copy() if u_op is None else u_op.copy()
     z = np.zeros((N, k))
     scale = max(1.0, float(np.abs(target).max()))
+    why = [""] * N  # a run whose solve leaves the plant's domain is dropped from the solve, with the reason
     for _ in range(30):
         e0 = e_base + z @ Nc.T
-        r = target - sp.f(e0, u)
-        if np.abs(r).max() <= 1e-14 * scale:
+        r = target - _rows(sp.f, e0, u, why)
+        live = np.array([not w for w in why])
+        if not live.any() or np.abs(r[live]).max() <= 1e-14 * scale:
             break
-        Je, Ju = sp.jacobians(e0, u)
+        idx = np.nonzero(live)[0]
+        jac = _jacobians_or_none(sp, e0, u, idx, why)
+        if jac is None:
+            continue
+        Je, Ju = jac
         J = np.concatenate([Ju, Je @ Nc], axis=2) if k else Ju
-        step = np.einsum("nij,nj->ni", np.linalg.pinv(J), r)
-        u = u + step[:, :m]
+        step = np.einsum("nij,nj->ni", np.linalg.pinv(J), r[idx])
+        u[idx] = u[idx] + step[:, :m]
         if k:
-            z = z + step[:, m:]
+            z[idx] = z[idx] + step[:, m:]
     e0 = e_base + z @ Nc.T
-    r = target - sp.f(e0, u)
-    return replace(atoms, offset=atoms.offset + r @ prob.Gamma_pinv.T), e0, u  # what u(0) cannot reach
+    r = np.nan_to_num(target - _rows(sp.f, e0, u, why))
+    return replace(atoms, offset=atoms.offset + r @ prob.Gamma_pinv.T), e0, u, tuple(why)  # what u(0) cannot reach
+
+
+def _rows(fn, e, u, why):
+    """``fn(e, u)`` row by row where the batch fails: a row that fails is NaN, and ``why`` records its reason."""
+    try:
+        return fn(e, u)
+    except ValueError:
+        out = np.full(e.shape, np.nan)
+        for i in range(e.shape[0]):
+            if why[i]:
+                continue
+            try:
+                out[i] = fn(e[i : i + 1], u[i : i + 1])[0]
+            except ValueError as exc:
+                why[i] = f"its initial state leaves the plant's domain ({str(exc).splitlines()[0]})"
+        return out
+
+
+def _jacobians_or_none(sp, e, u, idx, why):
+    """The Jacobians at the rows ``idx``, or None: then the rows where they do not exist have their reason in ``why``."""
+    try:
+        return sp.jacobians(e[idx], u[idx])
+    except ValueError:
+        for i in idx:
+            try:
+                sp.jacobians(e[i : i + 1], u[i : i + 1])
+            except ValueError as exc:
+                why[i] = f"its initial state leaves the plant's domain ({str(exc).splitlines()[0]})"
+        return None

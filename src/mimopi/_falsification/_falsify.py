@@ -24,6 +24,10 @@ MODELS = ("auto", "plant", "frozen")
 DEFAULT_BUDGET = 200
 
 
+#: Cost of one verification in screened runs (for the progress bar only).
+VERIFY_COST = 40
+
+
 def falsify(
     plant,
     K,
@@ -156,7 +160,9 @@ def falsify(
     prob = Problem(plant, gains, cert, model, lim, t_end, n_out, max_level, integrator, screen_rtol)
     rng = np.random.default_rng(seed)
     n_verify = 1 if budget < 5 else min(verify, max(1, budget // 5))
-    bar = progress_bar(total=budget, desc="falsify", enable=progress)
+    # The bar counts work in screened-run units: a verification (a tight re-simulation) costs about
+    # VERIFY_COST screened runs (UAV, budget 100: 96 screened runs took 9.8 s, 4 verifications 18 s).
+    bar = progress_bar(total=budget - n_verify + n_verify * VERIFY_COST, desc="falsify", enable=progress)
     search = Search(prob, budget, n_verify, bar)
     try:
         _explore(search, search_order(fams), rng)
@@ -249,12 +255,12 @@ def _verify_best(search, families, n_verify):
     for r in verification_picks(valid, n_verify):
         params = dict(r.params, screened_index=r.index, screened_ratio=r.ratio)
         verified.append(verify_run(prob, r, len(search.runs) + len(verified), params))
-        search.bar.update(1)
+        search.bar.update(VERIFY_COST)
     if not search.runs:  # budget too small to screen: verify the first start (else the centre of a family's box)
         fam, x = next(iter(_starts(prob, families)), (families[0], np.full(families[0].dimension(prob), 0.5)))
         start = batch_run(prob, prepare(prob, fam.decode(prob, x[None], "start")), 0, 0)
         verified.append(verify_run(prob, start, 0, start.params))
-        search.bar.update(1)
+        search.bar.update(VERIFY_COST)
     return verified
 
 

@@ -31,7 +31,17 @@ class Screened:
 
 
 def screen(prob, batch):
-    """Simulate the batch together (one DOP853 over the stacked states); a :class:`Screened` per run."""
+    """Simulate the batch together (one DOP853 over the stacked states); a :class:`Screened` per run.
+
+    A run whose initial state could not be set up (``batch.unreachable``) is excluded with its reason.
+    """
+    if any(batch.unreachable):
+        out = [Screened.excluded(batch.s0_target[i], float("nan"), r) for i, r in enumerate(batch.unreachable)]
+        good = [i for i, r in enumerate(batch.unreachable) if not r]
+        if good:
+            for i, res in zip(good, screen(prob, batch.pick(good))):
+                out[i] = res
+        return out
     sol, failed = _integrate(prob, batch)
     if sol.status != 0 or sol.y.shape[1] != prob.t.size:
         reason = f"the screening integration failed: {sol.message}"

@@ -92,6 +92,16 @@ class Metrics:
         def vec(a):
             return ", ".join(f"{n}={v:.4g}" for n, v in zip(names, a))
 
+        def overshoot(a):  # undefined for a component that starts at 0: there is no step to overshoot
+            return ", ".join(f"{n}={v:.4g}" if np.isfinite(v) else f"{n}: none (starts at 0)" for n, v in zip(names, a))
+
+        if np.isnan(self.settling_time):
+            settling = "not defined (e(0) = 0: no step to settle from; give settle_band)"
+        elif not np.isfinite(self.settling_time):
+            settling = f"never (|e| still above the band {self.settle_band:.3g} at the end)"
+        else:
+            settling = f"{self.settling_time:.4g} s (band {self.settle_band:.3g})"
+
         rows = [
             ("final |e|", f"{self.final_error:.4g}"),
             ("ITAE (1/T) int ||e||", f"{self.itae:.4g}"),
@@ -99,13 +109,8 @@ class Metrics:
             ("ITAE of de/dt", vec(self.itae_e_dot)),
             (f"std e (last {self.last_fraction:.0%})", vec(self.std_e)),
             (f"std de/dt (last {self.last_fraction:.0%})", vec(self.std_e_dot)),
-            ("overshoot", vec(self.overshoot)),
-            (
-                "settling time",
-                "never"
-                if not np.isfinite(self.settling_time)
-                else f"{self.settling_time:.4g} s" + f" (band {self.settle_band:.3g})",
-            ),
+            ("overshoot", overshoot(self.overshoot)),
+            ("settling time", settling),
             ("int ||s||^2", f"{self.s_energy:.4g}"),
             ("int ||dw/dt||^2", f"{self.omega_dot_energy:.4g}"),
             ("empirical gain", f"{self.empirical_gain:.4g}"),
