@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
+
 from ._gains import as_gains
 from ._levels import make_level
 from ._plant import Plant
@@ -73,7 +75,10 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", **o
     gains = as_gains(K, plant)
     region = resolve_region(plant, region)
     lvl = make_level(level, convention, **options)
-    return lvl.certify(plant, gains, region)
+    # Overflow inside an intermediate (huge gains) is judged by the level's own finiteness checks, in
+    # its reason: no RuntimeWarning on top of it.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return lvl.certify(plant, gains, region)
 
 
 def with_gamma(certificate, gamma):

@@ -607,17 +607,34 @@ def _flatten(obj):
         yield obj
 
 
-def _first_failing_point(fn, e, u, limit=2000):
-    """On the error path only: find the first point of a batch on which ``fn`` fails."""
-    if e.shape[0] == 1:
-        return 0
-    for i in range(min(e.shape[0], limit)):
+def _first_failing_point(fn, e, u):
+    """On the error path only: the first point of a batch on which ``fn`` fails (None if no single one does).
+
+    Bisects on prefixes of the batch (a prefix fails once it holds a failing point): about log2(N) calls,
+    so the point named is the failing one however deep in the batch it lies.
+    """
+
+    def fails(k):
         try:
             with np.errstate(all="ignore"):
-                fn(e[i : i + 1], u[i : i + 1])
+                fn(np.array(e[:k]), np.array(u[:k]))
         except Exception:
-            return i
-    return None
+            return True
+        return False
+
+    N = e.shape[0]
+    if N == 1:
+        return 0
+    if not fails(N):
+        return None
+    lo, hi = 0, N  # fails(hi) is True, fails(lo) is False (an empty prefix does not fail)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if fails(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi - 1
 
 
 def _fmt_point(x):

@@ -84,6 +84,13 @@ class Box:
         if np.any(lo > 0) or np.any(hi < 0):
             i = int(np.nonzero((lo > 0) | (hi < 0))[0][0])
             raise InputError(f"region: must contain the origin, axis {i} is [{lo[i]:g}, {hi[i]:g}]")
+        with np.errstate(over="ignore"):
+            wide = ~np.isfinite(hi - lo) | (np.maximum(np.abs(lo), np.abs(hi)) > 1e300)
+        if wide.any():
+            i = int(np.nonzero(wide)[0][0])
+            raise InputError(
+                f"region: axis {i} is [{lo[i]:g}, {hi[i]:g}], too wide for floating point (its samples would overflow)"
+            )
         n = lo.size
         if self.samples is None:
             samples = (default_samples(n),) * n

@@ -12,7 +12,7 @@ import time
 import warnings
 from dataclasses import dataclass
 
-from .exceptions import InputError, InputTypeError
+from .exceptions import InputError, InputTypeError, SolverError
 
 #: Solver used when none is named (interior point, open source, shipped with cvxpy).
 DEFAULT_SOLVER = "CLARABEL"
@@ -71,7 +71,13 @@ def solve_sdp(problem, solver=None, solver_params=None):
     except cp.error.SolverError as exc:
         status = f"solver_error: {str(exc).splitlines()[0]}"
     except (TypeError, ValueError) as exc:
-        raise InputError(f"solver_params: {solver} rejected them ({str(exc).splitlines()[0]})") from None
+        text = str(exc).splitlines()[0]
+        if "NaN or Inf" in text or not solver_params:
+            # Not the caller's options (there may be none): the problem's own numbers overflowed.
+            raise SolverError(
+                f"the SDP cannot be formed in floating point ({text}): the gains or Jacobians are too large"
+            ) from None
+        raise InputError(f"solver_params: {solver} rejected them ({text})") from None
     seconds = time.perf_counter() - t0
     iterations = None
     try:

@@ -24,6 +24,23 @@ MODELS = ("auto", "plant", "frozen")
 DEFAULT_BUDGET = 200
 
 
+def _unshown_violation(prob, worst):
+    """A note when the linearised loop predicts a violation that no run showed (a contradiction to flag)."""
+    ratio = (prob.hinf_norm / prob.gamma) ** 2
+    if worst is not None and worst.ratio > 1.0 or not ratio > 1.0:
+        return []
+    period = 2.0 * np.pi / prob.hinf_frequency if prob.hinf_frequency > 0 else float("inf")
+    text = (
+        f"CONTRADICTION: the linearised loop predicts a violation, (||T||_inf/gamma)^2 = {ratio:.4g} > 1 at "
+        f"{prob.hinf_frequency:.4g} rad/s, that no run showed"
+    )
+    if prob.T < period:
+        text += (
+            f": the horizon {prob.T:.4g} s is shorter than that frequency's period {period:.4g} s (give t_end >= it)"
+        )
+    return [text]
+
+
 #: Cost of one verification in screened runs (for the progress bar only).
 VERIFY_COST = 40
 
@@ -75,7 +92,10 @@ def falsify(
     seed : int
         Seed of every random choice: the result is deterministic given it.
     t_end : float, optional
-        Horizon (s); default ``10 / |alpha(A_K(0))|`` clipped to [5, 200].
+        Horizon (s); default ``max(10 / |alpha(A_K(0))|, 2 pi / w_peak)`` clipped to [5, 2000]
+        (``w_peak`` the frequency of the linearised loop's H-infinity peak). When that loop predicts a
+        violation, ``(||T||_inf / gamma)^2 > 1``, that no run shows, a note says so (with the period
+        the horizon misses, if it does).
     max_level : float
         Largest searched ``(s0^T P s0 + gamma^2 int ||dw/dt||^2) / rho``; 1 keeps the search in the
         validity region (a correct certificate then keeps every run in its region).
@@ -279,6 +299,7 @@ def _result(prob, search, verified, seed, budget, settings, seconds):
     scr_worst = max([r.ratio for r in search.runs if r.valid], default=None)
     if worst is not None and scr_worst is not None and scr_worst > 1.0 and not worst.ratio > 1.0:
         notes.append(f"a screened run reached ratio {scr_worst:.6g} but its verification did not confirm it")
+    notes.extend(_unshown_violation(prob, worst))
     predictions = {
         "hinf_norm": prob.hinf_norm,
         "hinf_frequency": prob.hinf_frequency,

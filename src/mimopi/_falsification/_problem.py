@@ -15,6 +15,10 @@ _LEVEL_DECADES = 3.0  # the searched level spans max_level * [1e-3, 1]
 _FREEZE_MARGIN = 0.05  # a screened run stops (is frozen) this fraction of a width outside its box
 
 
+#: Longest default horizon of a falsification run (s).
+MAX_HORIZON = 2000.0
+
+
 class Problem:
     """One falsification's fixed data (see :func:`mimopi.falsify` for the arguments)."""
 
@@ -64,17 +68,22 @@ class Problem:
         self.G = disturbance_matrix(self.sim_plant)
         lam = np.linalg.eigvals(self.A0)
         alpha0 = float(lam.real.max())
+        mags = np.abs(lam)
+        mags = mags[mags > 0] if np.any(mags > 0) else np.array([1.0])
+        peak = hinf_peak(self.A0, self.G, mags.min(), mags.max())
         if t_end is None:
-            t_end = float(np.clip(10.0 / abs(alpha0), 5.0, 200.0)) if alpha0 < 0 else 20.0
+            # Long enough for the slowest mode to settle and, when the gain peaks at a resonance (above
+            # its low-frequency value: not a flat low-pass response, whose worst input is a slow one the
+            # settling time already covers), for one period of the peak's frequency; up to MAX_HORIZON.
+            resonant = peak.frequency > 0 and peak.norm > 1.01 * float(peak.sigma[0])
+            period = 2.0 * np.pi / peak.frequency if resonant else 0.0
+            t_end = float(np.clip(max(10.0 / abs(alpha0), period), 5.0, MAX_HORIZON)) if alpha0 < 0 else 20.0
         self.T = float(t_end)
         self.n_out = int(n_out)
         self.t = np.linspace(0.0, self.T, self.n_out + 1)
         # the disturbance energy's quadrature (twice as fine as the output grid): fixed per problem
         self.t_energy = np.linspace(0.0, self.T, 2 * self.n_out + 1)
         self.w_energy = simpson_weights(self.t_energy)
-        mags = np.abs(lam)
-        mags = mags[mags > 0] if np.any(mags > 0) else np.array([1.0])
-        peak = hinf_peak(self.A0, self.G, mags.min(), mags.max())
         self.hinf_norm, self.hinf_frequency = peak.norm, peak.frequency
         # searched frequencies: from one period per horizon up to 1.5 times where the loop's gain has fallen
         # to 30 % of its peak (energy above that earns at most 9 % of the peak ratio)

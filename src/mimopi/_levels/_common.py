@@ -28,7 +28,13 @@ def _ju_varies_with_u(plant, region):
     return _per_plant_cached(plant, "ju_probe", key, lambda: _probe_ju(plant, region))
 
 
-def _probe_ju(plant, region):
+def _je_varies_with_u(plant, region):
+    """Whether J_e changes when u moves away from u_ref (a robot arm's M(q)^-1 tau term), probed like J_u."""
+    key = (region.lo.tobytes(), region.hi.tobytes(), plant.u_ref.tobytes())
+    return _per_plant_cached(plant, "je_probe", key, lambda: _probe_ju(plant, region, "jac_e"))
+
+
+def _probe_ju(plant, region, which="jac_u"):
     lim = plant.limits
     if lim is not None and np.all(np.isfinite(lim.u_min)) and np.all(np.isfinite(lim.u_max)):
         span = 0.5 * (np.asarray(lim.u_max, dtype=float) - np.asarray(lim.u_min, dtype=float))
@@ -37,10 +43,11 @@ def _probe_ju(plant, region):
     e = np.array([np.zeros(plant.n), region.lo, region.hi, 0.5 * (region.lo + region.hi)])
     rng = np.random.default_rng(0)
     du = span * rng.uniform(-0.5, 0.5, size=(e.shape[0], plant.m))
+    jac = getattr(plant, which)
     try:
         with np.errstate(all="ignore"):
-            j0 = plant.jac_u(e, np.tile(plant.u_ref, (e.shape[0], 1)))
-            j1 = plant.jac_u(e, plant.u_ref + du)
+            j0 = jac(e, np.tile(plant.u_ref, (e.shape[0], 1)))
+            j1 = jac(e, plant.u_ref + du)
     except ValueError:
         return True  # J_u does not even exist off u_ref: certainly not constant in u
     scale = max(1.0, float(np.max(np.abs(j0))))
@@ -51,6 +58,16 @@ def _grid_caveat(n_points):
     return f"sampled, not a guarantee: the sup over the region is taken on {n_points} grid samples, not bounded"
 
 
+def _je_note(plant, region):
+    """The frozen-input note's addition when J_e itself depends on u ("" when it does not)."""
+    if not _je_varies_with_u(plant, region):
+        return ""
+    return (
+        "; J_e of this plant depends on u too (it is taken at u_ref as well), so without an input box the "
+        "certificate is about the model frozen at u_ref in both Jacobians"
+    )
+
+
 def _base_assumptions(plant, region, n_points):
     return (
         f"the sup over the region is taken on {n_points} sampled points, not bounded over the continuous box",
@@ -59,7 +76,8 @@ def _base_assumptions(plant, region, n_points):
             "; J_u of this plant varies with u, so this is a statement about the frozen-J_u model, not the plant"
             if _ju_varies_with_u(plant, region)
             else ""
-        ),
+        )
+        + _je_note(plant, region),
         "the trajectory stays in the region",
         "no actuator magnitude or rate limit is active",
     )
@@ -103,11 +121,19 @@ def _m_note(M, M_method, A0):
 
 def _check_failed_reason(what, check, P_tilde):
     """Why a storage failed the storage check (``verify_storage``): the numbers, and whether P~ was on shaky ground."""
-    cond = float(np.linalg.cond(P_tilde)) if np.isfinite(P_tilde).all() else float("inf")
-    text = (
-        f"the storage {what} fails the direct check on the polytope: the dissipation LMI's largest eigenvalue "
-        f"{check['worst_eig']:.3g} is not below -{check['tolerance']:.3g} (its rounding tolerance)"
-    )
+    with np.errstate(all="ignore"):
+        cond = float(np.linalg.cond(P_tilde)) if np.isfinite(P_tilde).all() else float("inf")
+    if check["worst_eig"] < -check["tolerance"] or not np.isfinite(check["worst_eig"]):
+        # The eigenvalue passed; what failed is the arithmetic (an entry overflowed or is not finite).
+        text = (
+            f"the storage {what} cannot be checked in floating point: the dissipation LMI's entries overflow "
+            "or are not finite (gains or Jacobians too large)"
+        )
+    else:
+        text = (
+            f"the storage {what} fails the direct check on the polytope: the dissipation LMI's largest eigenvalue "
+            f"{check['worst_eig']:.3g} is not below -{check['tolerance']:.3g} (its rounding tolerance)"
+        )
     if check.get("p_min_eig") is not None and not check["p_min_eig"] > 0:
         text += "; P is not positive definite"
     if cond > 1e8:
@@ -150,7 +176,10 @@ def _decrease(P_tilde, V, dedup=True):
 
 
 def _not_hurwitz_reason(alpha0):
-    return f"A_K(0) is not Hurwitz: spectral abscissa {alpha0:.6g} >= 0, no gain K stabilises the origin this way"
+    return (
+        f"A_K(0) is not Hurwitz: spectral abscissa {alpha0:.6g} >= 0, so this K does not stabilise the loop "
+        "linearised at the origin (check the signs: e = r - y, u = K_P e + K_I int e)"
+    )
 
 
 def _bound_word(jb):

@@ -29,7 +29,7 @@ from .._validity import validity_region
 from ..exceptions import InputError, InputTypeError
 from ._base import CertificateLevel
 from ._batched import OriginJacobians
-from ._common import _check_failed_reason, _ju_varies_with_u, _per_plant_cached, _sampled_caveat
+from ._common import _check_failed_reason, _je_note, _ju_varies_with_u, _per_plant_cached, _sampled_caveat
 
 
 @dataclass(frozen=True, eq=False)
@@ -185,6 +185,7 @@ class _SoundLevel(CertificateLevel):
                     "f(e, u_ref) + J_u(u_ref)(u - u_ref), not the plant itself: give an input box (u_box) "
                     "to cover the plant"
                 )
+            note += _je_note(plant, setup.region)
             out.append(note)
         else:
             ub = " x ".join(f"[{a:.6g}, {b:.6g}]" for a, b in zip(*jb.u_box))

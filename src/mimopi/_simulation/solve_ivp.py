@@ -24,6 +24,42 @@ def as_max_step(value):
     return as_positive_float(value, "max_step")
 
 
+#: The explicit methods: on a stiff plant their step collapses to the fastest mode's time scale.
+_EXPLICIT = ("RK45", "RK23", "DOP853")
+
+#: Right-hand-side evaluations an explicit integration may need for one segment before it is stopped.
+MAX_RHS_CALLS = 2_000_000
+
+
+class _StiffnessWatch:
+    """The segment's right-hand side, counting its calls: when the pace so far projects more than
+    :data:`MAX_RHS_CALLS` for the segment, the plant is stiff for an explicit method (its step has
+    collapsed), and the run stops with a message naming an implicit method instead of running for minutes."""
+
+    def __init__(self, segment, method):
+        self.segment, self.method = segment, method
+        self.calls, self.t_far = 0, segment.t0
+
+    def __call__(self, t, x):
+        self.calls += 1
+        self.t_far = max(self.t_far, t)
+        if self.calls % 5000 == 0:
+            self._check()
+        return self.segment.rhs(t, x)
+
+    def _check(self):
+        seg = self.segment
+        done, span = self.t_far - seg.t0, seg.t1 - seg.t0
+        projected = self.calls * span / done if done > 0 else float("inf")
+        step = 6 * done / self.calls  # RK45 and DOP853 evaluate 6 and 12 times a step: the order of magnitude
+        if projected > MAX_RHS_CALLS and step < 1e-4 * span:
+            raise IntegrationError(
+                f"simulate: {self.method} is taking steps of about {step:.2g} s for a {span:.3g} s horizon "
+                f"({self.calls} evaluations for {done:.3g} s, about {projected:.2g} needed): the plant looks stiff "
+                "for an explicit method; use an implicit one (method='Radau' or 'BDF', CLI --method Radau)"
+            )
+
+
 class SolveIVP(Integrator):
     """An adaptive ``scipy.integrate.solve_ivp`` method with event location.
 
@@ -115,8 +151,9 @@ class SolveIVP(Integrator):
 
         rtol, atol = self._tolerances(segment.controlled)
         fns = self._events(segment)
+        rhs = segment.rhs if self.name not in _EXPLICIT else _StiffnessWatch(segment, self.name)
         sol = solve_ivp(
-            segment.rhs,
+            rhs,
             (segment.t0, segment.t1),
             segment.x0,
             method=self.name,

@@ -18,6 +18,9 @@ import os
 import re
 import signal
 import sys
+import warnings
+
+import numpy as np
 
 from .._io import PENDING_TEMPORARIES
 from .._version import __version__
@@ -94,7 +97,10 @@ def _attach_negative_values(argv):
 def main(argv=None):
     argv = _attach_negative_values(sys.argv[1:] if argv is None else list(argv))
     _INTERRUPT["signal"] = signal.SIGINT
-    with _sigterm_unwinds():
+    # numpy's RuntimeWarnings (an overflow inside a norm) are noise on a command line: every result the
+    # library reports is checked for finiteness itself, and says so in one line when it is not.
+    with _sigterm_unwinds(), np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
         return _main(argv)
 
 

@@ -44,7 +44,13 @@ def register(sub):
     p.add_argument(
         "--seed", type=integer, default=0, help="seed of the search (results are deterministic given it) [0]"
     )
-    p.add_argument("--t-end", dest="t_end", type=number, default=None, help="horizon in s [10/|alpha(A_K(0))|]")
+    p.add_argument(
+        "--t-end",
+        dest="t_end",
+        type=number,
+        default=None,
+        help="horizon in s [max(10/|alpha(A_K(0))|, the H-infinity peak's period), within 5..2000]",
+    )
     p.add_argument(
         "--max-level",
         dest="max_level",
