@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mimopi as mp
-from mimopi.cli._common import integer, number, parse_intervals, parse_matrix, parse_vector
+from mimopi.cli._common import parse_intervals, parse_matrix, parse_vector
 
 # ---------------------------------------------------------------- item 16: numbers are plain decimals
 
@@ -55,6 +55,8 @@ _ASCII_NUMBER = st.one_of(
 @settings(max_examples=200, deadline=None)
 @given(_ASCII_NUMBER)
 def test_plain_decimals_read_exactly_as_float_reads_them(text):
+    from mimopi.cli._common import number
+
     assert number(text) == float(text)
 
 
@@ -67,6 +69,8 @@ def test_number_grammar_fuzz(text):
     # Whatever the text: the grammar accepts exactly the ASCII decimal numbers, and a CLI parser either
     # refuses the text in one line naming its option or every number it read was a plain decimal.
     import re
+
+    from mimopi.cli._common import number
 
     plain = re.fullmatch(_PLAIN, text) is not None
     try:
@@ -87,6 +91,8 @@ def test_number_grammar_fuzz(text):
 
 
 def test_integer_grammar():
+    from mimopi.cli._common import integer
+
     assert integer("40") == 40 and integer("-3") == -3
     for bad in ("1_0", "٤", " 4", "4.0", "0x10", ""):
         with pytest.raises(ValueError):
@@ -104,7 +110,7 @@ def uav_cert():
 @pytest.mark.parametrize(
     "edit",
     [
-        lambda t: t.replace('"gamma": ', '"gamma": 1' + "0" * 400 + ".0 + 0 * "),  # a 400-digit gamma (OverflowError)
+        lambda t: t.replace('"gamma": ', '"gamma": 1' + "0" * 400 + " + 0 * "),  # a 400-digit gamma (OverflowError)
         lambda t: t.replace('"n_points": ', '"n_points": 1' + "0" * 5000 + " + 0 * "),  # a 5000-digit integer
         lambda t: t.replace('"u_ref": [', '"u_ref": ["a", '),
     ],

@@ -12,7 +12,6 @@ import pytest
 
 import mimopi as mp
 from mimopi._interval import Interval, IntervalError
-from mimopi._interval_dual import Dual, dual_bounds, dual_inputs
 
 # ---------------------------------------------------------------- item 1: a narrow spike between samples
 
@@ -152,6 +151,8 @@ def _points(lo, hi, k=9):
     ],
 )
 def test_dual_encloses_values_and_derivatives(fn, df, lo, hi):
+    from mimopi._interval_dual import dual_bounds, dual_inputs
+
     X = dual_inputs([[lo]], [[hi]])
     v_lo, v_hi, g_lo, g_hi = dual_bounds(fn(X[:, 0]), 1)
     xs = _points(lo, hi)
@@ -163,6 +164,8 @@ def test_dual_encloses_values_and_derivatives(fn, df, lo, hi):
 
 
 def test_undecidable_branch_raises_and_decided_comparisons_answer():
+    from mimopi._interval_dual import Dual
+
     X = Interval(-1.0, 1.0)
     with pytest.raises(IntervalError):
         _ = X > 0
