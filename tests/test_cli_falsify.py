@@ -85,7 +85,7 @@ def test_not_certified_has_nothing_to_falsify(capsys):
         (("--plot", "/nonexistent/dir/x.png"), "--plot: directory"),
         (("--kp", "1,2"), "--ki: give both --kp and --ki"),
         (("--region", "-1:1"), "--region: has 1 intervals"),
-        (("--budget", "two"), "argument --budget: invalid int value"),
+        (("--budget", "two"), "argument --budget: invalid integer value"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(capsys, argv, message):

@@ -217,10 +217,8 @@ def test_frozen_model_reports_a_failing_user_f_once():
     # reported once, by the plant whose code failed, at the point where it ran: the frozen model evaluates f at u_ref
     with pytest.raises(ValueError, match=r"^plant 't': f raised ZeroDivisionError: boom at e=\[0\.7\], u=\[1\.\]$"):
         frozen.f([[0.7]], [[1.2]])
-    with pytest.raises(
-        ValueError, match=r"^plant 't': f \(complex-step\) raised ZeroDivisionError: boom at e=\[0\.7\], u=\[1\.\]$"
-    ):
-        frozen.jacobians([[0.7]], [[1.2]])  # complex-step jac_e through f: not wrapped twice either
+    with pytest.raises(ValueError, match=r"^plant 't': f raised ZeroDivisionError: boom at e=\[0\.7\], u=\[1\.\]$"):
+        frozen.jacobians([[0.7]], [[1.2]])  # complex-step through f (f itself checked first): not wrapped twice
 
 
 # ------------------------------------------------------------------ bookkeeping

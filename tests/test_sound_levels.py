@@ -283,7 +283,9 @@ def test_ju_probe_runs_once_per_plant_and_region(monkeypatch):
     module = sys.modules["mimopi._levels._common"]
     calls = []
     probe = module._probe_ju
-    monkeypatch.setattr(module, "_probe_ju", lambda plant, region: calls.append(region) or probe(plant, region))
+    monkeypatch.setattr(
+        module, "_probe_ju", lambda plant, region, which="jac_u": calls.append(which) or probe(plant, region, which)
+    )
     lin = linear_plant([[-1.0, 0.5], [0.0, -2.0]], [[1.0, 0.0], [0.2, 1.0]])
     K = lqr_gains(lin)
     box = Box([-1.0, -1.0], [1.0, 1.0])
@@ -291,9 +293,9 @@ def test_ju_probe_runs_once_per_plant_and_region(monkeypatch):
         for eps in (0.0, 0.1, 0.2):
             certify(lin, K.perturbed(eps), box, level=level)
     certify(lin, K, box, convention="paper-code")
-    assert len(calls) == 1  # it does not depend on K or the level
+    assert sorted(calls) == ["jac_e", "jac_u"]  # each probe once: it does not depend on K or the level
     certify(lin, K, Box([-0.5, -1.0], [1.0, 1.0]), level="lyapunov")
-    assert len(calls) == 2
+    assert len(calls) == 4
 
 
 def test_precomputed_bounds_are_reused_and_checked():

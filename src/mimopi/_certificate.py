@@ -347,7 +347,7 @@ class Certificate:
         (``L_K(Omega) < 0`` for level paper, ``-mu(Omega) < 0`` for level lyapunov) must hold; at every
         recorded vertex ``A_i`` the upper-left block of the dissipation LMI, ``A_i^T P + P A_i + I``,
         must be negative definite (checked in numpy with a rounding margin); a validity region needs
-        a finite positive level ``rho``. A certificate read from a file is refused when this fails.
+        a positive level ``rho`` (inf: an unbounded level set). A certificate read from a file is refused when this fails.
 
         Returns
         -------
@@ -383,8 +383,8 @@ class Certificate:
             tol = 64 * np.finfo(float).eps * P.shape[0] * (1.0 + 2.0 * float(np.abs(V).max()) * scale)
             if not worst < tol:
                 return f"A_i^T P + P A_i + I is not negative definite at every recorded vertex (largest eigenvalue {worst:.3g})"
-        if self.validity is not None and not (np.isfinite(self.validity.rho) and self.validity.rho > 0):
-            return "the validity region's level rho is not a finite positive number"
+        if self.validity is not None and not self.validity.rho > 0:  # inf is an unbounded level set, not an error
+            return "the validity region's level rho is not a positive number"
         return ""
 
     @classmethod

@@ -226,6 +226,12 @@ def _checked_certificate(plant, gains, cert):
         raise InputError(f"certificate: it is for plant '{cert.plant}', not '{plant.name}'")
     if np.shape(cert.P) != (plant.q, plant.q):
         raise InputError(f"certificate: P has shape {np.shape(cert.P)}, expected ({plant.q}, {plant.q})")
+    if cert._loaded:  # read from a file: checked against the plant before a search is spent on it
+        from .._verify_certificate import verify_certificate
+
+        verdict = verify_certificate(cert, plant)
+        if not verdict.ok:
+            raise InputError(f"certificate: {verdict.reason} for plant '{plant.name}'")
     return cert
 
 
