@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._certificate import Certificate
-from .._closedloop import closed_loop_at_origin, compose, distinct_jacobians
+from .._closedloop import check_disturbance_enters, closed_loop_at_origin, compose, distinct_jacobians
 from .._gains import as_gains
 from .._indices import CONVENTIONS, lk_excess, lk_field, squares, transient_method
 from .._linalg import lambda_max_sym, lyapunov_paper_code, spectral_abscissa, spectral_norm, transient_constant
@@ -18,6 +18,7 @@ from ._common import (
     _NO_FINITE_M,
     _base_assumptions,
     _bound_word,
+    _grid_caveat,
     _grid_failed_reason,
     _lyapunov_at_origin,
     _m_note,
@@ -153,7 +154,7 @@ class PaperLevel(_SoundLevel):
             closed,
             what="P = 2 (1 - S/L) P~",
             reason=(
-                f"L_K(Omega) = {L:.4g} < 0 (sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}, {_bound_word(self)})"
+                f"L_K(Omega) = {L:.4g} < 0 (sup alpha = {alpha_sup:.4g}, S_K = {S:.4g}, {_bound_word(setup.bounds)})"
                 f"{_m_note(M, M_method, A0)}"
             ),
             **fields,
@@ -162,6 +163,7 @@ class PaperLevel(_SoundLevel):
     def _certify_paper_code(self, plant, gains, region):
         if region.u_box is not None:
             raise InputError("region: convention 'paper-code' freezes J_u at u_ref as the paper does; drop the u_box")
+        check_disturbance_enters(plant)
         pts = region.grid()
         Je, Ju = plant.jacobians(pts, None)
         A = compose(Je, Ju, plant.integral_outputs, gains.K)
@@ -191,6 +193,7 @@ class PaperLevel(_SoundLevel):
             u_ref=tuple(plant.u_ref.tolist()),
             n_points=n_points,
             assumptions=_base_assumptions(plant, region, n_points),
+            caveat=_grid_caveat(n_points),
         )
         if not np.isfinite(M):
             return Certificate(feasible=False, gamma=None, P=None, eps=None, reason=_NO_FINITE_M, **common)
