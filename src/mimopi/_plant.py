@@ -246,7 +246,9 @@ class Plant:
     def _call(self, fn, label, e, u, shape_tail):
         try:
             with np.errstate(all="ignore"):
-                out = fn(e, u)
+                # Copies: user code that writes into its arguments must not change the caller's state
+                # (the simulation's e is a view of the integrator's state vector).
+                out = fn(np.array(e, copy=True), np.array(u, copy=True))
         except PlantCodeError:
             raise  # a Plant built on another Plant: the inner one already named its function and point
         except Exception as exc:  # user code: re-raise with the point where it failed
@@ -382,6 +384,7 @@ class Plant:
         # Perturb every coordinate of every point in one batched call: (N*k, .).
         eye = np.eye(k)
         if method == "complex-step":
+            self._check_finite_f(e, u)
             xs = (x[:, None, :] + 1j * _COMPLEX_STEP * eye[None]).reshape(N * k, k)
             other = np.repeat(u if wrt == "e" else e, k, axis=0).astype(complex)
             args = (xs, other) if wrt == "e" else (other, xs)
@@ -397,6 +400,21 @@ class Plant:
             fm = self._call(self._f, "f", *((xm, other) if wrt == "e" else (other, xm)), (self.n,))
             J = ((fp - fm).reshape(N, k, self.n)) / (2 * h[:, :, None])
         return np.swapaxes(J, 1, 2)
+
+    def _check_finite_f(self, e, u):
+        """Refuse points where f itself is not finite: complex arithmetic runs past f's real domain (a square
+        root or logarithm of a negative number) and would return a finite but meaningless derivative there."""
+        try:
+            self._call(self._f, "f", e, u, (self.n,))
+        except PlantCodeError as exc:
+            text = str(exc)
+            if "returned NaN or inf" not in text:
+                raise
+            raise PlantCodeError(
+                text.replace(
+                    "f returned NaN or inf", "f is not finite (outside its domain?), so its Jacobian does not exist,"
+                )
+            ) from exc
 
     def _choose_jacobian_methods(self, forced):
         methods = {}
@@ -722,17 +740,34 @@ def _flatten(obj):
         yield obj
 
 
-def _first_failing_point(fn, e, u, limit=2000):
-    """On the error path only: find the first point of a batch on which ``fn`` fails."""
-    if e.shape[0] == 1:
-        return 0
-    for i in range(min(e.shape[0], limit)):
+def _first_failing_point(fn, e, u):
+    """On the error path only: the first point of a batch on which ``fn`` fails (None if no single one does).
+
+    Bisects on prefixes of the batch (a prefix fails once it holds a failing point): about log2(N) calls,
+    so the point named is the failing one however deep in the batch it lies.
+    """
+
+    def fails(k):
         try:
             with np.errstate(all="ignore"):
-                fn(e[i : i + 1], u[i : i + 1])
+                fn(np.array(e[:k]), np.array(u[:k]))
         except Exception:
-            return i
-    return None
+            return True
+        return False
+
+    N = e.shape[0]
+    if N == 1:
+        return 0
+    if not fails(N):
+        return None
+    lo, hi = 0, N  # fails(hi) is True, fails(lo) is False (an empty prefix does not fail)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if fails(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi - 1
 
 
 def _fmt_point(x):

@@ -4,18 +4,74 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import re
+import signal
 import sys
 
 import numpy as np
 
 from .._certificate import Certificate
 from .._gains import PIGains
-from .._io import check_figure_format
+from .._io import check_figure_format, output_target
 from .._plant import Plant
 from .._plots._base import pyplot, save
 from .._region import Box
+from .._verify_certificate import verify_certificate
 from ..examples import BUILTIN_PLANTS
 from ..exceptions import InputError, PlantCodeError
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the run is, so that it unwinds (and cleans up) like a Ctrl-C."""
+
+
+#: The signal that interrupted the run (SIGINT unless SIGTERM came).
+_INTERRUPT = {"signal": signal.SIGINT}
+
+
+def on_sigterm(signum, frame):
+    """The CLI's SIGTERM handler: remember the signal and unwind the run like a Ctrl-C."""
+    _INTERRUPT["signal"] = signum
+    raise Terminated()
+
+
+def interrupted_exit_code():
+    """128 + the number of the signal that interrupted the run (130 for Ctrl-C, 143 for SIGTERM)."""
+    return 128 + int(_INTERRUPT["signal"])
+
+
+# Plain decimal numbers only: Python's float() and int() also take "1_7", Arabic-Indic digits and
+# surrounding spaces, which no one means on a command line. inf and nan are read so that the
+# callers can refuse them by name.
+_DECIMAL = re.compile(
+    r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:inf|infinity|nan)", re.IGNORECASE
+)
+_INTEGER = re.compile(r"[+-]?[0-9]+")
+
+
+def number(text):
+    """A plain decimal number (``12``, ``-0.7``, ``1e-3``); ValueError for anything else (argparse ``type``)."""
+    if not isinstance(text, str) or not _DECIMAL.fullmatch(text):
+        raise ValueError(f"not a plain decimal number: {text!r}")
+    return float(text)
+
+
+def integer(text):
+    """A plain decimal integer (``40``, ``-3``); ValueError for anything else (argparse ``type``)."""
+    if not isinstance(text, str) or not _INTEGER.fullmatch(text):
+        raise ValueError(f"not a plain decimal integer: {text!r}")
+    return int(text)
+
+
+def _entries(text):
+    """The entries of ``"a,b c"`` (split by commas and spaces); ValueError for an empty entry (``"1,,2"``)."""
+    out = []
+    for part in str(text).split(","):
+        bits = part.split()
+        if not bits:
+            raise ValueError("an empty entry between commas")
+        out.extend(bits)
+    return out
 
 
 def parse_matrix(text, name):
@@ -27,9 +83,8 @@ def parse_matrix(text, name):
         raise InputError(f"{name}: malformed matrix {text!r}: expected rows like 'a,b;c,d'")
     out = []
     for r in rows:
-        parts = [p for p in r.replace(",", " ").split() if p]
         try:
-            out.append([float(p) for p in parts])
+            out.append([number(p) for p in _entries(r)])
         except ValueError:
             raise InputError(f"{name}: malformed matrix {text!r}: {r!r} is not a list of numbers") from None
     widths = {len(r) for r in out}
@@ -42,9 +97,8 @@ def parse_matrix(text, name):
 
 
 def parse_vector(text, name, length=None):
-    parts = [p for p in str(text).replace(",", " ").split() if p]
     try:
-        vec = np.array([float(p) for p in parts], dtype=float)
+        vec = np.array([number(p) for p in _entries(text)], dtype=float)
     except ValueError:
         raise InputError(f"{name}: expected comma-separated numbers, got {text!r}") from None
     if vec.size == 0:
@@ -67,7 +121,7 @@ def parse_intervals(text, name):
                 f"{name}: malformed interval {part!r} in {text!r}: expected lo:hi per axis, comma-separated"
             )
         try:
-            a, b = float(bits[0]), float(bits[1])
+            a, b = number(bits[0].strip()), number(bits[1].strip())
         except ValueError:
             raise InputError(f"{name}: malformed interval {part!r} in {text!r}: lo and hi must be numbers") from None
         if not (np.isfinite(a) and np.isfinite(b)):
@@ -107,19 +161,23 @@ def _renamed(exc, mapping):
     return f"{mapping[head]}:{rest}" if sep and head in mapping else msg
 
 
-def read_certificate(path, name="--certificate"):
-    """A certificate JSON file, with errors named after the option."""
+def read_certificate(path, name="--certificate", plant=None):
+    """A certificate JSON file, with errors named after the option; refused when it does not verify for ``plant``."""
     try:
-        return Certificate.from_json(path)
-    except (ValueError, TypeError) as exc:
+        cert = Certificate.from_json(path)
+    except (ValueError, TypeError, OverflowError) as exc:
         raise InputError(_renamed(exc, {"certificate": name})) from None
+    if plant is not None:
+        verdict = verify_certificate(cert, plant)
+        if not verdict.ok:
+            raise InputError(f"{name}: {path} {verdict.reason} for plant '{plant.name}'")
+    return cert
 
 
 def parse_ints(text, name, what, minimum=None):
     """``"40,20"`` -> 40 or (40, 20); ``what`` says what the integers count (e.g. "points per axis")."""
-    parts = [p for p in str(text).replace(",", " ").split() if p]
     try:
-        vals = [int(p) for p in parts]
+        vals = [integer(p) for p in _entries(text)]
     except ValueError:
         raise InputError(f"{name}: expected integers ({what}), got {text!r}") from None
     if not vals:
@@ -251,10 +309,13 @@ def check_figure_path(path, name):
 
 
 def check_output_path(path, name):
-    """Fail early (before any work) when an output file cannot be written."""
+    """Fail early (before any work) when an output file cannot be written (``-``: standard output)."""
     if path is None:
         return None
-    directory = os.path.dirname(os.path.abspath(path)) or "."
+    kind, target = output_target(path, name)
+    if kind != "file":
+        return path
+    directory = os.path.dirname(target) or "."
     if not os.path.isdir(directory):
         raise InputError(f"{name}: directory {directory!r} does not exist")
     if not os.access(directory, os.W_OK):
