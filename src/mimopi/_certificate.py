@@ -524,6 +524,18 @@ class Certificate:
                 ),
             )
 
+    def _repr_html_(self):
+        from ._html import html_block
+
+        rows = [
+            ("certified", self.feasible),
+            ("gamma", self.gamma if self.feasible else "not certified"),
+            ("level", f"{self.level} (convention {self.convention})"),
+            ("region", "" if self.region is None else _fmt_region(self.region)),
+            ("reason", self.reason),
+        ]
+        return html_block(f"Certificate: plant {self.plant}", rows, self.summary())
+
     def __str__(self):
         return self.summary()
 

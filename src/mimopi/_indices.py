@@ -122,6 +122,20 @@ class Field:
     state_units: tuple = ()
     meta: dict = dc_field(default_factory=dict)
 
+    def _repr_html_(self):
+        from ._html import html_block
+
+        finite = self.values[np.isfinite(self.values)]
+        rows = [
+            ("plant", self.plant_name),
+            ("convention", self.convention),
+            ("grid", " x ".join(str(a.size) for a in self.axes)),
+            ("L_K range", f"[{finite.min():.4g}, {finite.max():.4g}]" if finite.size else "-"),
+            ("share with L_K < 0", f"{np.mean(self.values < 0):.3f}"),
+            ("M_K", f"{self.M:.4g} ({self.M_method})"),
+        ]
+        return html_block("Field: the pointwise index L_K(e)", rows)
+
     @property
     def shape(self):
         """Shape of the grid, ``tuple(len(a) for a in axes)``."""

@@ -338,6 +338,17 @@ class FalsificationResult:
         lines.extend(f"note           {n}" for n in self.notes)
         return "\n".join(lines)
 
+    def _repr_html_(self):
+        from .._html import html_block
+
+        rows = [
+            ("violated", self.violated),
+            ("worst ratio", self.worst_ratio),
+            ("valid runs", self.n_valid),
+            ("excluded runs", self.n_excluded),
+        ]
+        return html_block("FalsificationResult", rows, self.summary())
+
     def __str__(self):
         return self.summary()
 

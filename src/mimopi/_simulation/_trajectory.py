@@ -410,6 +410,19 @@ class Trajectory:
             atomic_write_text(path, text + "\n")
         return text
 
+    def _repr_html_(self):
+        from .._html import html_block
+
+        rows = [
+            ("plant", self.metadata.get("plant")),
+            ("preset", self.metadata.get("preset")),
+            ("t_end", self.t_end),
+            ("samples", self.t.size),
+            ("final |e|", self.final_error),
+            ("limit active", self.limit_active),
+        ]
+        return html_block("Trajectory", rows)
+
     def __repr__(self):
         return (
             f"Trajectory(plant={self.metadata.get('plant')!r}, preset={self.metadata.get('preset')!r}, "

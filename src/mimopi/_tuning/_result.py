@@ -310,6 +310,19 @@ class TuneResult:
         lines += [f"note: {n}" for n in self.notes]
         return "\n".join(lines)
 
+    def _repr_html_(self):
+        from .._html import html_block
+
+        rows = [
+            ("method", self.method),
+            ("objective", f"{self.objective} = {self.objective_value:.6g}"),
+            ("certified", self.certificate.feasible),
+            ("gamma", self.gamma),
+            ("K_P", np.round(self.K.KP, 4).tolist()),
+            ("K_I", np.round(self.K.KI, 4).tolist()),
+        ]
+        return html_block(f"TuneResult at level {self.level}", rows, self.summary())
+
     def __str__(self):
         return self.summary()
 
