@@ -80,3 +80,21 @@ def test_the_command_line_check_catches_literal_brackets(tmp_path):
     (argv,) = command_lines(bad)
     with pytest.raises(UsageError):
         build_parser().parse_args(_attach_negative_values(argv[1:]))
+
+
+def test_help_shows_no_object_reprs_and_no_rst_literals(capsys):
+    """``help(mimopi.simulate)`` shows its defaults readably; ``mimopi CMD --help`` shows no RST markup."""
+    import inspect
+
+    import mimopi
+    from mimopi.cli import COMMANDS, main
+
+    for name in mimopi.__all__:
+        obj = getattr(mimopi, name)
+        if callable(obj) and not inspect.isclass(obj):
+            assert not re.search(r"object at 0x", str(inspect.signature(obj))), name
+    for command in [None, *COMMANDS]:
+        with pytest.raises(SystemExit):
+            main(([command] if command else []) + ["--help"])
+        out = capsys.readouterr().out
+        assert "usage: mimopi" in out and "``" not in out, command
