@@ -78,6 +78,6 @@ for level in ("paper", "lyapunov", "lmi"):
 # disturbances to ``s = [de/dt; k_c (h1, h2) error]``.
 #
 # A step of the pump-1 disturbance, with the pumps' 0-10 V limits.
-run = mp.simulate(tank, K, np.zeros(4), 600.0, disturbance=mp.disturbances.Step([0.3, 0.0], time=50.0))
+run = mp.simulate(tank, K, np.zeros(4), 600.0, disturbance=mp.disturbances.Step([0.3, 0.0], time=50.0), u_int0="trim")
 run.plot()
 plt.show()
