@@ -49,6 +49,9 @@ from ._plant import Plant
 from ._region import Box
 from ._report import reproduce
 
+# scale (issue 16): batched simulation
+from ._simulation import BatchIntegrator, BatchRK, BatchRK4, TrajectoryBatch, simulate_many
+
 # simulation and falsification (area sim): integrators, anti-windup schemes, falsification families
 from ._simulation import (
     RK4,
@@ -181,6 +184,12 @@ __all__ = [
     "PulsesFamily",
     "ChirpFamily",
     "InitialStateFamily",
+    # scale (issue 16): batched simulation
+    "simulate_many",
+    "TrajectoryBatch",
+    "BatchIntegrator",
+    "BatchRK",
+    "BatchRK4",
     # the report
     "reproduce",
     # kernels

@@ -13,12 +13,14 @@ how the kernels stay equal to ``certify``.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ._certify import resolve_region
+from ._executor import check_executor, map_chunks
+from ._executor import executor_name as _executor_name
+from ._executor import n_workers as _n_workers
 from ._gains import PIGains
 from ._levels import ARRAY_FIELDS, BatchColumns, make_level
 from ._validation import as_positive_int
@@ -274,38 +276,6 @@ def chunk_size_for(n_distinct, q, memory_budget=DEFAULT_MEMORY_BUDGET, n_vertice
     return int(min(MAX_CHUNK, max(1, memory_budget // per_candidate)))
 
 
-def check_executor(executor):
-    """``executor`` if it is None, "process", "in-process" or has ``submit``; else a one-line error."""
-    if isinstance(executor, str) and executor not in ("process", "in-process"):
-        raise InputError(f"executor: must be None, 'process' or an executor object; got {executor!r}")
-    if executor is not None and not isinstance(executor, str) and not hasattr(executor, "submit"):
-        raise InputTypeError(
-            "executor: expected None, 'process', a concurrent.futures.Executor or a dask.distributed.Client, "
-            f"got {type(executor).__name__}"
-        )
-    return executor
-
-
-def _n_workers(executor, max_workers):
-    if executor == "process":
-        return max_workers or os.cpu_count() or 1
-    nthreads = getattr(executor, "nthreads", None)  # dask.distributed.Client
-    if callable(nthreads):
-        try:
-            return max(1, sum(nthreads().values()))
-        except Exception:  # a client that cannot answer yet: one chunk per call is still correct
-            return 1
-    return getattr(executor, "_max_workers", 1) or 1
-
-
-def _executor_name(executor):
-    if executor is None or executor == "in-process":
-        return "in-process"
-    if executor == "process":
-        return "process"
-    return type(executor).__name__
-
-
 def _run_chunk(kernel, K):
     """Worker entry point (module level, so process pools and Dask can pickle it)."""
     return kernel(np.asarray(K, dtype=float))
@@ -313,32 +283,9 @@ def _run_chunk(kernel, K):
 
 def _map_chunks(kernel, chunks, executor, max_workers, bar):
     """Yield the kernel's columns for each chunk, in order."""
-    if executor is None or executor == "in-process":
-        for c in chunks:
-            out = _run_chunk(kernel, c)
-            bar.update(c.shape[0])
-            yield out
-        return
-    own = None
-    if executor == "process":
-        from concurrent.futures import ProcessPoolExecutor
-
-        own = executor = ProcessPoolExecutor(max_workers=max_workers)
-    futures = []
-    try:
-        payload = kernel
-        if hasattr(executor, "scatter") and hasattr(executor, "gather"):  # dask: ship the matrices once
-            payload = executor.scatter(kernel, broadcast=True)
-        futures = [executor.submit(_run_chunk, payload, c) for c in chunks]
-        for c, f in zip(chunks, futures):
-            out = f.result()
-            bar.update(c.shape[0])
-            yield out
-    finally:
-        for f in futures:
-            f.cancel()
-        if own is not None:
-            own.shutdown(wait=True, cancel_futures=True)
+    for c, out in zip(chunks, map_chunks(_run_chunk, kernel, chunks, executor, max_workers)):
+        bar.update(c.shape[0])
+        yield out
 
 
 # --------------------------------------------------------------------- API

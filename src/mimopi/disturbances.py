@@ -734,8 +734,8 @@ def chirp_sum_eval(t, params):
 
     Parameters
     ----------
-    t : float or array_like (T,)
-        Times (s).
+    t : float, array_like (T,) or (N, T)
+        Times (s): the same for every signal, or one row of times per signal.
     params : dict of ndarray
         Arrays with a leading batch axis N: ``amplitude`` and ``phase`` (N, K, l), ``frequency``,
         ``sweep``, ``start``, ``width`` (N, K; ``inf`` for no window), ``offset`` (N, l).
@@ -751,30 +751,59 @@ def chirp_sum_eval(t, params):
     >>> w.shape, w[0, 1].round(6).tolist()
     ((1, 2, 2), [0.084147, 0.168294])
     """
-    tt = np.atleast_1d(np.asarray(t, dtype=float))[None, :, None]  # (1, T, 1)
-    freq, sweep = params["frequency"][:, None, :], params["sweep"][:, None, :]  # (N, 1, K)
-    width = params["width"]
-    amp = params["amplitude"][:, None, :, :]
-    swept = bool(np.any(sweep != 0.0))
-    theta = freq * tt + 0.5 * sweep * tt * tt if swept else freq * tt  # (N, T, K)
-    arg = theta[..., None] + params["phase"][:, None, :, :]  # (N, T, K, l)
-    sin, cos = np.sin(arg), np.cos(arg)
-    inst = freq + sweep * tt if swept else freq
-    if np.all(np.isinf(width)):  # no window: the common case, kept cheap
-        w = params["offset"][:, None, :] + np.einsum("ntkl,nukl->ntl", sin, amp)
-        w_dot = np.einsum("ntkl,ntk,nukl->ntl", cos, np.broadcast_to(inst, theta.shape), amp)
+    return ChirpKernel(params)(t)
+
+
+class ChirpKernel:
+    """:func:`chirp_sum_eval` with what does not depend on the time prepared once (a signal evaluated often).
+
+    Parameters
+    ----------
+    params : dict of ndarray
+        As :func:`chirp_sum_eval` takes them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimopi.disturbances import ChirpKernel, ChirpSum, chirp_sum_eval
+    >>> params = ChirpSum([[0.1, 0.2]], [1.0], width=[3.0]).params()
+    >>> bool(np.array_equal(ChirpKernel(params)([0.5, 1.0])[0], chirp_sum_eval([0.5, 1.0], params)[0]))
+    True
+    """
+
+    def __init__(self, params):
+        self.freq, self.sweep = params["frequency"][:, None, :], params["sweep"][:, None, :]  # (N, 1, K)
+        self.swept = bool(np.any(self.sweep != 0.0))
+        self.phase, self.amp = params["phase"][:, None, :, :], params["amplitude"][:, None, :, :]  # (N, 1, K, l)
+        self.offset = params["offset"][:, None, :]
+        width = params["width"]
+        self.windowed = not np.all(np.isinf(width))
+        if self.windowed:
+            self.start, self.flat = params["start"][:, None, :], ~np.isfinite(width)[:, None, :]
+            self.safe = np.where(self.flat, 1.0, width[:, None, :])
+            self.rate = np.pi / self.safe
+
+    def __call__(self, t):
+        """``(w, dw/dt)`` at the times ``t`` (float, (T,) or (N, T)); each (N, T, l)."""
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        tt = tt[:, :, None] if tt.ndim == 2 else tt[None, :, None]  # (N or 1, T, 1)
+        freq, sweep = self.freq, self.sweep
+        theta = freq * tt + 0.5 * sweep * tt * tt if self.swept else freq * tt  # (N, T, K)
+        arg = theta[..., None] + self.phase  # (N, T, K, l)
+        sin, cos = np.sin(arg), np.cos(arg)
+        inst = np.broadcast_to(freq + sweep * tt if self.swept else freq, theta.shape)
+        if not self.windowed:  # the common case, kept cheap
+            w = self.offset + np.einsum("ntkl,nukl->ntl", sin, self.amp)
+            return w, np.einsum("ntkl,ntk,nukl->ntl", cos, inst, self.amp)
+        x = np.where(self.flat, 0.0, (tt - self.start) / self.safe)
+        outside = ~self.flat & ((x < 0.0) | (x > 1.0))
+        ang = 2.0 * np.pi * x
+        env = np.where(self.flat, 1.0, np.where(outside, 0.0, 0.5 * (1.0 - np.cos(ang))))  # (N, T, K)
+        env_dot = np.where(self.flat | outside, 0.0, self.rate * np.sin(ang))
+        a_sin = self.amp * sin
+        w = self.offset + np.einsum("ntk,ntkl->ntl", env, a_sin)
+        w_dot = np.einsum("ntk,ntkl->ntl", env_dot, a_sin) + np.einsum("ntk,ntkl->ntl", env * inst, self.amp * cos)
         return w, w_dot
-    start, width = params["start"][:, None, :], width[:, None, :]
-    flat = ~np.isfinite(width)
-    safe = np.where(flat, 1.0, width)
-    x = np.where(flat, 0.0, (tt - start) / safe)
-    inside = flat | ((x >= 0.0) & (x <= 1.0))
-    ang = 2.0 * np.pi * x
-    env = np.where(flat, 1.0, np.where(inside, 0.5 * (1.0 - np.cos(ang)), 0.0))  # (N, T, K)
-    env_dot = np.where(flat | ~inside, 0.0, np.pi / safe * np.sin(ang))
-    w = params["offset"][:, None, :] + np.sum(amp * env[..., None] * sin, axis=2)
-    w_dot = np.sum(amp * (env_dot[..., None] * sin + (env * inst)[..., None] * cos), axis=2)
-    return w, w_dot
 
 
 @dataclass(frozen=True, eq=False)
@@ -870,14 +899,28 @@ class ChirpSumBatch:
 
         Parameters
         ----------
-        t : float or array_like (T,)
-            Times (s).
+        t : float, array_like (T,) or (N, T)
+            Times (s): the same for every signal, or one row per signal.
 
         Returns
         -------
         w, w_dot : ndarray (N, T, l)
         """
         return chirp_sum_eval(t, self.params())
+
+    def breakpoints(self):
+        """The window edges of every signal: where w or dw/dt is not smooth (what :class:`ChirpSum` lists).
+
+        Returns
+        -------
+        ndarray (N, 2K)
+            Each signal's edges, sorted, padded with ``inf``; only atoms :meth:`chirp_sum` keeps count.
+        """
+        keep = self.amplitude.any(axis=2)
+        keep[~keep.any(axis=1), 0] = True
+        windowed = keep & np.isfinite(self.width)
+        edges = np.concatenate([np.where(windowed, self.start, np.inf), np.where(windowed, self.start + self.width, np.inf)], 1)
+        return np.sort(edges, axis=1)
 
     def chunks(self, t):
         """:meth:`evaluate` chunk by chunk of signals, to bound the memory on a fine time grid.
@@ -1060,4 +1103,5 @@ __all__ = [
     "ChirpSum",
     "ChirpSumBatch",
     "chirp_sum_eval",
+    "ChirpKernel",
 ]

@@ -144,7 +144,7 @@ class Diverged(Surface):
         self.bound = bound
 
     def value(self, actuator, j, point):
-        return self.bound - np.max(np.abs(point.e))
+        return self.bound - np.max(np.abs(point.e), axis=0)  # axis 0: a point's errors (n,) or (n, N)
 
     def reason(self, t):
         """The run's status when it ends here."""

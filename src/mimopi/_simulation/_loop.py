@@ -77,6 +77,11 @@ class Signals:
     saturated: np.ndarray
 
 
+def _times(M, x):
+    """``x @ M.T`` row by row: one matrix M (m, k) for every row, or a stack M (N, m, k), one per row of x."""
+    return x @ M.T if M.ndim == 2 else np.matmul(M, x[..., None])[..., 0]
+
+
 def _fmt_time(t):
     t = np.atleast_1d(t)
     return f"{float(t[0]):.6g}" if t.size == 1 else f"{float(t[0]):.6g}..{float(t[-1]):.6g}"
@@ -131,7 +136,7 @@ class Loop:
             )
         w = self.dist.value(t)
         w_dot = self.dist.derivative(t)
-        u_cmd = e @ self.KP.T + u_int
+        u_cmd = _times(self.KP, e) + u_int
         r = np.clip(u_cmd, acr.u_min, acr.u_max)
         slewing = act != TRACKING
         u = np.where(slewing, np.clip(y, acr.u_min, acr.u_max), r)
@@ -140,8 +145,8 @@ class Loop:
         except ValueError as exc:  # the plant's own message names the point; add the time
             raise InputError(f"simulate: at t = {_fmt_time(t)} s: {str(exc).splitlines()[0]}") from exc
         ce = e @ self.C.T
-        u_int_dot = self.anti_windup.integrator_rate(ce @ self.KI.T, u, u_cmd)
-        u_cmd_dot = e_dot @ self.KP.T + u_int_dot
+        u_int_dot = self.anti_windup.integrator_rate(_times(self.KI, ce), u, u_cmd)
+        u_cmd_dot = _times(self.KP, e_dot) + u_int_dot
         # d/dt sat(u_cmd). On rate-limited channels the side of the limits is part of the
         # hybrid state, switched by events, so dr/dt has no jump inside a segment (a jump
         # between two step ends could hide a rate-limit crossing from the event detection).

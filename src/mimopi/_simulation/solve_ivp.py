@@ -24,6 +24,13 @@ def as_max_step(value):
     return as_positive_float(value, "max_step")
 
 
+def error_control_tolerances(rtol, atol, controlled):
+    """(rtol, atol per component) that make an RMS error norm over all components the norm of the ``controlled``
+    ones alone: the others get a huge atol, the tolerances shrink by ``sqrt(share of controlled components)``."""
+    scale = math.sqrt(controlled.sum() / controlled.size)
+    return rtol * scale, np.where(controlled, atol * scale, _HUGE_ATOL)  # a scalar rtol: Radau needs one
+
+
 class SolveIVP(Integrator):
     """An adaptive ``scipy.integrate.solve_ivp`` method with event location.
 
@@ -68,10 +75,6 @@ class SolveIVP(Integrator):
             "max_step": None if self.max_step == np.inf else self.max_step,
         }
 
-    def _tolerances(self, controlled):
-        scale = math.sqrt(controlled.sum() / controlled.size)
-        return self.rtol * scale, np.where(controlled, self.atol * scale, _HUGE_ATOL)  # a scalar rtol: Radau needs one
-
     def _events(self, seg):
         # A surface the segment starts on (y = r right after a catch, u_cmd = u_max right after crossing
         # it) is left with a positive value by construction of the new mode: the event is its *next* zero.
@@ -113,7 +116,7 @@ class SolveIVP(Integrator):
         """
         from scipy.integrate import solve_ivp
 
-        rtol, atol = self._tolerances(segment.controlled)
+        rtol, atol = error_control_tolerances(self.rtol, self.atol, segment.controlled)
         fns = self._events(segment)
         sol = solve_ivp(
             segment.rhs,
