@@ -774,7 +774,10 @@ class ChirpKernel:
     def __init__(self, params):
         self.freq, self.sweep = params["frequency"][:, None, :], params["sweep"][:, None, :]  # (N, 1, K)
         self.swept = bool(np.any(self.sweep != 0.0))
-        self.phase, self.amp = params["phase"][:, None, :, :], params["amplitude"][:, None, :, :]  # (N, 1, K, l)
+        amp, phase = params["amplitude"], params["phase"]  # (N, K, l)
+        # a_k sin(theta + phi) = sin(theta) a_k cos(phi) + cos(theta) a_k sin(phi): the transcendental work is
+        # per atom, not per atom and channel
+        self.a_cos, self.a_sin = amp * np.cos(phase), amp * np.sin(phase)
         self.offset = params["offset"][:, None, :]
         width = params["width"]
         self.windowed = not np.all(np.isinf(width))
@@ -783,27 +786,28 @@ class ChirpKernel:
             self.safe = np.where(self.flat, 1.0, width[:, None, :])
             self.rate = np.pi / self.safe
 
+    def _sum(self, c_cos, c_sin):
+        """``sum_k c_cos a_k cos(phi_k) + c_sin a_k sin(phi_k)`` per channel: (N, T, l)."""
+        return np.einsum("ntk,nkl->ntl", c_cos, self.a_cos) + np.einsum("ntk,nkl->ntl", c_sin, self.a_sin)
+
     def __call__(self, t):
         """``(w, dw/dt)`` at the times ``t`` (float, (T,) or (N, T)); each (N, T, l)."""
         tt = np.atleast_1d(np.asarray(t, dtype=float))
         tt = tt[:, :, None] if tt.ndim == 2 else tt[None, :, None]  # (N or 1, T, 1)
         freq, sweep = self.freq, self.sweep
         theta = freq * tt + 0.5 * sweep * tt * tt if self.swept else freq * tt  # (N, T, K)
-        arg = theta[..., None] + self.phase  # (N, T, K, l)
-        sin, cos = np.sin(arg), np.cos(arg)
-        inst = np.broadcast_to(freq + sweep * tt if self.swept else freq, theta.shape)
+        st, ct = np.sin(theta), np.cos(theta)
+        inst = freq + sweep * tt if self.swept else freq
         if not self.windowed:  # the common case, kept cheap
-            w = self.offset + np.einsum("ntkl,nukl->ntl", sin, self.amp)
-            return w, np.einsum("ntkl,ntk,nukl->ntl", cos, inst, self.amp)
+            return self.offset + self._sum(st, ct), self._sum(inst * ct, -inst * st)
         x = np.where(self.flat, 0.0, (tt - self.start) / self.safe)
         outside = ~self.flat & ((x < 0.0) | (x > 1.0))
         ang = 2.0 * np.pi * x
         env = np.where(self.flat, 1.0, np.where(outside, 0.0, 0.5 * (1.0 - np.cos(ang))))  # (N, T, K)
         env_dot = np.where(self.flat | outside, 0.0, self.rate * np.sin(ang))
-        a_sin = self.amp * sin
-        w = self.offset + np.einsum("ntk,ntkl->ntl", env, a_sin)
-        w_dot = np.einsum("ntk,ntkl->ntl", env_dot, a_sin) + np.einsum("ntk,ntkl->ntl", env * inst, self.amp * cos)
-        return w, w_dot
+        e_inst = env * inst
+        w = self.offset + self._sum(env * st, env * ct)
+        return w, self._sum(env_dot * st + e_inst * ct, env_dot * ct - e_inst * st)
 
 
 @dataclass(frozen=True, eq=False)

@@ -19,6 +19,7 @@ from ._problem import Problem
 from ._results import FalsificationResult
 from ._search import Search, batch_run, differential_evolution, verification_picks
 from ._verify import verify as verify_run
+from ._verify import verify_all
 
 MODELS = ("auto", "plant", "frozen")
 DEFAULT_BUDGET = 200
@@ -244,12 +245,11 @@ def _explore(search, families, rng):
 def _verify_best(search, families, n_verify):
     """4. the best screened runs re-simulated and checked (with no screened run, the first start)."""
     prob = search.prob
-    verified = []
     valid = sorted([r for r in search.runs if r.valid], key=lambda r: -r.ratio)
-    for r in verification_picks(valid, n_verify):
-        params = dict(r.params, screened_index=r.index, screened_ratio=r.ratio)
-        verified.append(verify_run(prob, r, len(search.runs) + len(verified), params))
-        search.bar.update(1)
+    picks = verification_picks(valid, n_verify)
+    params = [dict(r.params, screened_index=r.index, screened_ratio=r.ratio) for r in picks]
+    verified = verify_all(prob, picks, len(search.runs), params)
+    search.bar.update(len(verified))
     if not search.runs:  # budget too small to screen: verify the first start (else the centre of a family's box)
         fam, x = next(iter(_starts(prob, families)), (families[0], np.full(families[0].dimension(prob), 0.5)))
         start = batch_run(prob, prepare(prob, fam.decode(prob, x[None], "start")), 0, 0)

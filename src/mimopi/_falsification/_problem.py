@@ -35,7 +35,7 @@ class Problem:
         self.limits = limits
         self.max_level = max_level
         self.integrator, self.screen_rtol = integrator, screen_rtol
-        self.screen_integrator = BatchRK("DOP853", rtol=screen_rtol, atol=1e-12)
+        self.screen_integrator = BatchRK("RK45", rtol=screen_rtol, atol=1e-12)
         self.executor, self.max_workers = executor, max_workers
         self._certificate(plant, gains, cert)
         self._linearisation(t_end, n_out)

@@ -1,26 +1,69 @@
-"""Verification: a candidate re-simulated with :func:`mimopi.simulate` (actuator limits on) and checked."""
+"""Verification: candidates re-simulated with the actuator limits on (together, with :func:`mimopi.simulate_many`,
+when the verification method has a batched form) and checked by :func:`mimopi.check_dissipation`."""
 
 from __future__ import annotations
 
-from .._simulation import check_dissipation, simulate
+import numpy as np
+
+from .._simulation import BatchIntegrator, BatchRK, SolveIVP, check_dissipation, simulate, simulate_many
+from ..disturbances import ChirpSumBatch
 from ._results import FalsificationRun
 from ._score import running_ratio
 
 
+def batched(integrator):
+    """The batched form of a verification integrator (the same method and settings), or None."""
+    if isinstance(integrator, BatchIntegrator):
+        return integrator
+    if type(integrator) is SolveIVP and integrator.name in BatchRK.METHODS:
+        return BatchRK(integrator.name, integrator.rtol, integrator.atol, integrator.max_step)
+    return None
+
+
+def verify_all(prob, runs, first_index, params):
+    """The :class:`FalsificationRun` of each of ``runs`` re-simulated (indices from ``first_index``)."""
+    if not runs:
+        return []
+    method = batched(prob.integrator)
+    if method is None:  # an implicit method, or an integrator without a batched form: one run at a time
+        trs = [_simulate_one(prob, r) for r in runs]
+    else:
+        atoms = ChirpSumBatch.concatenate([ChirpSumBatch(**r.disturbance.params()) for r in runs])
+        trs = simulate_many(
+            prob.sim_plant,
+            prob.gains,
+            np.array([r.e0 for r in runs]),
+            prob.T,
+            disturbances=atoms,
+            limits=prob.limits,
+            method=method,
+            u_int0=np.array([r.u_int0 for r in runs]),
+            dt=prob.T / prob.n_out,
+        )
+    return [_checked(prob, r, first_index + k, p, tr) for k, (r, p, tr) in enumerate(zip(runs, params, trs))]
+
+
 def verify(prob, run, index, params):
     """The :class:`FalsificationRun` of ``run`` re-simulated with the verification integrator."""
-    dist = run.disturbance
-    tr = simulate(
+    return verify_all(prob, [run], index, [params])[0]
+
+
+def _simulate_one(prob, run):
+    return simulate(
         prob.sim_plant,
         prob.gains,
         run.e0,
         prob.T,
-        disturbance=dist,
+        disturbance=run.disturbance,
         limits=prob.limits,
         method=prob.integrator,
         u_int0=run.u_int0,
         dt=prob.T / prob.n_out,
     )
+
+
+def _checked(prob, run, index, params, tr):
+    dist = run.disturbance
     chk = check_dissipation(tr, prob.cert)
     s0 = tr.s[0]
     energy = float(tr.integrals["omega_dot_sq"][-1])

@@ -155,22 +155,25 @@ class LoopProblem(BatchProblem):
 
     # ------------------------------------------------------------ the vector field, guarded per run
     def evaluate(self, t, X, rows, surfaces=False):
-        k = rows.size
-        dX = np.full((k, self.nx), np.nan)
-        G = np.full((k, len(self.cols)), np.inf) if surfaces else None
         finite = np.isfinite(X).all(axis=1)
-        if not finite.all():
+        good = finite & ~self.done[rows]
+        if good.all():  # the usual case: every row evaluates
+            sig, ok = self._signals(t, X, rows, np.arange(rows.size))
+            if ok.size == rows.size:
+                view = self.loop.view(rows)
+                return view.derivative(sig), (self._surface_values(view, sig, X, rows) if surfaces else None)
+        else:
             bad = np.nonzero(~finite)[0]
             self._fail_rows(rows[bad], [_not_finite(t[i], X[i], self.loop.base.layout) for i in bad])
-        idx = np.nonzero(finite & ~self.done[rows])[0]
-        if not idx.size:
-            return dX, G
-        sig, idx = self._signals(t[idx], X[idx], rows[idx], idx)
-        if idx.size:
-            view = self.loop.view(rows[idx])
-            dX[idx] = view.derivative(sig)
+            ok = np.nonzero(good)[0]
+            sig, ok = self._signals(t[ok], X[ok], rows[ok], ok) if ok.size else (None, ok)
+        dX = np.full((rows.size, self.nx), np.nan)
+        G = np.full((rows.size, len(self.cols)), np.inf) if surfaces else None
+        if ok.size:  # the rows that evaluated, among the given ones
+            view = self.loop.view(rows[ok])
+            dX[ok] = view.derivative(sig)
             if surfaces:
-                G[idx] = self._surface_values(view, sig, X[idx], rows[idx])
+                G[ok] = self._surface_values(view, sig, X[ok], rows[ok])
         return dX, G
 
     def _signals(self, t, X, rows, idx):

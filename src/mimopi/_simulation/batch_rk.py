@@ -190,9 +190,9 @@ class _Stepper:
         K[0] = f
         S = tab["n_stages"]
         for s in range(1, S):
-            dy = np.tensordot(tab["A"][s, :s], K[:s], axes=1) * h[:, None]
+            dy = np.einsum("s,skn->kn", tab["A"][s, :s], K[:s]) * h[:, None]
             K[s] = pb.evaluate(t + tab["C"][s] * h, x + dy, A)[0]
-        y_new = x + h[:, None] * np.tensordot(tab["B"], K[:S], axes=1)
+        y_new = x + h[:, None] * np.einsum("s,skn->kn", tab["B"], K[:S])
         f_new, g_new = pb.evaluate(t_new, y_new, A, surfaces=True)
         K[S] = f_new
         alive = ~pb.done[A]
@@ -214,9 +214,9 @@ class _Stepper:
     def _error_norm(self, K, h, scale):
         tab = self.tab
         if "E" in tab:
-            return _rms(np.tensordot(tab["E"], K, axes=1) * h[:, None] / scale)
-        err5 = np.tensordot(tab["E5"], K, axes=1) / scale
-        err3 = np.tensordot(tab["E3"], K, axes=1) / scale
+            return _rms(np.einsum("s,skn->kn", tab["E"], K) * h[:, None] / scale)
+        err5 = np.einsum("s,skn->kn", tab["E5"], K) / scale
+        err3 = np.einsum("s,skn->kn", tab["E3"], K) / scale
         e5, e3 = np.einsum("ij,ij->i", err5, err5), np.einsum("ij,ij->i", err3, err3)
         denom = e5 + 0.01 * e3
         return np.where((e5 == 0) & (e3 == 0), 0.0, np.abs(h) * e5 / np.sqrt(np.where(denom > 0, denom, 1.0) * scale.shape[1]))
@@ -327,7 +327,7 @@ class _Dense:
         t0, y0 = st.t[sel], st.y_old[sel]
         rows = st.rows[sel]
         for s, (a, c) in enumerate(zip(tab["A_extra"], tab["C_extra"]), start=S + 1):
-            dy = np.tensordot(a[:s], K[:s], axes=1) * h[:, None]
+            dy = np.einsum("s,skn->kn", a[:s], K[:s]) * h[:, None]
             K[s] = stepper.pb.evaluate(t0 + c * h, y0 + dy, rows)[0]
         dy = st.y_new[sel] - y0
         f_old, f_new = K[0], st.f_new[sel]
@@ -335,7 +335,7 @@ class _Dense:
         F[0] = dy
         F[1] = h[:, None] * f_old - dy
         F[2] = 2 * dy - h[:, None] * (f_new + f_old)
-        F[3:] = h[None, :, None] * np.tensordot(tab["D"], K, axes=1)
+        F[3:] = h[None, :, None] * np.einsum("ds,skn->dkn", tab["D"], K)
         self.F = F
 
     def at(self, pos, tau):
