@@ -1,8 +1,9 @@
 """Chunks of work on an existing engine: in process, a process pool, a concurrent.futures executor or Dask.
 
-Workers receive the work's data once (``payload``) and then only their chunk. With ``executor="process"``
-the pool's workers are forked with the payload already in memory, so plants built from closures work;
-another executor pickles the payload (with cloudpickle where it is installed, which handles closures).
+:class:`Workers` sends the work's data (``payload``) to the workers once, then only the chunks. With
+``executor="process"`` the pool's workers are forked with the payload already in memory, so plants built
+from closures work and nothing large is pickled; another executor receives the payload pickled (with
+cloudpickle where it is installed, which handles closures).
 """
 
 from __future__ import annotations
@@ -70,65 +71,90 @@ def _loads(data):
 _INSTALLED = {}
 
 
-def _install(payload):
-    _INSTALLED["payload"] = payload.obj if isinstance(payload, Portable) else payload
+def _install(key, payload):
+    _INSTALLED[key] = payload.obj if isinstance(payload, Portable) else payload
 
 
-def _call_installed(fn, chunk):
-    return fn(_INSTALLED["payload"], chunk)
+def _call_installed(fn, key, chunk):
+    return fn(_INSTALLED[key], chunk)
 
 
 def _call(fn, payload, chunk):
     return fn(payload.obj if isinstance(payload, Portable) else payload, chunk)
 
 
-def _process_pool(payload, max_workers):
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
+class Workers:
+    """Where chunks of one piece of work run: in process, or on an executor that has received ``payload`` once.
 
-    fork = "fork" in mp.get_all_start_methods()
-    context = mp.get_context("fork") if fork else None
-    # forked workers inherit the payload (nothing pickled); spawned ones unpickle it once
-    return ProcessPoolExecutor(
-        max_workers=max_workers, mp_context=context, initializer=_install, initargs=(payload if fork else Portable(payload),)
-    )
+    Use as a context manager (a pool it started is shut down on exit); :meth:`map` yields
+    ``fn(payload, chunk)`` for each chunk, in order. ``fn`` must be a module-level function.
+    """
+
+    def __init__(self, payload, executor=None, max_workers=None):
+        self.payload, self.executor, self.max_workers = payload, check_executor(executor), max_workers
+        self.n = n_workers(self.executor, max_workers)
+        self._pool = self._data = None
+        self._key = id(self)
+
+    @property
+    def in_process(self):
+        return self.executor is None or self.executor == "in-process"
+
+    def __enter__(self):
+        if self.executor == "process":
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            fork = "fork" in mp.get_all_start_methods()
+            # forked workers inherit the payload (nothing pickled); spawned ones unpickle it once
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.max_workers,
+                mp_context=mp.get_context("fork") if fork else None,
+                initializer=_install,
+                initargs=(self._key, self.payload if fork else Portable(self.payload)),
+            )
+        elif not self.in_process:
+            self._data = Portable(self.payload)
+            if hasattr(self.executor, "scatter") and hasattr(self.executor, "gather"):  # dask: ship it once
+                self._data = self.executor.scatter(self._data, broadcast=True)
+        return self
+
+    def __exit__(self, *exc):
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def map(self, fn, chunks):
+        """``fn(payload, chunk)`` for every chunk, in order (computed in parallel on an executor)."""
+        if self.in_process:
+            for c in chunks:
+                yield fn(self.payload, c)
+            return
+        if self._pool is not None:
+            futures = [self._pool.submit(_call_installed, fn, self._key, c) for c in chunks]
+        else:
+            futures = [self.executor.submit(_call, fn, self._data, c) for c in chunks]
+        try:
+            for f in futures:
+                yield _result(f)
+        finally:
+            for f in futures:
+                f.cancel()
+
+
+def _result(future):
+    try:
+        return future.result()
+    except (pickle.PicklingError, AttributeError, TypeError) as exc:
+        if "pickle" not in str(exc).lower():
+            raise
+        raise InputError(
+            f"executor: the work cannot be sent to its workers ({str(exc).splitlines()[0]}); use "
+            "executor='process', a dask Client, or install cloudpickle"
+        ) from None
 
 
 def map_chunks(fn, payload, chunks, executor=None, max_workers=None):
-    """Yield ``fn(payload, chunk)`` for every chunk, in order, on ``executor``.
-
-    ``fn`` must be a module-level function (workers import it); ``payload`` is sent once per worker
-    (``"process"``, Dask) or with each chunk (another executor).
-    """
-    if executor is None or executor == "in-process":
-        for c in chunks:
-            yield fn(payload, c)
-        return
-    own = None
-    if executor == "process":
-        own = executor = _process_pool(payload, max_workers)
-    futures = []
-    try:
-        if own is not None:
-            futures = [executor.submit(_call_installed, fn, c) for c in chunks]
-        else:
-            data = Portable(payload)
-            if hasattr(executor, "scatter") and hasattr(executor, "gather"):  # dask: ship the data once
-                data = executor.scatter(data, broadcast=True)
-            futures = [executor.submit(_call, fn, data, c) for c in chunks]
-        for f in futures:
-            try:
-                out = f.result()
-            except (pickle.PicklingError, AttributeError, TypeError) as exc:
-                if "pickle" not in str(exc).lower():
-                    raise
-                raise InputError(
-                    f"executor: the work cannot be sent to its workers ({str(exc).splitlines()[0]}); use "
-                    "executor='process', a dask Client, or install cloudpickle"
-                ) from None
-            yield out
-    finally:
-        for f in futures:
-            f.cancel()
-        if own is not None:
-            own.shutdown(wait=True, cancel_futures=True)
+    """Yield ``fn(payload, chunk)`` for every chunk, in order, on ``executor`` (see :class:`Workers`)."""
+    with Workers(payload, executor, max_workers) as workers:
+        yield from workers.map(fn, chunks)

@@ -8,6 +8,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .._executor import Workers, check_executor
 from .._gains import as_gains
 from .._plant import check_plant
 from .._simulation import SOLVE_IVP_METHODS, as_integrator
@@ -17,7 +18,8 @@ from ._candidates import prepare
 from ._families import as_families, search_order
 from ._problem import Problem
 from ._results import FalsificationResult
-from ._search import Search, batch_run, differential_evolution, verification_picks
+from . import _evolution as evolution
+from ._search import Search, batch_run, verification_picks
 from ._verify import verify as verify_run
 from ._verify import verify_all
 
@@ -44,6 +46,8 @@ def falsify(
     screen_rtol=1e-7,
     n_out=1000,
     progress=False,
+    executor=None,
+    max_workers=None,
 ):
     """Search for a simulated run that breaks a certificate's dissipation inequality.
 
@@ -99,6 +103,11 @@ def falsify(
         Output intervals over the horizon (where the inequality and the region are checked).
     progress : bool or None
         Progress bar on stderr (None: only when stderr is a terminal).
+    executor : None, "process", concurrent.futures.Executor or dask.distributed.Client
+        Where the screening batches run (:func:`simulate_many`'s chunks): ``"process"`` forks a pool whose
+        workers get the plant in memory; another executor pickles it (cloudpickle handles closures).
+    max_workers : int, optional
+        Size of the pool of ``executor="process"``.
 
     Returns
     -------
@@ -151,6 +160,9 @@ def falsify(
     screen_rtol = as_positive_float(screen_rtol, "screen_rtol")
     n_out = as_positive_int(n_out, "n_out", minimum=10)
     progress = as_optional_bool(progress, "progress")
+    executor = check_executor(executor)
+    if max_workers is not None:
+        max_workers = as_positive_int(max_workers, "max_workers")
 
     from .._progress import progress_bar
 
@@ -160,9 +172,11 @@ def falsify(
     bar = progress_bar(total=budget, desc="falsify", enable=progress)
     search = Search(prob, budget, n_verify, bar)
     try:
-        _explore(search, search_order(fams), rng)
+        with Workers(prob, executor, max_workers) as prob.workers:  # the workers get the problem once
+            _explore(search, search_order(fams), rng)
         verified = _verify_best(search, search_order(fams), n_verify)
     finally:
+        prob.workers = None
         bar.close()
     settings = {
         "t_end": prob.T,
@@ -212,8 +226,8 @@ def _starts(prob, families):
 
 def _explore(search, families, rng):
     """1. deterministic starts and 2. a seeded random screening of every family, in one batch; 3. differential
-    evolution on the most promising families: half of what is left to the best, then a quarter each to the
-    next two (a share too small for DE is screened at random)."""
+    evolution on the most promising families, together (:mod:`._evolution`): half of what is left to the best, then
+    a quarter each to the next two (a share too small for DE is screened at random)."""
     prob = search.prob
     starts = _starts(prob, families)[: max(0, search.left)]
     batches = []
@@ -232,12 +246,18 @@ def _explore(search, families, rng):
     if batches:
         search.evaluate(*batches)
     ranked = sorted(families, key=lambda f: -search.family_worst(f.name))
+    plans, left = [], search.left
     for i, fam in enumerate(ranked[:3]):
-        if search.left <= 0:
+        if left <= 0:
             break
-        share = search.left if i == min(2, len(ranked) - 1) else max(1, search.left // 2)
-        if differential_evolution(search, fam, share, rng) == 0:
+        share = left if i == min(2, len(ranked) - 1) else max(1, left // 2)
+        p = evolution.plan(search, fam, share, rng)
+        if p is None:  # a share too small for DE: screened at random
             search.evaluate(fam.decode(prob, rng.random((share, fam.dimension(prob))), "screen"))
+        else:
+            plans.append(p)
+        left -= share if p is None else p.uses
+    evolution.run(search, plans)
     if search.left > 0:  # DE stopped early (converged population): screen the best family
         search.evaluate(ranked[0].decode(prob, rng.random((search.left, ranked[0].dimension(prob))), "screen"))
 

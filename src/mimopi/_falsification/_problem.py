@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from .._executor import Workers
 from .._region import Box
 from .._simulation import BatchRK
 from ..exceptions import InputError
@@ -20,9 +21,7 @@ _FREEZE_MARGIN = 0.05  # a screened run stops (is frozen) this fraction of a wid
 class Problem:
     """One falsification's fixed data (see :func:`mimopi.falsify` for the arguments)."""
 
-    def __init__(
-        self, plant, gains, cert, model, limits, t_end, n_out, max_level, integrator, screen_rtol, executor=None, max_workers=None
-    ):
+    def __init__(self, plant, gains, cert, model, limits, t_end, n_out, max_level, integrator, screen_rtol):
         self.cert = cert
         self.gains = gains
         self.region = cert.region
@@ -36,7 +35,7 @@ class Problem:
         self.max_level = max_level
         self.integrator, self.screen_rtol = integrator, screen_rtol
         self.screen_integrator = BatchRK("RK45", rtol=screen_rtol, atol=1e-12)
-        self.executor, self.max_workers = executor, max_workers
+        self.workers = Workers(None)  # where the screening runs (falsify sets its workers for the search)
         self._certificate(plant, gains, cert)
         self._linearisation(t_end, n_out)
         # The model's null space of C (free error directions not in s).
@@ -109,12 +108,6 @@ class Problem:
                 else (np.maximum(self.u_freeze[0], lo_l), np.minimum(self.u_freeze[1], hi_l))
             )
         self.freeze_box = Box(*self.e_freeze, samples=2, u_box=self.u_freeze, name="freeze box")
-
-    def screen_chunk(self, N):
-        """Runs per screening chunk: one chunk in process, an even share per worker on an executor."""
-        from .._executor import n_workers
-
-        return max(1, -(-N // n_workers(self.executor, self.max_workers)))
 
     # ------------------------------------------------------------ unit box maps
     def op_from_unit(self, X):

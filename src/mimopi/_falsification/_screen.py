@@ -30,27 +30,28 @@ class Screened:
         return cls(False, None, None, s0, energy, reason)
 
 
+#: Fewest runs a screening chunk sent to a worker holds (smaller batches cost the integrator's steps twice).
+MIN_CHUNK = 64
+
+
+@dataclass(frozen=True, eq=False)
+class _Chunk:
+    """What a worker needs to screen some runs: arrays (the problem is already there)."""
+
+    e0: np.ndarray
+    u_int0: np.ndarray
+    atoms: object  # ChirpSumBatch
+
+
 def screen(prob, batch):
     """Simulate the batch with :func:`mimopi.simulate_many` (no actuator limits; a run stops once it leaves the
-    freeze box); a :class:`Screened` per run."""
-    from .._simulation import simulate_many
-
-    judged = simulate_many(
-        prob.sim_plant,
-        prob.gains,
-        batch.e0,
-        prob.T,
-        disturbances=batch.atoms,
-        limits=None,
-        method=prob.screen_integrator,
-        u_int0=batch.u_int0,
-        dt=prob.T / prob.n_out,
-        stop_outside=prob.freeze_box,
-        reduce=partial(_judge, prob),
-        executor=prob.executor,
-        max_workers=prob.max_workers,
-        chunk_size=prob.screen_chunk(batch.N),
-    )
+    freeze box), in chunks on the search's workers; a :class:`Screened` per run."""
+    size = max(MIN_CHUNK, -(-batch.N // prob.workers.n))
+    chunks = [
+        _Chunk(batch.e0[a : a + size], batch.u_int0[a : a + size], batch.atoms.take(slice(a, a + size)))
+        for a in range(0, batch.N, size)
+    ]
+    judged = [j for part in prob.workers.map(_screen_chunk, chunks) for j in part]
     cols = {k: np.concatenate([j[k] for j in judged]) for k in judged[0]}
     reasons = [r for j in judged for r in j["reason"]]
     out = []
@@ -60,9 +61,35 @@ def screen(prob, batch):
         else:
             rt = cols["ratio_time"][i]
             out.append(
-                Screened(True, float(cols["ratio"][i]), None if np.isnan(rt) else float(rt), cols["s0"][i], float(cols["energy"][i]), "")
+                Screened(
+                    True,
+                    float(cols["ratio"][i]),
+                    None if np.isnan(rt) else float(rt),
+                    cols["s0"][i],
+                    float(cols["energy"][i]),
+                    "",
+                )
             )
     return out
+
+
+def _screen_chunk(prob, chunk):
+    """Worker entry point: the verdicts of a chunk of runs (judged chunk by chunk of the simulation's memory)."""
+    from .._simulation import simulate_many
+
+    return simulate_many(
+        prob.sim_plant,
+        prob.gains,
+        chunk.e0,
+        prob.T,
+        disturbances=chunk.atoms,
+        limits=None,
+        method=prob.screen_integrator,
+        u_int0=chunk.u_int0,
+        dt=prob.T / prob.n_out,
+        stop_outside=prob.freeze_box,
+        reduce=partial(_judge, prob),
+    )
 
 
 def _judge(prob, runs):

@@ -1,4 +1,4 @@
-"""The search: batches of candidates screened and recorded, differential evolution on a family's unit box."""
+"""The search: batches of candidates screened and recorded; the runs verified at the end."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ from ._candidates import Batch, prepare
 from ._results import FalsificationRun
 from ._screen import Screened, screen
 
-_MAX_BATCH = 64  # runs per screening integration
 _MANY_ATOMS = 8  # batches with more atoms (the linear worst case) are screened apart
 
 
@@ -42,9 +41,7 @@ class Search:
         for group in groups:
             if not group:
                 continue
-            merged = Batch.merge(group)
-            for a in range(0, merged.N, _MAX_BATCH):
-                by_input += self._record(merged.take(slice(a, a + _MAX_BATCH)))
+            by_input += self._record(Batch.merge(group))
         return [r for _, r in sorted(by_input, key=lambda x: x[0])]
 
     def _record(self, batch):
@@ -94,56 +91,6 @@ def batch_run(prob, batch, i, index, screened=None):
         energy=screened.energy,
         params=params,
     )
-
-
-def differential_evolution(search, family, share, rng):
-    """Optimise one family's parameters with scipy's DE, vectorised: one generation is one batch.
-
-    Returns the number of candidates DE asked for (0 when ``share`` is too small for a population).
-    """
-    import inspect
-
-    from scipy.optimize import differential_evolution as de
-
-    prob = search.prob
-    d = family.dimension(prob)
-    S = int(np.clip(share // 3, 5, max(5, 2 * d)))
-    gens = share // S - 1
-    if gens < 1:
-        return 0
-    seeds = sorted(search.family_runs(family.name), key=lambda r: -r.ratio)[: S // 2]
-    init = rng.random((S, d))
-    for i, r in enumerate(seeds):
-        init[i] = np.asarray(r.params["x"], dtype=float)
-    used = [0]
-
-    def objective(x):  # x: (d, S') -> (S',)
-        X = np.atleast_2d(np.asarray(x).T)
-        k = min(X.shape[0], search.left)
-        vals = np.zeros(X.shape[0])
-        if k > 0:
-            ratios = search.evaluate(family.decode(prob, X[:k], "optimise"))
-            vals[:k] = [0.0 if r is None else -min(r, 1e6) for r in ratios]
-        used[0] += X.shape[0]
-        return vals
-
-    kwargs = dict(
-        maxiter=int(gens),
-        init=init,
-        polish=False,
-        updating="deferred",
-        vectorized=True,
-        tol=0.0,
-        mutation=(0.5, 1.0),
-        recombination=0.7,
-    )
-    seed = int(rng.integers(2**31 - 1))
-    if "rng" in inspect.signature(de).parameters:
-        kwargs["rng"] = seed
-    else:  # pragma: no cover - scipy < 1.15
-        kwargs["seed"] = seed
-    de(objective, [(0.0, 1.0)] * d, **kwargs)
-    return used[0]
 
 
 def verification_picks(valid, k):
