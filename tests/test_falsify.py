@@ -463,3 +463,46 @@ def test_falsify_never_breaks_an_lmi_certificate_on_random_loops(loop):
     assert res.worst is not None
     assert not res.violated and res.worst_ratio < 1.0
     assert not [r.reason for r in res.excluded if "leaves the region" in r.reason]
+
+
+# ------------------------------------------------------------------ batched screening and verification
+def test_verified_runs_are_the_runs_simulate_gives(uav, uav_certs):
+    """The picks are re-simulated together with simulate_many: the worst is the run simulate gives for the same
+    initial state and disturbance (to the integration tolerance), and its ratio is that run's."""
+    cert = uav_certs["lmi-u-box"]  # certified about the plant itself: falsify simulates the plant
+    res = mp.falsify(uav, K_STAR, cert, budget=12, seed=3, t_end=6.0, verify=2)
+    assert res.model == "plant"
+    assert [r.phase for r in res.history].count("verify") == 2
+    for r in [res.worst]:
+        s = res.settings
+        one = mp.simulate(
+            uav,
+            K_STAR,
+            r.e0,
+            6.0,
+            disturbance=r.disturbance,
+            u_int0=r.u_int0,
+            dt=6.0 / s["n_out"],
+            method=s["method"],
+            rtol=s["rtol"],
+            atol=s["atol"],
+        )
+        assert np.abs(r.trajectory.e - one.e).max() <= 1e-6 * max(1.0, np.abs(one.e).max())
+        chk = mp.check_dissipation(one, cert)
+        assert chk.applies and chk.holds
+        lhs, rhs = chk.details["lhs_t"][1:], chk.details["rhs_t"][1:]
+        assert r.ratio == pytest.approx(np.max(lhs[rhs > 0] / rhs[rhs > 0]), rel=1e-4)
+
+
+def test_falsify_on_a_process_pool_or_an_executor_equals_in_process(lin, lin_lmi):
+    """The screening chunks run on the shared executor of certify_many (its Dask route is tested there)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    kw = dict(budget=16, seed=2, t_end=3.0, verify=2)
+    here = mp.falsify(lin, K_LIN, lin_lmi, **kw)
+    pool = mp.falsify(lin, K_LIN, lin_lmi, executor="process", max_workers=2, **kw)
+    with ThreadPoolExecutor(2) as ex:
+        threads = mp.falsify(lin, K_LIN, lin_lmi, executor=ex, **kw)
+    for other in (pool, threads):
+        np.testing.assert_allclose(other.ratios, here.ratios, rtol=1e-9)
+        assert other.worst.params == here.worst.params

@@ -63,10 +63,8 @@ def run(search, plans):
                 break
             cands = [plans[i].family.decode(search.prob, X, "optimise") for i, X in batch]
             rounds.answer(batch, search.evaluate(*cands))
-    except BaseException:
+    finally:  # releases the threads still waiting for an answer (after an error here or in another thread)
         rounds.abort()
-        raise
-    finally:
         for t in threads:
             t.join()
     if rounds.errors:

@@ -176,7 +176,7 @@ def falsify(
             _explore(search, search_order(fams), rng)
         verified = _verify_best(search, search_order(fams), n_verify)
     finally:
-        prob.workers = None
+        prob.workers = Workers(None)
         bar.close()
     settings = {
         "t_end": prob.T,

@@ -109,6 +109,11 @@ class Problem:
             )
         self.freeze_box = Box(*self.e_freeze, samples=2, u_box=self.u_freeze, name="freeze box")
 
+    def __getstate__(self):  # what a worker receives: the problem without the workers it is sent to
+        state = dict(self.__dict__)
+        state["workers"] = Workers(None)
+        return state
+
     # ------------------------------------------------------------ unit box maps
     def op_from_unit(self, X):
         """Unit box -> equilibrium input: 0.5 is u_ref, 0 and 1 the ends of the operating box."""
