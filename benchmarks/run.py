@@ -317,6 +317,8 @@ def certify_lmi(quick=False):
     A_dist = compose(Je_d, Ju_d, plant.integral_outputs, K.K)
     q, l = G.shape
 
+    from mimopi._solver import solve_sdp
+
     def sampled_lmi(As):
         P = cp.Variable((q, q), symmetric=True)
         t = cp.Variable()
@@ -324,26 +326,113 @@ def certify_lmi(quick=False):
         for A in As:
             blk = cp.bmat([[A.T @ P + P @ A + np.eye(q), P @ G], [G.T @ P, -t * np.eye(l)]])
             cons.append((blk + blk.T) / 2 << 0)
-        prob = cp.Problem(cp.Minimize(t), cons)
-        prob.solve(solver=DEFAULT_SOLVER)
-        return float(np.sqrt(t.value)), prob.status
+        outcome = solve_sdp(cp.Problem(cp.Minimize(t), cons), DEFAULT_SOLVER)
+        # classified as the library does: only "optimal" is a solution (CLARABEL may stop at
+        # "optimal_inaccurate" on the 801 blocks; its t is then not a number to compare)
+        return (float(np.sqrt(t.value)) if outcome.accepted else None), outcome.status
 
     t0 = time.perf_counter()
     g_all, st_all = sampled_lmi(A_all)
     t_all = time.perf_counter() - t0
     t_dist = best_of(lambda: sampled_lmi(A_dist), repeat=2, min_time=0.0)
     g_dist, st_dist = sampled_lmi(A_dist)
-    assert st_all == st_dist == "optimal" and abs(g_all - g_dist) <= 1e-5 * g_all, (g_all, g_dist)
+    if g_all is not None and g_dist is not None:  # the same problem: the same optimum
+        assert abs(g_all - g_dist) <= 1e-5 * g_all, (g_all, g_dist)
     out.update(
         {
             "sampled_lmi_blocks": int(A_all.shape[0]),
             "distinct_blocks": int(A_dist.shape[0]),
             "sampled_lmi_gamma": g_dist,
+            "sampled_lmi_status": st_all,
+            "distinct_lmi_status": st_dist,
             "fast_s": t_dist,
             "naive_s": t_all,
         }
     )
     return out
+
+
+def _uav_runs(N, seed=0):
+    """N initial errors over Omega1's attitude range and N two-atom chirp disturbances (one per run)."""
+    from mimopi.disturbances import ChirpSumBatch
+
+    rng = np.random.default_rng(seed)
+    e0s = rng.uniform(-1, 1, (N, 2)) * [np.pi / 3, np.pi / 6]
+    chirps = ChirpSumBatch.zeros(N, 2, 2)
+    chirps.amplitude[:] = rng.uniform(-0.2, 0.2, chirps.amplitude.shape)
+    chirps.frequency[:] = rng.uniform(0.1, 2.0, chirps.frequency.shape)
+    chirps.phase[:] = rng.uniform(0, 2 * np.pi, chirps.phase.shape)
+    return e0s, chirps
+
+
+@benchmark
+def simulate_many_vs_loop(quick=False):
+    """simulate_many on N UAV runs (plant limits, chirps, RK45), against simulate called once per run."""
+    import mimopi as mp
+    from mimopi.examples import uav
+
+    plant, K = uav.uav_guidance(), uav.K_STAR
+    N = 40 if quick else 200
+    e0s, chirps = _uav_runs(N)
+    kw = dict(t_end=10.0, dt=0.01)
+    mp.simulate_many(plant, K, e0s[:2], disturbances=chirps.take(slice(0, 2)), **kw)  # imports, caches
+    t0 = time.perf_counter()
+    runs = mp.simulate_many(plant, K, e0s, disturbances=chirps, **kw)
+    fast = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    loop = [mp.simulate(plant, K, e0s[i], disturbance=chirps.chirp_sum(i), **kw) for i in range(N)]
+    naive = time.perf_counter() - t0
+    err = max(float(np.abs(runs[i].e - loop[i].e).max()) for i in range(N))
+    assert err < 1e-4 and all(tr.metadata["status"] == "completed" for tr in loop), err
+    return {
+        "runs": N,
+        "limit_active": int(sum(bool(tr.limit_active) for tr in loop)),
+        "max_abs_error_difference": err,
+        "fast_ms_per_run": 1e3 * fast / N,
+        "naive_ms_per_run": 1e3 * naive / N,
+        "fast_s": fast,
+        "naive_s": naive,
+        "target": 20,
+    }
+
+
+@benchmark
+def falsify_10k(quick=False):
+    """falsify, UAV at K* (lyapunov, Omega4): 10 000 runs (300 with --quick), in process and on 2 processes, vs simulate per run."""
+    import mimopi as mp
+    from mimopi.examples import uav
+
+    plant, K = uav.uav_guidance(), uav.K_STAR
+    cert = mp.certify(plant, K, uav.REGIONS["Omega4"], level="lyapunov")
+    budget = 300 if quick else 10000
+    t0 = time.perf_counter()
+    res = mp.falsify(plant, K, cert, budget=budget, seed=0)
+    fast = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    pooled = mp.falsify(plant, K, cert, budget=budget, seed=0, executor="process", max_workers=2)
+    pool_s = time.perf_counter() - t0
+    assert abs(pooled.worst_ratio - res.worst_ratio) <= 1e-9 * res.worst_ratio
+    # The naive route: the same budget of runs, each a simulate call (a sample timed, scaled to the budget).
+    M = 10 if quick else 30
+    e0s, chirps = _uav_runs(M, seed=1)
+    e0s *= 0.05  # inside Omega4, as falsify's runs are
+    T = res.settings["t_end"]
+    t0 = time.perf_counter()
+    for i in range(M):
+        mp.simulate(plant, K, e0s[i], T, disturbance=chirps.chirp_sum(i), dt=T / res.settings["n_out"])
+    per_run = (time.perf_counter() - t0) / M
+    return {
+        "budget": budget,
+        "n_evaluated": res.n_evaluated,
+        "n_valid": res.n_valid,
+        "worst_ratio": res.worst_ratio,
+        "violated": bool(res.violated),
+        "process_pool_s": pool_s,
+        "naive_ms_per_run": 1e3 * per_run,
+        "fast_s": fast,
+        "naive_s": per_run * budget,
+        "naive_is_estimate": f"{M} simulate calls timed, scaled to the budget",
+    }
 
 
 def _naive_field_per_point(plant, K, pts):
@@ -543,12 +632,22 @@ def markdown(results):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results.json"))
+    ap.add_argument(
+        "--out",
+        help="JSON file to write (default benchmarks/results.json for a full run, "
+        "benchmarks/results-partial.json with --only or --quick, so a partial run never replaces the full results)",
+    )
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", help="comma-separated benchmark names")
     ap.add_argument("--markdown", help="also write the tables as Markdown to this file")
     args = ap.parse_args(argv)
     only = set(args.only.split(",")) if args.only else None
+    known = {fn.__name__ for fn in BENCHMARKS}
+    if only and not only <= known:
+        ap.error(f"--only: unknown benchmark(s) {', '.join(sorted(only - known))} (known: {', '.join(sorted(known))})")
+    if args.out is None:
+        name = "results-partial.json" if (only or args.quick) else "results.json"
+        args.out = os.path.join(os.path.dirname(os.path.abspath(__file__)), name)
     results = {}
     for fn in BENCHMARKS:
         if only and fn.__name__ not in only:

@@ -50,13 +50,14 @@ from ._region import Box
 from ._report import reproduce
 
 # scale (issue 16): batched simulation
-from ._simulation import BatchIntegrator, BatchRK, BatchRK4, TrajectoryBatch, simulate_many
-
 # simulation and falsification (area sim): integrators, anti-windup schemes, falsification families
 from ._simulation import (
     RK4,
     AntiWindup,
     BackCalculation,
+    BatchIntegrator,
+    BatchRK,
+    BatchRK4,
     DissipationCheck,
     Integrator,
     Metrics,
@@ -65,9 +66,11 @@ from ._simulation import (
     SegmentSolution,
     SolveIVP,
     Trajectory,
+    TrajectoryBatch,
     check_dissipation,
     metrics,
     simulate,
+    simulate_many,
 )
 
 # tuning: the method and objective objects of tune()

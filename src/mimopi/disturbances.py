@@ -923,7 +923,9 @@ class ChirpSumBatch:
         keep = self.amplitude.any(axis=2)
         keep[~keep.any(axis=1), 0] = True
         windowed = keep & np.isfinite(self.width)
-        edges = np.concatenate([np.where(windowed, self.start, np.inf), np.where(windowed, self.start + self.width, np.inf)], 1)
+        edges = np.concatenate(
+            [np.where(windowed, self.start, np.inf), np.where(windowed, self.start + self.width, np.inf)], 1
+        )
         return np.sort(edges, axis=1)
 
     def chunks(self, t):

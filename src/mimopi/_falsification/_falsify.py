@@ -14,11 +14,11 @@ from .._plant import check_plant
 from .._simulation import SOLVE_IVP_METHODS, as_integrator
 from .._validation import as_optional_bool, as_positive_float, as_positive_int, check_choice
 from ..exceptions import InputError, InputTypeError
+from . import _evolution as evolution
 from ._candidates import prepare
 from ._families import as_families, search_order
 from ._problem import Problem
 from ._results import FalsificationResult
-from . import _evolution as evolution
 from ._search import Search, batch_run, verification_picks
 from ._verify import verify as verify_run
 from ._verify import verify_all

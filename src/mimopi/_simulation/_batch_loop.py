@@ -232,9 +232,7 @@ class LoopProblem(BatchProblem):
                 continue
             self.n_events[i] += 1
             if self.n_events[i] > self.max_events:
-                self._fail_rows(
-                    [i], [f"more than {self.max_events} actuator events by t = {t[k]:.6g} s (chattering)"]
-                )
+                self._fail_rows([i], [f"more than {self.max_events} actuator events by t = {t[k]:.6g} s (chattering)"])
                 continue
             old = int(self.modes[i, 0, j])
             modes, X[k] = self.loop.view(np.array([i])).switch(t[k], X[k], self.modes[i], j, s)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from .._executor import check_executor, map_chunks, n_workers
 from .._validation import as_positive_int
 from ._batch_loop import LoopProblem

@@ -177,7 +177,10 @@ class _Stepper:
         min_step = 10 * np.abs(np.nextafter(t, np.inf) - t)
         small = rejected & (h_abs < min_step)
         if small.any():
-            pb.fail(A[small], lambda i: f"the step size fell below {10 * np.spacing(self.t[i]):.3g} s at t = {self.t[i]:.6g} s")
+            pb.fail(
+                A[small],
+                lambda i: f"the step size fell below {10 * np.spacing(self.t[i]):.3g} s at t = {self.t[i]:.6g} s",
+            )
             keep = ~small
             A, t, h_abs, rejected, min_step = A[keep], t[keep], h_abs[keep], rejected[keep], min_step[keep]
             if not A.size:
@@ -219,7 +222,9 @@ class _Stepper:
         err3 = np.einsum("s,skn->kn", tab["E3"], K) / scale
         e5, e3 = np.einsum("ij,ij->i", err5, err5), np.einsum("ij,ij->i", err3, err3)
         denom = e5 + 0.01 * e3
-        return np.where((e5 == 0) & (e3 == 0), 0.0, np.abs(h) * e5 / np.sqrt(np.where(denom > 0, denom, 1.0) * scale.shape[1]))
+        return np.where(
+            (e5 == 0) & (e3 == 0), 0.0, np.abs(h) * e5 / np.sqrt(np.where(denom > 0, denom, 1.0) * scale.shape[1])
+        )
 
     # ------------------------------------------------------------ after an accepted step
     def _accepted(self, st):

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .._validation import as_positive_float
@@ -161,7 +159,11 @@ class _FixedStepper:
         if todo.any():
             idx = np.nonzero(todo)[0]
             theta[idx] = bracketed_roots(
-                lambda th, sub: along(th, idx[sub]), lo[idx], np.ones(idx.size), f_lo[idx], g_new[pos[idx], col[idx]],
+                lambda th, sub: along(th, idx[sub]),
+                lo[idx],
+                np.ones(idx.size),
+                f_lo[idx],
+                g_new[pos[idx], col[idx]],
                 xtol=1e-15,
             )
         order = np.lexsort((col, theta, pos))
