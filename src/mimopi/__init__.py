@@ -49,8 +49,7 @@ from ._plant import Plant
 from ._region import Box
 from ._report import reproduce
 
-# scale (issue 16): batched simulation
-# simulation and falsification (area sim): integrators, anti-windup schemes, falsification families
+# simulation and falsification: integrators (batched ones too), anti-windup schemes, falsification families
 from ._simulation import (
     RK4,
     AntiWindup,
