@@ -91,6 +91,12 @@ class BatchIntegrator(Integrator):
     See Also
     --------
     BatchRK, BatchRK4, simulate_many
+
+    Examples
+    --------
+    >>> import mimopi as mp
+    >>> isinstance(mp.BatchRK("DOP853"), mp.BatchIntegrator), mp.BatchRK4().name
+    (True, 'RK4')
     """
 
     def integrate_many(self, problem):  # pragma: no cover - interface

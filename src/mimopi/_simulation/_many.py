@@ -141,7 +141,7 @@ def simulate_many(
     >>> uav = mp.examples.uav_guidance()
     >>> e0s = np.random.default_rng(0).uniform(-0.2, 0.2, (50, 2))
     >>> runs = mp.simulate_many(uav, mp.examples.K_STAR, e0s, t_end=5.0)
-    >>> len(runs), runs.completed.all(), runs.e.shape
+    >>> len(runs), bool(runs.completed.all()), runs.e.shape
     (50, True, (50, 501, 2))
     >>> one = mp.simulate(uav, mp.examples.K_STAR, e0s[7], t_end=5.0)
     >>> bool(np.abs(runs[7].e - one.e).max() < 1e-6)

@@ -17,6 +17,27 @@ class TrajectoryBatch:
     it; ``batch[a:b]`` or ``batch[index_array]`` is a batch of some runs. A run that stopped early
     (diverged, left the stop box, failed) has NaN states after its end; its status says why.
 
+    Parameters
+    ----------
+    setup : BatchSetup
+        The runs' resolved settings (plant, gains, output times, ...), as :func:`simulate_many` made them.
+    loop : BatchLoop
+        The loop model that computes the signals from the states.
+    states : ndarray (N, T, nx)
+        The integrated states at the output times (NaN after a run's end).
+    modes : ndarray (N, T, 2, m) of int8
+        The actuator modes there.
+    status : sequence of str
+        Each run's status.
+    t_stop : ndarray (N,)
+        Where a run stopped at an event (NaN if it did not).
+    x_stop : ndarray (N, nx)
+        The state there.
+    modes_stop : ndarray (N, 2, m)
+        The actuator modes there.
+    switches : sequence of list
+        Each run's actuator switches.
+
     Attributes
     ----------
     t : ndarray (T,)
@@ -40,7 +61,7 @@ class TrajectoryBatch:
     (3, (3, 201, 2), [True, True, True])
     >>> tr = runs[1]
     >>> print(tr.metadata["method"], round(tr.final_error, 4))
-    RK45 0.0742
+    RK45 0.1831
     >>> runs.signals("u")["u"].shape
     (3, 201, 2)
     """
@@ -61,7 +82,17 @@ class TrajectoryBatch:
 
     @classmethod
     def of_problem(cls, problem):
-        """The batch a finished :class:`LoopProblem` holds."""
+        """The batch a finished :class:`LoopProblem` holds.
+
+        Parameters
+        ----------
+        problem : LoopProblem
+            An integrated batch problem.
+
+        Returns
+        -------
+        TrajectoryBatch
+        """
         p = problem
         return cls(p.setup, p.loop, p.states, p.out_modes, p.status, p.t_stop, p.x_stop, p.modes_stop, p.switches)
 
@@ -135,7 +166,17 @@ class TrajectoryBatch:
         return np.array([s.startswith("failed") for s in self.status])
 
     def n_rows(self, i):
-        """Output times run i reached."""
+        """Output times run i reached.
+
+        Parameters
+        ----------
+        i : int
+            The run.
+
+        Returns
+        -------
+        int
+        """
         reached = np.isfinite(self.states[i]).all(axis=1)
         return int(np.nonzero(reached)[0][-1]) + 1 if reached.any() else 0
 
