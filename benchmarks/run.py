@@ -367,31 +367,34 @@ def _uav_runs(N, seed=0):
 
 @benchmark
 def simulate_many_vs_loop(quick=False):
-    """simulate_many on N UAV runs (plant limits, chirps, RK45), against simulate called once per run."""
+    """simulate_many on N UAV runs (plant limits, chirps, RK45), against simulate once per run (a sample, scaled)."""
     import mimopi as mp
     from mimopi.examples import uav
 
     plant, K = uav.uav_guidance(), uav.K_STAR
-    N = 40 if quick else 200
+    N, M = (40, 10) if quick else (1000, 40)
     e0s, chirps = _uav_runs(N)
     kw = dict(t_end=10.0, dt=0.01)
     mp.simulate_many(plant, K, e0s[:2], disturbances=chirps.take(slice(0, 2)), **kw)  # imports, caches
     t0 = time.perf_counter()
     runs = mp.simulate_many(plant, K, e0s, disturbances=chirps, **kw)
     fast = time.perf_counter() - t0
+    # the naive route on every (N / M)-th of the same runs, scaled to N
+    sample = np.arange(0, N, N // M)
     t0 = time.perf_counter()
-    loop = [mp.simulate(plant, K, e0s[i], disturbance=chirps.chirp_sum(i), **kw) for i in range(N)]
-    naive = time.perf_counter() - t0
-    err = max(float(np.abs(runs[i].e - loop[i].e).max()) for i in range(N))
-    assert err < 1e-4 and all(tr.metadata["status"] == "completed" for tr in loop), err
+    loop = [mp.simulate(plant, K, e0s[i], disturbance=chirps.chirp_sum(i), **kw) for i in sample]
+    per_run = (time.perf_counter() - t0) / sample.size
+    err = max(float(np.abs(runs[i].e - tr.e).max()) for i, tr in zip(sample, loop))
+    assert err < 1e-4 and runs.completed.all() and all(tr.metadata["status"] == "completed" for tr in loop), err
     return {
         "runs": N,
-        "limit_active": int(sum(bool(tr.limit_active) for tr in loop)),
+        "limit_active_in_sample": f"{sum(bool(tr.limit_active) for tr in loop)} of {sample.size}",
         "max_abs_error_difference": err,
         "fast_ms_per_run": 1e3 * fast / N,
-        "naive_ms_per_run": 1e3 * naive / N,
+        "naive_ms_per_run": 1e3 * per_run,
         "fast_s": fast,
-        "naive_s": naive,
+        "naive_s": per_run * N,
+        "naive_is_estimate": f"{sample.size} of the runs simulated one by one, scaled to {N}",
         "target": 20,
     }
 
