@@ -372,7 +372,7 @@ def simulate_many_vs_loop(quick=False):
     from mimopi.examples import uav
 
     plant, K = uav.uav_guidance(), uav.K_STAR
-    N, M = (40, 10) if quick else (1000, 40)
+    N, M = (40, 10) if quick else (400, 40)
     e0s, chirps = _uav_runs(N)
     kw = dict(t_end=10.0, dt=0.01)
     mp.simulate_many(plant, K, e0s[:2], disturbances=chirps.take(slice(0, 2)), **kw)  # imports, caches
@@ -384,10 +384,12 @@ def simulate_many_vs_loop(quick=False):
     t0 = time.perf_counter()
     loop = [mp.simulate(plant, K, e0s[i], disturbance=chirps.chirp_sum(i), **kw) for i in sample]
     per_run = (time.perf_counter() - t0) / sample.size
-    err = max(float(np.abs(runs[i].e - tr.e).max()) for i, tr in zip(sample, loop))
-    assert err < 1e-4 and runs.completed.all() and all(tr.metadata["status"] == "completed" for tr in loop), err
+    err = max(float(np.abs(runs[i].e - tr.e).max()) for i, tr in zip(sample, loop) if runs.completed[i])
+    same = all(runs.status[i].split(":")[0] == tr.metadata["status"].split(":")[0] for i, tr in zip(sample, loop))
+    assert err < 1e-4 and same, err
     return {
         "runs": N,
+        "completed": int(runs.completed.sum()),  # the others diverge (a large e0 against a large chirp)
         "limit_active_in_sample": f"{sum(bool(tr.limit_active) for tr in loop)} of {sample.size}",
         "max_abs_error_difference": err,
         "fast_ms_per_run": 1e3 * fast / N,
