@@ -85,6 +85,10 @@ class Certificate:
         Vertices of the polytope of ``A_K`` the sound levels checked.
     solver : dict or None
         Level lmi: solver name, status, solve time, verification.
+    caveat : str
+        What the certificate is not, in one line, shown first (summary, JSON, CLI): "sampled, not a
+        guarantee: ..." when the sup over the region or the Jacobian ranges rest on samples; empty
+        for a certificate whose bounds are guarantees.
 
     See Also
     --------
@@ -127,6 +131,10 @@ class Certificate:
     validity: ValidityRegion | None = None
     vertices: np.ndarray | None = None
     solver: dict | None = None
+    caveat: str = ""
+
+    # True for a certificate read from a file: verify_certificate checks it against the plant before use.
+    _loaded = False
 
     def __post_init__(self):
         # The one rule every level obeys: no gamma, no storage without feasibility.
@@ -154,6 +162,7 @@ class Certificate:
             return None if a is None else _jsonable(np.asarray(a, dtype=float))
 
         return {
+            "caveat": self.caveat,
             "feasible": bool(self.feasible),
             "gamma": _finite_or_none(self.gamma),
             "L": _finite_or_none(self.L),
@@ -229,7 +238,8 @@ class Certificate:
         Raises
         ------
         InputError
-            A required key is missing or a value has the wrong type or shape (the message names the key).
+            A required key is missing or a value has the wrong type or shape (the message names the key),
+            or a feasible certificate's numbers do not verify (:meth:`storage_problems`).
         InputTypeError
             ``d`` is not a mapping.
         """
@@ -283,12 +293,18 @@ class Certificate:
                 raise InputError(f"certificate: {key}: expected a mapping, got {type(x).__name__}")
             return x
 
+        def numbers_of(key):
+            xs = seq(key)
+            if any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in xs):
+                raise InputError(f"certificate: {key}: expected a list of numbers, got {list(xs)!r}"[:200])
+            return tuple(float(x) for x in xs)
+
         if not isinstance(d["feasible"], bool):
             raise InputError(f"certificate: feasible: expected true or false, got {d['feasible']!r}")
         n_points = d.get("n_points", 0)
         if isinstance(n_points, bool) or not isinstance(n_points, int):
             raise InputError(f"certificate: n_points: expected an integer, got {n_points!r}")
-        return cls(
+        cert = cls(
             feasible=d["feasible"],
             gamma=num("gamma", None),
             L=num("L"),
@@ -308,14 +324,68 @@ class Certificate:
             K=None if d.get("K") is None else PIGains.from_dict(d["K"], name="certificate: K"),
             region=None if d.get("region") is None else Box.from_dict(d["region"], name="certificate: region"),
             plant=text("plant", ""),
-            u_ref=tuple(float(x) for x in seq("u_ref")),
+            u_ref=numbers_of("u_ref"),
             n_points=n_points,
             assumptions=seq("assumptions"),
             details=mapping("details", {}) or {},
             validity=_validity_from(d),
             vertices=mat("vertices", 3),
             solver=mapping("solver", None),
+            caveat=text("caveat", ""),
         )
+        problem = cert.storage_problems()
+        if problem:
+            raise InputError(f"certificate: does not verify: {problem}")
+        # Read from outside: the plant's own check (verify_certificate) is due before it is trusted.
+        object.__setattr__(cert, "_loaded", True)
+        return cert
+
+    def storage_problems(self):
+        """What is wrong with a feasible certificate's own numbers, checked without the plant ("" when nothing).
+
+        The storage must be a finite symmetric positive definite ``P``; the levels' own conditions
+        (``L_K(Omega) < 0`` for level paper, ``-mu(Omega) < 0`` for level lyapunov) must hold; at every
+        recorded vertex ``A_i`` the upper-left block of the dissipation LMI, ``A_i^T P + P A_i + I``,
+        must be negative definite (checked in numpy with a rounding margin); a validity region needs
+        a positive level ``rho`` (inf: an unbounded level set). A certificate read from a file is refused when this fails.
+
+        Returns
+        -------
+        str
+            The first problem found, in one line.
+        """
+        if not self.feasible:
+            return ""
+        P = None if self.P is None else np.asarray(self.P, dtype=float)
+        if P is None:
+            return "a feasible certificate without a storage matrix P"
+        if not np.isfinite(P).all():
+            return "P contains NaN or inf"
+        scale = float(np.abs(P).max())
+        if not scale > 0:
+            return "P is zero"
+        if float(np.abs(P - P.T).max()) > 1e-9 * scale:
+            return "P is not symmetric"
+        lam = np.linalg.eigvalsh(0.5 * (P + P.T))
+        if not lam[0] > 1e-12 * lam[-1]:
+            return f"P is not positive definite (smallest eigenvalue {lam[0]:.3g})"
+        if self.level in ("paper", "lyapunov") and np.isfinite(self.L) and not self.L < 0:
+            what = "L_K(Omega)" if self.level == "paper" else "-mu(Omega)"
+            return f"{what} = {self.L:.4g} >= 0: the level's condition fails, yet the certificate says feasible"
+        if self.vertices is not None:
+            V = np.asarray(self.vertices, dtype=float)
+            if V.shape[1:] != P.shape:
+                return f"the vertices have shape {V.shape[1:]}, P {P.shape}"
+            if not np.isfinite(V).all():
+                return "the vertices contain NaN or inf"
+            Q = np.swapaxes(V, -1, -2) @ P + P @ V + np.eye(P.shape[0])
+            worst = float(np.linalg.eigvalsh(0.5 * (Q + np.swapaxes(Q, -1, -2)))[:, -1].max())
+            tol = 64 * np.finfo(float).eps * P.shape[0] * (1.0 + 2.0 * float(np.abs(V).max()) * scale)
+            if not worst < tol:
+                return f"A_i^T P + P A_i + I is not negative definite at every recorded vertex (largest eigenvalue {worst:.3g})"
+        if self.validity is not None and not self.validity.rho > 0:  # inf is an unbounded level set, not an error
+            return "the validity region's level rho is not a positive number"
+        return ""
 
     @classmethod
     def from_json(cls, path):
@@ -360,7 +430,7 @@ class Certificate:
             ("plant", self.plant),
             ("level", f"{self.level} (convention {self.convention})"),
             ("region", "" if self.region is None else _fmt_region(self.region)),
-            ("certified", "yes" if self.feasible else "NO"),
+            ("certified", ("yes" + (" (sampled, not a guarantee)" if self.caveat else "")) if self.feasible else "NO"),
             ("gamma", f"{self.gamma:.6g}" if self.feasible else "not certified"),
             ("L_K(Omega)", _fmt(self.L)),
             ("S_K(Omega)", _fmt(self.S)),
@@ -371,6 +441,28 @@ class Certificate:
             ("samples", str(self.n_points)),
             ("reason", self.reason),
         ]
+        try:
+            self._detail_rows(rows)
+        except (TypeError, KeyError, AttributeError, ValueError, IndexError):
+            rows.insert(-1, ("details", "malformed (edited?): the solver, polytope or bounds records are not shown"))
+        if self.level == "lmi":
+            rows = [r for r in rows if r[0] not in ("L_K(Omega)", "S_K(Omega)", "M_K")]
+        elif self.level == "lyapunov":
+            rows = [
+                (("-mu(Omega)", v) if k == "L_K(Omega)" else (k, v)) for k, v in rows if k not in ("S_K(Omega)", "M_K")
+            ]
+        width = max(len(k) for k, _ in rows)
+        lines = ([self.caveat] if self.caveat else []) + [f"{k.ljust(width)}  {v}" for k, v in rows]
+        if self.validity is not None:
+            lines.append("validity region:")
+            lines.extend(f"  {x}" for x in self.validity.summary_lines())
+        if self.assumptions:
+            lines.append("assumes:")
+            lines.extend(f"  - {a}" for a in self.assumptions)
+        return "\n".join(lines)
+
+    def _detail_rows(self, rows):
+        """Insert the rows read from ``details`` and ``solver`` (records that a file may carry in any shape)."""
         poly = self.details.get("polytope") if isinstance(self.details, dict) else None
         if self.vertices is not None:
             text = str(len(self.vertices))
@@ -394,21 +486,6 @@ class Certificate:
                     f"{self.solver.get('solve_time', float('nan')):.3g} s",
                 ),
             )
-        if self.level == "lmi":
-            rows = [r for r in rows if r[0] not in ("L_K(Omega)", "S_K(Omega)", "M_K")]
-        elif self.level == "lyapunov":
-            rows = [
-                (("-mu(Omega)", v) if k == "L_K(Omega)" else (k, v)) for k, v in rows if k not in ("S_K(Omega)", "M_K")
-            ]
-        width = max(len(k) for k, _ in rows)
-        lines = [f"{k.ljust(width)}  {v}" for k, v in rows]
-        if self.validity is not None:
-            lines.append("validity region:")
-            lines.extend(f"  {x}" for x in self.validity.summary_lines())
-        if self.assumptions:
-            lines.append("assumes:")
-            lines.extend(f"  - {a}" for a in self.assumptions)
-        return "\n".join(lines)
 
     def __str__(self):
         return self.summary()

@@ -45,7 +45,17 @@ class _Chunk:
 
 def screen(prob, batch):
     """Simulate the batch with :func:`mimopi.simulate_many` (no actuator limits; a run stops once it leaves the
-    freeze box), in chunks on the search's workers; a :class:`Screened` per run."""
+    freeze box), in chunks on the search's workers; a :class:`Screened` per run.
+
+    A run whose initial state could not be set up (``batch.unreachable``) is excluded with its reason.
+    """
+    if any(batch.unreachable):
+        out = [Screened.excluded(batch.s0_target[i], float("nan"), r) for i, r in enumerate(batch.unreachable)]
+        good = [i for i, r in enumerate(batch.unreachable) if not r]
+        if good:
+            for i, res in zip(good, screen(prob, batch.pick(good))):
+                out[i] = res
+        return out
     size = max(MIN_CHUNK, -(-batch.N // prob.workers.n))
     chunks = [
         _Chunk(batch.e0[a : a + size], batch.u_int0[a : a + size], batch.atoms.take(slice(a, a + size)))
