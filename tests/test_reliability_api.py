@@ -542,6 +542,19 @@ CASES = [
     ("SolveIVP", lambda: mp.SolveIVP("Euler"), ValueError, "method:"),
     ("SolveIVP", lambda: mp.simulate(UAV, K_STAR, t_end=1, method=mp.SolveIVP(), rtol=1e-8), ValueError, "rtol:"),
     ("RK4", lambda: mp.RK4(step=-1), ValueError, "step:"),
+    ("simulate_many", lambda: mp.simulate_many(UAV, K_STAR, np.zeros((2, 3)), t_end=1), ValueError, "e0s:"),
+    ("simulate_many", lambda: mp.simulate_many(UAV, K_STAR, np.zeros((2, 2)), t_end=0), ValueError, "t_end:"),
+    (
+        "simulate_many",
+        lambda: mp.simulate_many(UAV, K_STAR, np.zeros((2, 2)), 1, method="Radau"),
+        ValueError,
+        "method:",
+    ),
+    ("simulate_many", lambda: mp.simulate_many(UAV, K_STAR, np.zeros((2, 2)), 1, reduce=3), TypeError, "reduce:"),
+    ("simulate_many", lambda: mp.simulate_many(UAV, K_STAR, np.zeros((2, 2)), 1, executor=3), TypeError, "executor:"),
+    ("BatchRK", lambda: mp.BatchRK("Euler"), ValueError, "method:"),
+    ("BatchRK", lambda: mp.BatchRK("RK45", rtol=-1), ValueError, "rtol:"),
+    ("BatchRK4", lambda: mp.BatchRK4(step=0), ValueError, "step:"),
     ("AntiWindup", lambda: mp.simulate(UAV, K_STAR, t_end=1, anti_windup=mp.AntiWindup()), NotImplementedError, ""),
     ("BackCalculation", lambda: mp.BackCalculation(0), ValueError, "tracking_time:"),
     (
@@ -606,6 +619,7 @@ def test_table_covers_every_public_name():
     # get_kernels takes no argument; exception classes and namespaces are not calls.
     skip = {"__version__", "FalsificationResult", "FalsificationRun", "get_kernels"}
     skip |= {"CertificateVerification"}  # built by verify_certificate (row above)
+    skip |= {"TrajectoryBatch", "BatchIntegrator"}  # built by simulate_many; the batched integrators' base class
     skip |= {n for n in mp.__all__ if isinstance(getattr(mp, n), type) and issubclass(getattr(mp, n), Exception)}
     skip |= {"disturbances", "examples", "exceptions", "plots"}
     missing = [n for n in mp.__all__ if n not in covered and n not in skip]
