@@ -49,11 +49,14 @@ from ._plant import Plant
 from ._region import Box
 from ._report import reproduce
 
-# simulation and falsification (area sim): integrators, anti-windup schemes, falsification families
+# simulation and falsification: integrators (batched ones too), anti-windup schemes, falsification families
 from ._simulation import (
     RK4,
     AntiWindup,
     BackCalculation,
+    BatchIntegrator,
+    BatchRK,
+    BatchRK4,
     DissipationCheck,
     Integrator,
     Metrics,
@@ -62,9 +65,11 @@ from ._simulation import (
     SegmentSolution,
     SolveIVP,
     Trajectory,
+    TrajectoryBatch,
     check_dissipation,
     metrics,
     simulate,
+    simulate_many,
 )
 
 # tuning: the method and objective objects of tune()
@@ -182,6 +187,12 @@ __all__ = [
     "PulsesFamily",
     "ChirpFamily",
     "InitialStateFamily",
+    # batched simulation
+    "simulate_many",
+    "TrajectoryBatch",
+    "BatchIntegrator",
+    "BatchRK",
+    "BatchRK4",
     # reliability (issue 18): re-verifying a certificate read from outside
     "verify_certificate",
     "CertificateVerification",

@@ -734,8 +734,8 @@ def chirp_sum_eval(t, params):
 
     Parameters
     ----------
-    t : float or array_like (T,)
-        Times (s).
+    t : float, array_like (T,) or (N, T)
+        Times (s): the same for every signal, or one row of times per signal.
     params : dict of ndarray
         Arrays with a leading batch axis N: ``amplitude`` and ``phase`` (N, K, l), ``frequency``,
         ``sweep``, ``start``, ``width`` (N, K; ``inf`` for no window), ``offset`` (N, l).
@@ -751,30 +751,63 @@ def chirp_sum_eval(t, params):
     >>> w.shape, w[0, 1].round(6).tolist()
     ((1, 2, 2), [0.084147, 0.168294])
     """
-    tt = np.atleast_1d(np.asarray(t, dtype=float))[None, :, None]  # (1, T, 1)
-    freq, sweep = params["frequency"][:, None, :], params["sweep"][:, None, :]  # (N, 1, K)
-    width = params["width"]
-    amp = params["amplitude"][:, None, :, :]
-    swept = bool(np.any(sweep != 0.0))
-    theta = freq * tt + 0.5 * sweep * tt * tt if swept else freq * tt  # (N, T, K)
-    arg = theta[..., None] + params["phase"][:, None, :, :]  # (N, T, K, l)
-    sin, cos = np.sin(arg), np.cos(arg)
-    inst = freq + sweep * tt if swept else freq
-    if np.all(np.isinf(width)):  # no window: the common case, kept cheap
-        w = params["offset"][:, None, :] + np.einsum("ntkl,nukl->ntl", sin, amp)
-        w_dot = np.einsum("ntkl,ntk,nukl->ntl", cos, np.broadcast_to(inst, theta.shape), amp)
-        return w, w_dot
-    start, width = params["start"][:, None, :], width[:, None, :]
-    flat = ~np.isfinite(width)
-    safe = np.where(flat, 1.0, width)
-    x = np.where(flat, 0.0, (tt - start) / safe)
-    inside = flat | ((x >= 0.0) & (x <= 1.0))
-    ang = 2.0 * np.pi * x
-    env = np.where(flat, 1.0, np.where(inside, 0.5 * (1.0 - np.cos(ang)), 0.0))  # (N, T, K)
-    env_dot = np.where(flat | ~inside, 0.0, np.pi / safe * np.sin(ang))
-    w = params["offset"][:, None, :] + np.sum(amp * env[..., None] * sin, axis=2)
-    w_dot = np.sum(amp * (env_dot[..., None] * sin + (env * inst)[..., None] * cos), axis=2)
-    return w, w_dot
+    return ChirpKernel(params)(t)
+
+
+class ChirpKernel:
+    """:func:`chirp_sum_eval` with what does not depend on the time prepared once (a signal evaluated often).
+
+    Parameters
+    ----------
+    params : dict of ndarray
+        As :func:`chirp_sum_eval` takes them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mimopi.disturbances import ChirpKernel, ChirpSum, chirp_sum_eval
+    >>> params = ChirpSum([[0.1, 0.2]], [1.0], width=[3.0]).params()
+    >>> bool(np.array_equal(ChirpKernel(params)([0.5, 1.0])[0], chirp_sum_eval([0.5, 1.0], params)[0]))
+    True
+    """
+
+    def __init__(self, params):
+        self.freq, self.sweep = params["frequency"][:, None, :], params["sweep"][:, None, :]  # (N, 1, K)
+        self.swept = bool(np.any(self.sweep != 0.0))
+        amp, phase = params["amplitude"], params["phase"]  # (N, K, l)
+        # a_k sin(theta + phi) = sin(theta) a_k cos(phi) + cos(theta) a_k sin(phi): the transcendental work is
+        # per atom, not per atom and channel
+        self.a_cos, self.a_sin = amp * np.cos(phase), amp * np.sin(phase)
+        self.offset = params["offset"][:, None, :]
+        width = params["width"]
+        self.windowed = not np.all(np.isinf(width))
+        if self.windowed:
+            self.start, self.flat = params["start"][:, None, :], ~np.isfinite(width)[:, None, :]
+            self.safe = np.where(self.flat, 1.0, width[:, None, :])
+            self.rate = np.pi / self.safe
+
+    def _sum(self, c_cos, c_sin):
+        """``sum_k c_cos a_k cos(phi_k) + c_sin a_k sin(phi_k)`` per channel: (N, T, l)."""
+        return np.einsum("ntk,nkl->ntl", c_cos, self.a_cos) + np.einsum("ntk,nkl->ntl", c_sin, self.a_sin)
+
+    def __call__(self, t):
+        """``(w, dw/dt)`` at the times ``t`` (float, (T,) or (N, T)); each (N, T, l)."""
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        tt = tt[:, :, None] if tt.ndim == 2 else tt[None, :, None]  # (N or 1, T, 1)
+        freq, sweep = self.freq, self.sweep
+        theta = freq * tt + 0.5 * sweep * tt * tt if self.swept else freq * tt  # (N, T, K)
+        st, ct = np.sin(theta), np.cos(theta)
+        inst = freq + sweep * tt if self.swept else freq
+        if not self.windowed:  # the common case, kept cheap
+            return self.offset + self._sum(st, ct), self._sum(inst * ct, -inst * st)
+        x = np.where(self.flat, 0.0, (tt - self.start) / self.safe)
+        outside = ~self.flat & ((x < 0.0) | (x > 1.0))
+        ang = 2.0 * np.pi * x
+        env = np.where(self.flat, 1.0, np.where(outside, 0.0, 0.5 * (1.0 - np.cos(ang))))  # (N, T, K)
+        env_dot = np.where(self.flat | outside, 0.0, self.rate * np.sin(ang))
+        e_inst = env * inst
+        w = self.offset + self._sum(env * st, env * ct)
+        return w, self._sum(env_dot * st + e_inst * ct, env_dot * ct - e_inst * st)
 
 
 @dataclass(frozen=True, eq=False)
@@ -870,14 +903,30 @@ class ChirpSumBatch:
 
         Parameters
         ----------
-        t : float or array_like (T,)
-            Times (s).
+        t : float, array_like (T,) or (N, T)
+            Times (s): the same for every signal, or one row per signal.
 
         Returns
         -------
         w, w_dot : ndarray (N, T, l)
         """
         return chirp_sum_eval(t, self.params())
+
+    def breakpoints(self):
+        """The window edges of every signal: where w or dw/dt is not smooth (what :class:`ChirpSum` lists).
+
+        Returns
+        -------
+        ndarray (N, 2K)
+            Each signal's edges, sorted, padded with ``inf``; only atoms :meth:`chirp_sum` keeps count.
+        """
+        keep = self.amplitude.any(axis=2)
+        keep[~keep.any(axis=1), 0] = True
+        windowed = keep & np.isfinite(self.width)
+        edges = np.concatenate(
+            [np.where(windowed, self.start, np.inf), np.where(windowed, self.start + self.width, np.inf)], 1
+        )
+        return np.sort(edges, axis=1)
 
     def chunks(self, t):
         """:meth:`evaluate` chunk by chunk of signals, to bound the memory on a fine time grid.
@@ -1060,4 +1109,5 @@ __all__ = [
     "ChirpSum",
     "ChirpSumBatch",
     "chirp_sum_eval",
+    "ChirpKernel",
 ]
