@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -46,6 +46,12 @@ class Box:
     u_box : tuple (u_lo, u_hi), optional
         Box of inputs the certificate must cover (used by the sound levels);
         ``None`` means J_u is taken at the plant's ``u_ref``.
+    w_box : tuple (w_lo, w_hi), optional
+        Bound on the disturbance amplitude, ``w_lo <= w(t) <= w_hi`` for all t
+        (one entry per disturbance channel). ``int ||dw/dt||^2`` alone does not
+        bound ``w``, and a constant ``w`` moves the equilibrium input: with a
+        ``w_box`` (and a ``u_box``) :func:`certify` proves that the inputs and
+        errors stay in a box (scope "plant").
     name : str, optional
         Used in messages and reports.
 
@@ -72,6 +78,7 @@ class Box:
     samples: tuple | None = None
     u_box: tuple | None = None
     name: str | None = None
+    w_box: tuple | None = None
 
     def __post_init__(self):
         lo = as_vector(self.lo, "region lo")
@@ -106,27 +113,13 @@ class Box:
             )
         if self.name is not None and not isinstance(self.name, str):
             raise InputTypeError(f"name: expected a string, got {type(self.name).__name__}")
-        u_box = self.u_box
-        if u_box is not None:
-            try:
-                u_lo, u_hi = u_box
-            except (TypeError, ValueError):
-                raise InputTypeError("u_box: expected a pair (u_lo, u_hi)") from None
-            u_lo = as_vector(u_lo, "u_box lo")
-            u_hi = as_vector(u_hi, "u_box hi")
-            if u_lo.shape != u_hi.shape:
-                raise InputError("u_box: lo and hi have different lengths")
-            if np.any(u_lo > u_hi):
-                raise InputError("u_box: lo must be <= hi in every channel")
-            u_lo.setflags(write=False)
-            u_hi.setflags(write=False)
-            u_box = (u_lo, u_hi)
         lo.setflags(write=False)
         hi.setflags(write=False)
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)
         object.__setattr__(self, "samples", samples)
-        object.__setattr__(self, "u_box", u_box)
+        object.__setattr__(self, "u_box", _as_pair_box(self.u_box, "u_box"))
+        object.__setattr__(self, "w_box", _as_pair_box(self.w_box, "w_box"))
 
     @classmethod
     def symmetric(cls, half_widths, **kwargs):
@@ -136,7 +129,7 @@ class Box:
         ----------
         half_widths : array_like, shape (n,)
         **kwargs
-            ``samples``, ``u_box``, ``name``, as for :class:`Box`.
+            ``samples``, ``u_box``, ``w_box``, ``name``, as for :class:`Box`.
 
         Returns
         -------
@@ -217,7 +210,7 @@ class Box:
         -------
         Box
         """
-        return Box(self.lo, self.hi, samples=samples, u_box=self.u_box, name=self.name)
+        return replace(self, samples=samples)
 
     def with_u_box(self, u_box):
         """The same box with the input box ``u_box`` the certificate must cover.
@@ -230,7 +223,28 @@ class Box:
         -------
         Box
         """
-        return Box(self.lo, self.hi, samples=self.samples, u_box=u_box, name=self.name)
+        return replace(self, u_box=u_box)
+
+    def with_w_box(self, w_box):
+        """The same box with the disturbance amplitude bound ``w_box``.
+
+        Parameters
+        ----------
+        w_box : tuple (w_lo, w_hi) or None
+            ``w_lo <= w(t) <= w_hi`` for all t, one entry per disturbance channel.
+
+        Returns
+        -------
+        Box
+
+        Examples
+        --------
+        >>> import mimopi as mp
+        >>> box = mp.Box.symmetric([0.1, 0.06]).with_w_box(([-0.02, -0.02], [0.02, 0.02]))
+        >>> box.w_box[1].tolist()
+        [0.02, 0.02]
+        """
+        return replace(self, w_box=w_box)
 
     def check_fits(self, plant, name="region"):
         """This box, checked to fit ``plant`` (one axis per state, one input bound per input).
@@ -249,24 +263,30 @@ class Box:
         Raises
         ------
         InputError
-            The box or its ``u_box`` has the wrong size for the plant.
+            The box, its ``u_box`` or its ``w_box`` has the wrong size for the plant.
         """
         if self.n != plant.n:
             raise InputError(f"{name}: has {self.n} axes, plant '{plant.name}' has {plant.n} states")
         if self.u_box is not None and self.u_box[0].size != plant.m:
             raise InputError(f"{name}: u_box has {self.u_box[0].size} inputs, plant '{plant.name}' has {plant.m}")
+        if self.w_box is not None and self.w_box[0].size != plant.l:
+            raise InputError(
+                f"{name}: w_box has {self.w_box[0].size} channels, plant '{plant.name}' has {plant.l} disturbances"
+            )
         return self
 
     def to_dict(self):
-        """The box as a JSON-ready dict (``u_box`` and ``name`` only when set).
+        """The box as a JSON-ready dict (``u_box``, ``w_box`` and ``name`` only when set).
 
         Returns
         -------
         dict
         """
         d = {"lo": self.lo.tolist(), "hi": self.hi.tolist(), "samples": list(self.samples)}
-        if self.u_box is not None:
-            d["u_box"] = [self.u_box[0].tolist(), self.u_box[1].tolist()]
+        for key in ("u_box", "w_box"):
+            box = getattr(self, key)
+            if box is not None:
+                d[key] = [box[0].tolist(), box[1].tolist()]
         if self.name:
             d["name"] = self.name
         return d
@@ -286,10 +306,38 @@ class Box:
         Box
         """
         d = as_mapping(d, name, ("lo", "hi"))
-        return cls(d["lo"], d["hi"], samples=d.get("samples"), u_box=d.get("u_box"), name=d.get("name"))
+        return cls(
+            d["lo"], d["hi"], samples=d.get("samples"), u_box=d.get("u_box"), name=d.get("name"), w_box=d.get("w_box")
+        )
 
     def __repr__(self):
         parts = ", ".join(f"[{a:g}, {b:g}]" for a, b in zip(self.lo, self.hi))
-        extra = f", u_box={[self.u_box[0].tolist(), self.u_box[1].tolist()]}" if self.u_box is not None else ""
+        extra = "".join(
+            f", {key}={[box[0].tolist(), box[1].tolist()]}"
+            for key, box in (("u_box", self.u_box), ("w_box", self.w_box))
+            if box is not None
+        )
         nm = f"{self.name}: " if self.name else ""
         return f"Box({nm}{parts}, samples={self.samples}{extra})"
+
+
+def _as_pair_box(box, name):
+    """``(lo, hi)`` read-only vectors of equal length with ``lo <= hi`` (or None)."""
+    if box is None:
+        return None
+    if isinstance(box, (str, bytes)):
+        raise InputTypeError(f"{name}: expected a pair (lo, hi), got a string {box!r}")
+    try:
+        lo, hi = box
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name}: expected a pair (lo, hi)") from None
+    lo = as_vector(lo, f"{name} lo")
+    hi = as_vector(hi, f"{name} hi")
+    if lo.shape != hi.shape:
+        raise InputError(f"{name}: lo has {lo.size} entries but hi has {hi.size}")
+    if np.any(lo > hi):
+        i = int(np.nonzero(lo > hi)[0][0])
+        raise InputError(f"{name}: channel {i} is inverted (lo={lo[i]:g} > hi={hi[i]:g})")
+    lo.setflags(write=False)
+    hi.setflags(write=False)
+    return lo, hi

@@ -333,6 +333,27 @@ def _quad_inv(L, c):
     return np.sum(y * y, axis=0)
 
 
+def covered_axes(plant):
+    """The error axes the velocity-form state determines, and the rows that pick them out of ``s``.
+
+    ``e_i = w^T (C e)`` needs ``C^T w = unit_i``: solvable iff ``e_i`` lies in the row space of ``C``.
+
+    Returns
+    -------
+    covered : ndarray of bool (n,)
+    c : ndarray (k, q)
+        ``c[j] @ s = e_i`` for the j-th covered axis ``i``.
+    """
+    n, q = plant.n, plant.q
+    C = plant.integral_outputs
+    W, *_ = np.linalg.lstsq(C.T, np.eye(n), rcond=None)  # (p, n): column i is w for e_i
+    covered = np.linalg.norm(C.T @ W - np.eye(n), axis=0) <= 1e-10 * max(1.0, np.abs(C).max())
+    axes = np.flatnonzero(covered)
+    c = np.zeros((axes.size, q))
+    c[:, n:] = W[:, axes].T
+    return covered, c
+
+
 def validity_region(plant, K, region, P, gamma, include_rates=True):
     """The region of validity of storage ``P`` with gain ``gamma``: the largest level set of ``s^T P s`` in the region.
 
@@ -385,13 +406,8 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
         L = np.linalg.cholesky(P)
     except np.linalg.LinAlgError:
         raise InputError("P: not positive definite, no level set to speak of") from None
-    C = plant.integral_outputs
-    # e_i = w^T (C e) needs C^T w = unit_i: solvable iff e_i is in C's row space.
-    W, *_ = np.linalg.lstsq(C.T, np.eye(n), rcond=None)  # (p, n): column i is w for e_i
-    covered = np.linalg.norm(C.T @ W - np.eye(n), axis=0) <= 1e-10 * max(1.0, np.abs(C).max())
+    covered, c = covered_axes(plant)
     axes = np.flatnonzero(covered)
-    c = np.zeros((axes.size, q))
-    c[:, n:] = W[:, axes].T  # c_i^T s = e_i for each covered axis
     # c_i^T P^-1 c_i (e_i^2 <= rho d_i on the level set rho), one solve per axis: a multi-column solve
     # rounds differently in the last bit for badly scaled P, and the published validity numbers are kept.
     d = np.array([_quad_inv(L, ci)[0] for ci in c])
@@ -444,4 +460,4 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
     )
 
 
-__all__ = ["ValidityRegion", "validity_region"]
+__all__ = ["ValidityRegion", "covered_axes", "validity_region"]
