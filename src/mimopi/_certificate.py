@@ -1,12 +1,12 @@
 """The certificate: what a level proves about a loop on a region, and its JSON form.
 
-A :class:`Certificate` states: for every trajectory that stays in the region
-with no actuator limit active (and under the listed assumptions),
+A :class:`Certificate` states: for every trajectory that satisfies the listed assumptions,
 
     int_0^T ||s||^2 dt <= gamma^2 int_0^T ||dw/dt||^2 dt + s(0)^T P s(0),
 
-with ``s = [de/dt; C e]``. ``gamma`` is ``None`` whenever the level's
-condition fails; ``reason`` says why.
+with ``s = [de/dt; C e]``. Its ``scope`` says what about: "plant" (the plant with its actuators: the
+inputs and errors are proven to stay in ``input_box`` and ``state_box``, no limit is active) or
+"model". ``gamma`` is ``None`` whenever the level's condition fails; ``reason`` says why.
 """
 
 from __future__ import annotations
@@ -17,10 +17,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._gains import PIGains
+from ._closure import InputClosure
 from ._io import atomic_write_text, read_json, to_jsonable
 from ._region import Box
 from ._validity import ValidityRegion
 from .exceptions import InputError, InputTypeError
+
+#: What a certificate can be about.
+SCOPES = ("plant", "model")
 
 
 def _finite_or_none(x):
@@ -85,6 +89,21 @@ class Certificate:
         Vertices of the polytope of ``A_K`` the sound levels checked.
     solver : dict or None
         Level lmi: solver name, status, solve time, verification.
+    scope : {"model", "plant"}
+        What the certificate is about. "plant": the plant with its actuators -- for disturbances in
+        ``region.w_box`` and initial states in the validity region, the inputs stay in ``input_box``
+        (inside the input box ``J_u`` is bounded over and the magnitude limits), the rates within the
+        rate limits and the errors in ``state_box``, so no limit is active and nothing else is assumed
+        but what ``assumptions`` lists. "model": the inequality holds under the listed assumptions
+        (for a plant whose Jacobians vary with u and no input box: the frozen-J_u model).
+    scope_note : str
+        One line on what the scope means for this certificate (the first line of :meth:`summary`).
+    input_box : tuple (lo, hi) or None
+        Scope "plant": every input the loop can reach.
+    state_box : tuple (lo, hi) or None
+        Scope "plant": every error component.
+    closure : InputClosure or None
+        Scope "plant": how the boxes were proven (the Krawczyk closure of the plant equation).
 
     See Also
     --------
@@ -127,6 +146,11 @@ class Certificate:
     validity: ValidityRegion | None = None
     vertices: np.ndarray | None = None
     solver: dict | None = None
+    scope: str = "model"
+    scope_note: str = ""
+    input_box: tuple | None = None
+    state_box: tuple | None = None
+    closure: InputClosure | None = None
 
     def __post_init__(self):
         # The one rule every level obeys: no gamma, no storage without feasibility.
@@ -134,6 +158,29 @@ class Certificate:
             raise InputError("certificate: gamma and P must be None when not feasible")
         if self.feasible and (self.gamma is None or not np.isfinite(self.gamma) or self.gamma <= 0):
             raise InputError("certificate: a feasible certificate needs a finite positive gamma")
+        if self.scope not in SCOPES:
+            raise InputError(f"certificate: scope must be one of {', '.join(map(repr, SCOPES))}, got {self.scope!r}")
+        if self.scope == "plant" and self.feasible:
+            if self.input_box is None or self.state_box is None or self.closure is None or not self.closure.closed:
+                raise InputError("certificate: a plant-scope certificate needs its closure, input box and state box")
+
+    def header(self):
+        """The lines that open :meth:`summary` (and the JSON): what the certificate is about.
+
+        Each function in ``HEADER_LINES`` contributes a line (or None); the first says the scope.
+
+        Returns
+        -------
+        list of str
+
+        Examples
+        --------
+        >>> import mimopi as mp
+        >>> from mimopi.examples import K_STAR, REGIONS, uav_guidance
+        >>> print(mp.certify(uav_guidance(), K_STAR, REGIONS["Omega1"]).header()[0])
+        scope: model -- J_u of this plant varies with u: this certifies the frozen-J_u model ...
+        """
+        return [line for fn in HEADER_LINES if (line := fn(self))]
 
     @property
     def certified(self):
@@ -154,6 +201,8 @@ class Certificate:
             return None if a is None else _jsonable(np.asarray(a, dtype=float))
 
         return {
+            "scope": self.scope,
+            "header": self.header(),
             "feasible": bool(self.feasible),
             "gamma": _finite_or_none(self.gamma),
             "L": _finite_or_none(self.L),
@@ -180,6 +229,10 @@ class Certificate:
             "validity": None if self.validity is None else self.validity.to_dict(),
             "vertices": arr(self.vertices),
             "solver": _jsonable(self.solver),
+            "scope_note": self.scope_note,
+            "input_box": _box_list(self.input_box),
+            "state_box": _box_list(self.state_box),
+            "closure": None if self.closure is None else _jsonable(self.closure.to_dict()),
         }
 
     def to_json(self, path=None):
@@ -315,6 +368,11 @@ class Certificate:
             validity=_validity_from(d),
             vertices=mat("vertices", 3),
             solver=mapping("solver", None),
+            scope=text("scope", "model"),
+            scope_note=text("scope_note", ""),
+            input_box=_box_from(d, "input_box"),
+            state_box=_box_from(d, "state_box"),
+            closure=_closure_from(d),
         )
 
     @classmethod
@@ -343,14 +401,16 @@ class Certificate:
         Returns
         -------
         str
-            One aligned ``name  value`` row per quantity the level uses (gamma, ``L_K(Omega)``, ``S_K``,
-            ``M_K``, ...), then the validity region and the assumptions.
+            The :meth:`header` (the scope first), then one aligned ``name  value`` row per quantity the level
+            uses (gamma, ``L_K(Omega)``, ``S_K``, ``M_K``, ...; for scope "plant" the input and state box),
+            then the validity region and the assumptions.
 
         Examples
         --------
         >>> import mimopi as mp
         >>> from mimopi.examples import K_STAR, REGIONS, uav_guidance
         >>> print(mp.certify(uav_guidance(), K_STAR, REGIONS["Omega1"]).summary())
+        scope: model -- ...
         plant ...
         certified      yes
         gamma          10.5556
@@ -400,8 +460,13 @@ class Certificate:
             rows = [
                 (("-mu(Omega)", v) if k == "L_K(Omega)" else (k, v)) for k, v in rows if k not in ("S_K(Omega)", "M_K")
             ]
+        if self.scope == "plant" and self.feasible:
+            names = list(self.closure.details.get("names", ()))
+            n = self.state_box[0].size
+            rows.insert(-1, ("input box", _fmt_box(self.input_box, names[n:])))
+            rows.insert(-1, ("state box", _fmt_box(self.state_box, names[:n])))
         width = max(len(k) for k, _ in rows)
-        lines = [f"{k.ljust(width)}  {v}" for k, v in rows]
+        lines = self.header() + [f"{k.ljust(width)}  {v}" for k, v in rows]
         if self.validity is not None:
             lines.append("validity region:")
             lines.extend(f"  {x}" for x in self.validity.summary_lines())
@@ -423,6 +488,53 @@ def _fmt(x):
 
 def _fmt_region(box):
     return " x ".join(f"[{a:g}, {b:g}]" for a, b in zip(box.lo, box.hi)) + (f" ({box.name})" if box.name else "")
+
+
+def _scope_line(cert):
+    """The first header line: the scope and what it means here."""
+    text = f"scope: {cert.scope}"
+    return f"{text} -- {cert.scope_note}" if cert.scope_note else text
+
+
+#: The functions whose lines open a certificate's summary and JSON, in order (a function returns a line or None).
+HEADER_LINES = [_scope_line]
+
+
+def _fmt_box(box, names):
+    """``name in [lo, hi]`` per component (bare intervals without names)."""
+    parts = [f"[{a:.5g}, {b:.5g}]" for a, b in zip(*box)]
+    if len(names) == len(parts):
+        return ", ".join(f"{nm} in {p}" for nm, p in zip(names, parts))
+    return " x ".join(parts)
+
+
+def _box_list(box):
+    return None if box is None else [np.asarray(x, dtype=float).tolist() for x in box]
+
+
+def _box_from(d, key):
+    b = d.get(key)
+    if b is None:
+        return None
+    try:
+        lo, hi = (np.asarray(x, dtype=float) for x in b)
+    except (TypeError, ValueError):
+        raise InputError(f"certificate: {key}: expected [lo, hi] lists of numbers") from None
+    if lo.shape != hi.shape or lo.ndim != 1 or np.any(lo > hi):
+        raise InputError(f"certificate: {key}: expected [lo, hi] of equal length with lo <= hi")
+    return lo, hi
+
+
+def _closure_from(d):
+    c = d.get("closure")
+    if c is None:
+        return None
+    if not isinstance(c, dict):
+        raise InputError(f"certificate: closure: expected a mapping, got {type(c).__name__}")
+    try:
+        return InputClosure.from_dict(c)
+    except (TypeError, ValueError, KeyError) as exc:
+        raise InputError(f"certificate: closure: malformed ({type(exc).__name__})") from None
 
 
 def _validity_from(d):

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from ._bounds import JacobianBounds, as_bound_method
 from ._gains import as_gains
 from ._levels import make_level
 from ._plant import Plant
 from ._region import Box
+from ._scope import resolve_scope, scoped
 from .exceptions import InputError, InputTypeError
 
 
@@ -22,7 +24,7 @@ def resolve_region(plant, region, name="region"):
     return region.check_fits(plant, name)
 
 
-def certify(plant, K=None, region=None, level="paper", convention="theorem", **options):
+def certify(plant, K=None, region=None, level="paper", convention="theorem", scope=None, **options):
     """Certify that gains ``K`` make ``plant`` γ-dissipative on ``region``.
 
     Parameters
@@ -42,13 +44,30 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", **o
     convention : {"theorem", "paper-code"}
         For level "paper": the sound reading of the text, or the conventions
         that reproduce the published numbers.
+    scope : {"plant", "model"}, optional
+        What the certificate is about. "plant" (the default when the region
+        has a ``w_box``): the plant with its actuators -- the level set of the
+        storage is closed through the plant equation, proving that the inputs
+        stay in ``region.u_box`` inside the magnitude limits, the rates within
+        the rate limits and the errors in the region (the validity level is
+        lowered until they do; ``gamma`` is the level's), so no limit is active;
+        if no level closes, the certificate is not issued and ``reason`` says
+        where it fails. "model" (the default otherwise, and always for
+        convention "paper-code"): the level's inequality under the listed
+        assumptions (u in the input box, or J_u frozen at ``u_ref``).
     **options
         Passed to the level (e.g. ``m_method``, ``bounds``, ``partition``).
 
     Returns
     -------
     Certificate
-        ``gamma`` is None unless the condition holds; ``reason`` says why.
+        ``gamma`` is None unless the condition holds; ``reason`` says why;
+        ``scope``, ``input_box``, ``state_box`` say what it is about.
+
+    Raises
+    ------
+    InputError
+        A bad argument; ``scope="plant"`` without ``region.w_box`` or ``region.u_box``.
 
     See Also
     --------
@@ -63,6 +82,13 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", **o
     (True, 3.779)
     >>> print(c.reason)
     mu(Omega) = 0.715 > 0: P~ decreases along every A_K on the region (sound bound over the polytope)
+
+    For the plant itself: an input box (over which J_u is bounded) and a disturbance amplitude bound.
+
+    >>> region = REGIONS["Omega4"].with_u_box(([-0.2618, 0.8], [0.2618, 1.2])).with_w_box(([-0.02] * 2, [0.02] * 2))
+    >>> p = mp.certify(uav_guidance(), K_STAR, region, level="lmi")
+    >>> p.scope, round(p.gamma, 3), p.input_box[1].round(3).tolist()
+    ('plant', 3.381, [0.132, 1.135])
     """
     if not isinstance(plant, Plant):
         raise InputTypeError(f"plant: expected a mimopi.Plant, got {type(plant).__name__}")
@@ -73,7 +99,17 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", **o
     gains = as_gains(K, plant)
     region = resolve_region(plant, region)
     lvl = make_level(level, convention, **options)
-    return lvl.certify(plant, gains, region)
+    scope = resolve_scope(scope, region, getattr(lvl, "convention", convention))
+    cert = lvl.certify(plant, gains, region)
+    return scoped(cert, plant, gains, region, scope, _closure_bounds(lvl))
+
+
+def _closure_bounds(level):
+    """The range method the closure bounds its Jacobians with: the level's own (sound ones), else "auto"."""
+    bounds = getattr(level, "bounds", "auto")
+    if isinstance(bounds, JacobianBounds):
+        bounds = bounds.method
+    return as_bound_method(bounds)
 
 
 def with_gamma(certificate, gamma):

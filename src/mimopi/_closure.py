@@ -227,7 +227,7 @@ class _Problem:
         from ._bounds._ranges.interval import _interval_cells
 
         plant, n, m = self.plant, self.plant.n, self.plant.m
-        if self.method not in ("auto", "interval") or any(
+        if self.method.name not in ("auto", "interval") or any(
             plant.jacobian_methods[k] not in ("analytic", "symbolic") for k in ("e", "u")
         ):
             return None

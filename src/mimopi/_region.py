@@ -183,6 +183,24 @@ class Box:
         bits = (np.arange(2**n)[:, None] >> np.arange(n)[None, :]) & 1
         return np.where(bits == 1, self.hi, self.lo)
 
+    def sample_points(self, limit=400):
+        """At most about ``limit`` points of the sample grid, spread over it, with the corners and the origin.
+
+        Parameters
+        ----------
+        limit : int
+            Grid points kept when the grid is larger (the corners and the origin are added).
+
+        Returns
+        -------
+        ndarray, shape (N, n)
+        """
+        pts = self.grid()
+        if pts.shape[0] > limit:
+            idx = np.unique(np.linspace(0, pts.shape[0] - 1, limit).round().astype(int))
+            pts = np.concatenate([pts[idx], self.corners()])
+        return np.concatenate([pts, np.zeros((1, self.n))])
+
     def contains(self, e, tol=0.0):
         """Which points lie in the box.
 

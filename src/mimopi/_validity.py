@@ -58,6 +58,9 @@ class ValidityRegion:
         Names of the error axes and inputs (for the summary).
     details : dict
         The levels ``rho`` of every face and rate limit.
+    scope : {"model", "plant"}
+        "plant" when ``rho`` is also the level at which the inputs and the uncovered axes are proven to stay
+        in their boxes (the certificate's closure): then nothing about ``u`` is assumed.
 
     See Also
     --------
@@ -90,6 +93,7 @@ class ValidityRegion:
     state_names: tuple = ()
     input_names: tuple = ()
     details: dict = field(default_factory=dict)
+    scope: str = "model"
 
     @property
     def max_energy(self):
@@ -229,6 +233,7 @@ class ValidityRegion:
             "rate_extent": arr(self.rate_extent),
             "rate_limit": arr(self.rate_limit),
             "statement": self.statement(),
+            "scope": self.scope,
             **self.details,
         }
 
@@ -274,6 +279,7 @@ class ValidityRegion:
             rate_extent=arr(d.get("rate_extent")),
             rate_limit=rl,
             details={"include_rates": d.get("include_rates", True)},
+            scope=d.get("scope", "model") if d.get("scope") in ("model", "plant") else "model",
         )
 
     def statement(self):
@@ -291,11 +297,16 @@ class ValidityRegion:
         if s(0)^T P s(0) + 10.5556^2 * int||dw/dt||^2 < 0.297847 (from rest: int||dw/dt||^2 < 0.00267316)
         and u stays in the covered input box, then e stays in the region and no rate limit is active
         """
-        s = (
+        head = (
             f"if s(0)^T P s(0) + {self.gamma:.6g}^2 * int||dw/dt||^2 < {self.rho:.6g} "
-            f"(from rest: int||dw/dt||^2 < {self.max_energy:.6g}) and u stays in the covered input box, "
-            "then e stays in the region"
+            f"(from rest: int||dw/dt||^2 < {self.max_energy:.6g})"
         )
+        if self.scope == "plant":
+            return (
+                f"{head}, w(t) stays in the w_box and (e(0), u(0)) lies in the closure's start box, then u and e "
+                "stay in the certificate's input and state boxes and no actuator limit is active"
+            )
+        s = f"{head} and u stays in the covered input box, then e stays in the region"
         if self.rates_covered:
             s += " and no rate limit is active"
         if self.uncovered_axes:
@@ -354,7 +365,7 @@ def covered_axes(plant):
     return covered, c
 
 
-def validity_region(plant, K, region, P, gamma, include_rates=True):
+def validity_region(plant, K, region, P, gamma, include_rates=True, rho_max=None, rho_max_reason=""):
     """The region of validity of storage ``P`` with gain ``gamma``: the largest level set of ``s^T P s`` in the region.
 
     ``rho = min_i h_i^2 / (c_i^T P^-1 c_i)`` over the faces ``|e_i| <= h_i`` of
@@ -377,6 +388,11 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
         The certified gain.
     include_rates : bool
         Cap ``rho`` so that the plant's rate limits cannot be active.
+    rho_max : float, optional
+        A further cap on ``rho`` (the level at which a certificate's inputs are proven to stay in their box);
+        the region's ``scope`` is then "plant".
+    rho_max_reason : str
+        What fixes ``rho_max`` (the region's ``binding`` when it is the smallest).
 
     Returns
     -------
@@ -434,6 +450,8 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
         rho, binding = rho_region, face
     # Rounding: shrink by a few ulps so the strict inequalities survive floating point.
     rho = float(rho) * (1.0 - 16 * q * _EPS) if np.isfinite(rho) else rho
+    if rho_max is not None and rho_max < rho:
+        rho, binding = float(rho_max), rho_max_reason
     rates_covered = bool(rho <= rho_rate)
     rates_active = bool(rho_region > rho_rate)
     e_ext = np.full(n, np.nan)
@@ -457,6 +475,7 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
         state_names=tuple(plant.state_names),
         input_names=tuple(plant.input_names),
         details={"include_rates": bool(include_rates)},
+        scope="model" if rho_max is None else "plant",
     )
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._scope import jacobians_depend_on_u
 from ..exceptions import InputError
 
 
@@ -66,34 +67,16 @@ def operating_box(plant, region, limits):
     return np.minimum(lo, ref), np.maximum(hi, ref)
 
 
-def _region_samples(region, limit=400):
-    pts = region.grid()
-    if pts.shape[0] > limit:
-        idx = np.unique(np.linspace(0, pts.shape[0] - 1, limit).round().astype(int))
-        pts = np.concatenate([pts[idx], region.corners()])
-    return np.concatenate([pts, np.zeros((1, region.n))])
-
-
 def _jacobians_independent_of_u(plant, region):
-    """True when J_e and J_u do not change with u (checked on region samples x perturbed inputs)."""
-    E = _region_samples(region, 100)
-    rng = np.random.default_rng(0)
-    scale = 0.2 * np.maximum(1.0, np.abs(plant.u_ref))
-    Je0, Ju0 = plant.jacobians(E, np.broadcast_to(plant.u_ref, (E.shape[0], plant.m)))
-    for _ in range(3):
-        U = plant.u_ref + scale * rng.uniform(-1.0, 1.0, size=(E.shape[0], plant.m))
-        Je, Ju = plant.jacobians(E, U)
-        tol = 1e-12 * max(1.0, float(np.abs(Je0).max()), float(np.abs(Ju0).max()))
-        if np.abs(Je - Je0).max() > tol or np.abs(Ju - Ju0).max() > tol:
-            return False
-    return True
+    """True when J_e and J_u do not change with u (the probe the certificate's scope uses too)."""
+    return not jacobians_depend_on_u(plant, region)
 
 
 def frozen_plant(plant, region):
     """The plant with its input Jacobian frozen at u_ref, and whether it has exactly the certificate's Jacobians."""
     from .._plant import Plant
 
-    E = _region_samples(region)
+    E = region.sample_points()
     u_ref = np.array(plant.u_ref, dtype=float)
     _, Ju = plant.jacobians(E, np.broadcast_to(u_ref, (E.shape[0], plant.m)))
     Ju0 = plant.jacobians(np.zeros((1, plant.n)), u_ref[None])[1][0]
