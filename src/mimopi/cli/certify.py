@@ -2,7 +2,9 @@
 
 Levels: ``paper`` (Theorem 1; sound S_K bound), ``lyapunov`` (P~ tested on the
 polytope of A_K), ``lmi`` (the best quadratic storage, an SDP). ``--u-box``
-covers J_u over a box of inputs instead of freezing it at u_ref.
+covers J_u over a box of inputs instead of freezing it at u_ref; with ``--w-box``
+(a bound on the disturbance amplitude) as well, the certificate is about the plant:
+it proves that the inputs and errors stay in a box and no actuator limit is active.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ def register(sub):
         help='inputs covered by J_u: "lo:hi,lo:hi" (one per input) or "limits" (the plant\'s magnitude limits) '
         "[J_u at u_ref]",
     )
+    add_scope_args(p)
     p.add_argument("--bounds", default="auto", help="auto | interval | sampled | grid (grid is NOT a bound) [auto]")
     p.add_argument("--partition", default="1", help="cells per axis of the (e, u) box, an int or one per axis [1]")
     p.add_argument(
@@ -55,6 +58,22 @@ def register(sub):
     p.set_defaults(func=run)
 
 
+def add_scope_args(p):
+    """``--w-box`` and ``--scope`` (certify and falsify)."""
+    p.add_argument(
+        "--w-box",
+        dest="w_box",
+        metavar="BOX",
+        help='disturbance amplitude bound "lo:hi,lo:hi" (one per disturbance channel); with --u-box the '
+        "certificate is about the plant (scope plant) [none]",
+    )
+    p.add_argument(
+        "--scope",
+        default=None,
+        help="plant | model: what the certificate is about [plant with --w-box, else model]",
+    )
+
+
 def parse_u_box(text, plant, name="--u-box"):
     """``"lo:hi,..."`` or ``"limits"`` -> (u_lo, u_hi), or None."""
     if text is None:
@@ -64,13 +83,46 @@ def parse_u_box(text, plant, name="--u-box"):
         if lim is None or not (np.all(np.isfinite(lim.u_min)) and np.all(np.isfinite(lim.u_max))):
             raise InputError(f"{name}: plant '{plant.name}' has no finite magnitude limits; give the box as lo:hi,...")
         return np.asarray(lim.u_min, dtype=float), np.asarray(lim.u_max, dtype=float)
+    return _parse_box(text, plant.m, "inputs", plant, name)
+
+
+def parse_w_box(text, plant, name="--w-box"):
+    """``"lo:hi,..."`` (one interval per disturbance channel) -> (w_lo, w_hi), or None."""
+    return None if text is None else _parse_box(text, plant.l, "disturbance channels", plant, name)
+
+
+def _parse_box(text, size, what, plant, name):
     lo, hi = parse_intervals(text, name)
-    if lo.size != plant.m:
-        raise InputError(f"{name}: has {lo.size} intervals, plant '{plant.name}' has {plant.m} inputs")
+    if lo.size != size:
+        raise InputError(f"{name}: has {lo.size} intervals, plant '{plant.name}' has {size} {what}")
     if np.any(lo > hi):
         i = int(np.nonzero(lo > hi)[0][0])
         raise InputError(f"{name}: interval {i} is inverted ({lo[i]:g} > {hi[i]:g})")
     return lo, hi
+
+
+def check_scope(args, sound):
+    """``--scope`` against ``--w-box``/``--u-box`` and the convention (before any work): the scope to pass."""
+    if args.scope is not None:
+        check_choice(args.scope, "--scope", ("plant", "model"))
+    if args.w_box is not None:  # its syntax first (its length is checked against the plant later)
+        lo, hi = parse_intervals(args.w_box, "--w-box")
+        if np.any(lo > hi):
+            i = int(np.nonzero(lo > hi)[0][0])
+            raise InputError(f"--w-box: interval {i} is inverted ({lo[i]:g} > {hi[i]:g})")
+    wants_plant = args.scope == "plant" or (args.scope is None and args.w_box is not None and sound)
+    if not wants_plant:
+        return args.scope
+    if not sound:
+        raise InputError("--scope: convention paper-code is the paper's frozen-J_u model; it has no plant scope")
+    if args.w_box is None:
+        raise InputError("--scope: 'plant' needs --w-box (a bound on the disturbance amplitude)")
+    if args.u_box is None:
+        raise InputError(
+            f"{'--scope' if args.scope else '--w-box'}: a plant-scope certificate needs --u-box too (the inputs J_u "
+            "is bounded over); or --scope model"
+        )
+    return "plant"
 
 
 def check_level(level, convention):
@@ -83,10 +135,13 @@ def check_level(level, convention):
 
 
 def certificate_region(args, plant):
-    """The region of ``--region``/``--samples``, with the input box of ``--u-box`` when given."""
+    """The region of ``--region``/``--samples``, with the input box of ``--u-box`` and the disturbance box of
+    ``--w-box`` when given."""
     region = parse_region(args.region, plant, parse_samples(args.samples))
     u_box = parse_u_box(args.u_box, plant)
-    return region if u_box is None else region.with_u_box(u_box)
+    w_box = parse_w_box(getattr(args, "w_box", None), plant)
+    region = region if u_box is None else region.with_u_box(u_box)
+    return region if w_box is None else region.with_w_box(w_box)
 
 
 def run(args):
@@ -100,6 +155,7 @@ def run(args):
             "--convention: paper-code reproduces the paper's grid sup with J_u at u_ref; it takes no "
             "--u-box/--bounds/--partition/--max-vertices"
         )
+    scope = check_scope(args, sound_opts)
     if args.solver is not None and args.level != "lmi":
         raise InputError(f"--solver: only level lmi solves an SDP (got --level {args.level})")
     out = check_output_path(args.out, "--out")
@@ -119,7 +175,7 @@ def run(args):
                 f"--solver: {args.solver!r} is not installed; available: {', '.join(cp.installed_solvers())}"
             )
         options["solver"] = args.solver.upper()
-    cert = certify(plant, gains, region, level=args.level, convention=args.convention, **options)
+    cert = certify(plant, gains, region, level=args.level, convention=args.convention, scope=scope, **options)
     text = cert.to_json(out)  # writes FILE too when --out is given
     print(text if args.json else cert.summary(), file=sys.stdout)
     return 1 if args.strict and not cert.feasible else 0

@@ -16,6 +16,7 @@ from .._io import atomic_write_text
 from .._validation import as_positive_float, as_positive_int, check_choice
 from ..exceptions import InputError
 from ._common import add_plant_args, check_figure_path, check_output_path, load_plant, parse_gains, parse_ints
+from .certify import add_scope_args
 
 
 def register(sub):
@@ -30,6 +31,7 @@ def register(sub):
     p.add_argument(
         "--u-box", dest="u_box", metavar="BOX", help='inputs covered by J_u: "lo:hi,lo:hi" or "limits" [J_u at u_ref]'
     )
+    add_scope_args(p)
     p.add_argument("--partition", default="1", help="cells per axis of the (e, u) box (sound levels) [1]")
     p.add_argument("--budget", type=int, default=None, help="number of simulations [200]")
     p.add_argument("--seed", type=int, default=0, help="seed of the search (results are deterministic given it) [0]")
@@ -65,7 +67,7 @@ def register(sub):
 def run(args):
     from .._certify import certify, with_gamma
     from .._falsification import DEFAULT_BUDGET, MODELS, falsify
-    from .certify import certificate_region, check_level
+    from .certify import certificate_region, check_level, check_scope
 
     # Checked here although falsify() checks them too: it runs only after the certificate is computed.
     sound = check_level(args.level, args.convention)
@@ -76,6 +78,7 @@ def run(args):
         if value is not None:
             as_positive_float(value, name)
     partition = parse_ints(args.partition, "--partition", "cells per axis", minimum=1)
+    scope = check_scope(args, sound)
     if not sound and (args.u_box or partition != 1):
         raise InputError("--convention: paper-code takes no --u-box/--partition")
     out = check_output_path(args.out, "--out")
@@ -84,7 +87,7 @@ def run(args):
     gains = parse_gains(args, plant)
     region = certificate_region(args, plant)
     options = {"partition": partition} if sound else {}
-    cert = certify(plant, gains, region, level=args.level, convention=args.convention, **options)
+    cert = certify(plant, gains, region, level=args.level, convention=args.convention, scope=scope, **options)
     if not cert.feasible:
         message = f"not certified: nothing to falsify ({cert.reason})"
         text = json.dumps(
@@ -126,7 +129,7 @@ def run(args):
     if args.json:
         print(text)
     else:
-        head = f"certified: gamma = {cert.gamma:.6g} ({cert.level}, {cert.reason})"
+        head = f"certified: gamma = {cert.gamma:.6g} ({cert.level}, scope {cert.scope}, {cert.reason})"
         if args.gamma_scale is not None:
             head += f"\ntesting gamma x {args.gamma_scale:g} = {tested.gamma:.6g} (NOT a certified value)"
         print(head)
