@@ -25,7 +25,7 @@ def simulate(
     *,
     anti_windup=PRESET,
     tracking_time=None,
-    u_int0=None,
+    u_int0=PRESET,
     u0=None,
     dt=0.01,
     t_eval=None,
@@ -74,10 +74,11 @@ def simulate(
         Default :class:`BackCalculation` (no effect without limits); None (preset paper) for none.
     tracking_time : float, optional
         Tracking time ``T_t`` (s) of ``"back-calculation"``; default ``||K_P||_2 / ||K_I||_2``.
-    u_int0 : array (m,), "trim" or None
-        Initial integrator output. None (default, the paper's choice): zeros, so
-        ``u(0) = sat(K_P e(0))``. ``"trim"``: the plant's trim input (a bumpless start from
-        trimmed flight).
+    u_int0 : array (m,), "auto", "trim" or None
+        Initial integrator output. ``"auto"`` (default): the plant's trim input when it has one
+        (a bumpless start: at rest at the set-point the loop stays at rest), else zeros.
+        ``"trim"``: the trim input (an error without one). None (preset paper, the paper's
+        choice): zeros, so ``u(0) = sat(K_P e(0))``.
     u0 : array (m,), optional
         Initial actuator output of rate-limited channels; default the initial command
         ``sat(u_cmd(0))``.
@@ -124,8 +125,8 @@ def simulate(
     >>> tr = mp.simulate(uav, t_end=2.0)
     >>> print(tr.metadata["method"], tr.metadata["anti_windup"], tr.t.size)
     RK45 back-calculation 201
-    >>> print(round(tr.final_error, 4))
-    0.4124
+    >>> print(round(tr.final_error, 4), tr.metadata["u_int0"][1] == uav.u_trim[1])  # integrator at trim
+    0.2992 True
     >>> fixed = mp.simulate(uav, t_end=1.0, preset="paper", method=mp.RK4(step=0.005))
     >>> print(fixed.metadata["method"], fixed.metadata["limits_setting"])
     RK4 magnitude

@@ -39,14 +39,17 @@ class Preset:
     method: str
     rtol: float
     atol: float
+    u_int0: object = "auto"  # "auto": the trim input when the plant has one (bumpless), else zeros; None: zeros
 
 
-#: Settings of ``preset=None`` (the library's default: the plant's limits, with anti-windup).
+#: Settings of ``preset=None`` (the library's default: the plant's limits, with anti-windup, integrator at trim).
 DEFAULTS = Preset(t_end=None, limits="plant", anti_windup="back-calculation", method="RK45", rtol=1e-6, atol=1e-9)
 
-#: Simulation presets (see docs/simulation.md).
+#: Simulation presets (see docs/simulation.md); the paper's integrator starts at 0.
 PRESETS = {
-    "paper": Preset(t_end=40.0, limits="magnitude", anti_windup=None, method="RK45", rtol=1e-3, atol=1e-6),
+    "paper": Preset(
+        t_end=40.0, limits="magnitude", anti_windup=None, method="RK45", rtol=1e-3, atol=1e-6, u_int0=None
+    ),
 }
 
 

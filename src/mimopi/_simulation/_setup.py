@@ -108,7 +108,7 @@ def resolve(
         disturbance=dist,
         integrator=integrator.for_output_spacing(spacing),
         anti_windup=anti_windup.for_gains(gains) if lim is not None else NoAntiWindup(),
-        u_int0=_initial_integrator(plant, u_int0),
+        u_int0=_initial_integrator(plant, base.u_int0 if u_int0 is PRESET else u_int0),
         u0=u0,
         times=times,
         max_events=max_events,
@@ -136,9 +136,11 @@ def _initial_error(plant, e0):
 
 def _initial_integrator(plant, u_int0):
     if isinstance(u_int0, str):
-        if u_int0 != "trim":
-            raise InputError(f"u_int0: expected an array, 'trim' or None, got {u_int0!r}")
+        if u_int0 not in ("trim", "auto"):
+            raise InputError(f"u_int0: expected an array, 'trim', 'auto' or None, got {u_int0!r}")
         if plant.u_trim is None:
+            if u_int0 == "auto":
+                return np.zeros(plant.m)
             raise InputError(f"u_int0: plant '{plant.name}' has no trim input")
         return np.array(plant.u_trim, dtype=float)
     if u_int0 is None:
