@@ -141,6 +141,9 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
     for runs that stay in its region (and input box) with no actuator limit active: outside those
     conditions, or when the certificate is not feasible or ``dw/dt`` has an impulse, the check does
     not apply (``applies=False``, ``holds=None``: neither a pass nor a fail; docs/simulation.md).
+    A plant-scope certificate promises more for the runs it speaks about (``w(t)`` in its ``w_box``,
+    ``s(0)^T P s(0) + gamma^2 int ||dw/dt||^2 < rho``, ``(e(0), u(0))`` in its closure's start box):
+    a run of those that leaves its input or state box or activates a limit breaks it (``holds=False``).
 
     Parameters
     ----------
@@ -228,6 +231,10 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
         raise InputError(f"certificate: P has shape {P.shape}, the run's s = [de/dt; C e] has {s.shape[1]} entries")
     if region is None:
         return no("the certificate has no region")
+    breach = _plant_scope_breach(tr, cert, P)
+    if breach:
+        details["plant_scope_breach"] = breach
+        return _checked(tr, cert, P, details, inside, limit_active, rtol, broken=breach)
     if not inside:
         k = int(np.nonzero(~contained)[0][0])
         return no(
@@ -246,16 +253,22 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
         return no(
             "an actuator limit is active during the run (the velocity form, and so the certificate, assumes none is)"
         )
-    w_sq = tr.integrals["omega_dot_sq"]
-    if not np.all(np.isfinite(w_sq)):
+    if not np.all(np.isfinite(tr.integrals["omega_dot_sq"])):
         return no("the disturbance jumps: int ||dw/dt||^2 is infinite and the inequality says nothing")
+    return _checked(tr, cert, P, details, inside, limit_active, rtol)
+
+
+def _checked(tr, cert, P, details, inside, limit_active, rtol, broken=""):
+    """The inequality along the run (``broken``: the plant-scope box or limit it breaks, a failure either way)."""
+    s = tr.s
+    w_sq = tr.integrals["omega_dot_sq"]
     gamma = float(cert.gamma)
     storage = np.einsum("ni,ij,nj->n", s, P, s)
     storage0 = float(storage[0])
     lhs = tr.integrals["s_sq"]
     rhs = gamma**2 * w_sq + storage0
     gap = rhs - lhs
-    ok = bool(np.all(lhs <= rhs * (1.0 + rtol)))
+    ok = bool(np.all(lhs <= rhs * (1.0 + rtol))) and not broken
     # At t = 0 the inequality reads s(0)'Ps(0) >= 0: the margins are taken over t > 0.
     later = tr.t > tr.t[0]
     if not later.any():
@@ -283,9 +296,39 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
         inside_region=inside,
         limit_active=limit_active,
         reason=(
-            "the inequality holds at every output time"
+            f"the plant-scope certificate is broken: {broken}"
+            if broken
+            else "the inequality holds at every output time"
             if ok
             else f"the inequality fails: int ||s||^2 exceeds the bound by {-gap[k]:.4g} at t = {tr.t[k]:.4g} s"
         ),
         details=details,
     )
+
+
+def _plant_scope_breach(tr, cert, P, tol=1e-7):
+    """For a plant-scope certificate and a run it speaks about (w in its w_box, a start in its validity region and
+    in the closure's start box): the first box or limit the run breaks, else "" (also for runs it does not speak
+    about: those are judged as for a model-scope certificate, whose inequality the plant-scope one contains)."""
+    if cert.scope != "plant" or cert.closure is None or cert.validity is None:
+        return ""
+    w_lo, w_hi = cert.region.w_box
+    if tr.omega.size and not np.all((tr.omega >= w_lo - tol * (1 + np.abs(w_lo))) & (tr.omega <= w_hi + tol * (1 + np.abs(w_hi)))):
+        return ""
+    w_sq = tr.integrals["omega_dot_sq"]
+    s0 = tr.s[0]
+    if not (np.isfinite(w_sq[-1]) and float(s0 @ P @ s0) + float(cert.gamma) ** 2 * float(w_sq[-1]) < cert.validity.rho):
+        return ""
+    e_lo, e_hi, u_lo, u_hi = cert.closure.start_box
+    if not (np.all((tr.e[0] >= e_lo) & (tr.e[0] <= e_hi)) and np.all((tr.u[0] >= u_lo) & (tr.u[0] <= u_hi))):
+        return ""
+    for name, x, (lo, hi) in (("e", tr.e, cert.state_box), ("u", tr.u, cert.input_box)):
+        pad = tol * np.maximum(hi - lo, 1e-12)
+        out = ~np.all((x >= lo - pad) & (x <= hi + pad), axis=1)
+        if out.any():
+            k = int(np.nonzero(out)[0][0])
+            box = "state" if name == "e" else "input"
+            return f"{name} leaves the certificate's {box} box at t = {tr.t[k]:.4g} s ({name} = {np.round(x[k], 4).tolist()})"
+    if tr.limit_active:
+        return "an actuator limit is active during the run"
+    return ""
