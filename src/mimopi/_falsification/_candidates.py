@@ -33,9 +33,10 @@ class FalsificationCandidates:
         The share of the level spent on ``s0^T P s0``; None: s0 and the disturbance are scaled together.
     info : tuple of dict
         The decoded parameters of each run (they end up in ``FalsificationRun.params``).
-    xs, u_op
+    xs, u_op, w_op
         Set by :meth:`FalsificationFamily.decode`: the unit-box rows, and the searched operating point
-        (N, m) or None.
+        (N, m) or None; for a plant-scope certificate instead ``w_op`` (N, l) in [0, 1]: where the constant
+        part of w sits in the room its w_box leaves (0.5: centred).
 
     Examples
     --------
@@ -57,6 +58,7 @@ class FalsificationCandidates:
     info: tuple = ()
     xs: tuple = ()
     u_op: np.ndarray | None = None
+    w_op: np.ndarray | None = None
 
     def __post_init__(self):
         N = np.shape(self.s0_raw)[0] if np.ndim(self.s0_raw) == 2 else -1
@@ -78,7 +80,8 @@ class FalsificationCandidates:
 class Batch:
     """Candidate runs ready to simulate: scaled disturbances and the initial conditions that realise them.
 
-    ``order`` is each run's position in the caller's list (kept through merges and slices).
+    ``order`` is each run's position in the caller's list (kept through merges and slices); ``excluded``
+    says, per run, why the certificate does not speak about it before it is simulated ("" when it does).
     """
 
     families: tuple
@@ -92,6 +95,11 @@ class Batch:
     u0: np.ndarray
     u_int0: np.ndarray
     order: np.ndarray
+    excluded: tuple = ()
+
+    def __post_init__(self):
+        if not self.excluded:
+            object.__setattr__(self, "excluded", ("",) * self.N)
 
     @property
     def N(self):
@@ -111,6 +119,7 @@ class Batch:
             self.u0[sl],
             self.u_int0[sl],
             self.order[sl],
+            self.excluded[sl],
         )
 
     def numbered(self, offset):
@@ -136,13 +145,16 @@ class Batch:
             cat([b.u0 for b in batches]),
             cat([b.u_int0 for b in batches]),
             cat([b.order for b in batches]),
+            sum((b.excluded for b in batches), ()),
         )
 
 
 def prepare(prob, candidates):
     """The :class:`Batch` of decoded candidates: scaled to their levels, with their initial conditions."""
-    atoms, s0 = _scaled(prob, candidates)
+    atoms, s0, excluded = _scaled(prob, candidates)
     atoms, e0, u0 = _initial_conditions(prob, atoms, s0, candidates.u_op)
+    if prob.w_box is not None:
+        excluded = _outside_start_box(prob, e0, u0, excluded)
     N = candidates.N
     return Batch(
         (candidates.family,) * N,
@@ -156,6 +168,7 @@ def prepare(prob, candidates):
         u0,
         u0 - e0 @ prob.KP.T,
         np.arange(N),
+        excluded,
     )
 
 
@@ -177,7 +190,35 @@ def _scaled(prob, c):
     if c.u_op is not None:  # the constant that makes u_op the equilibrium input: -Gamma^+ f(0, u_op)
         f0 = prob.sim_plant.f(np.zeros((c.N, prob.n)), c.u_op)
         offset = offset - f0 @ prob.Gamma_pinv.T
-    return replace(c.atoms, amplitude=c.atoms.amplitude * a[:, None, None], offset=offset), s0
+    atoms = replace(c.atoms, amplitude=c.atoms.amplitude * a[:, None, None], offset=offset)
+    excluded = ("",) * c.N
+    if c.w_op is not None:
+        atoms, excluded = _in_w_box(prob, atoms, c.w_op)
+    return atoms, s0, excluded
+
+
+def _in_w_box(prob, atoms, w_op):
+    """The disturbances shifted by a constant so that w(t) stays in the w_box (``w_op`` places the constant in
+    the room left); a run whose varying part alone is wider than the box is excluded."""
+    w_lo, w_hi = prob.w_box
+    lo, hi = prob.w_range(atoms)
+    room_lo, room_hi = w_lo - lo, w_hi - hi  # the shifts that keep w inside
+    fits = np.all(room_lo <= room_hi, axis=1)
+    shift = np.where(room_lo <= room_hi, room_lo + np.clip(w_op, 0.0, 1.0) * (room_hi - room_lo), 0.0)
+    excluded = tuple(
+        "" if ok else "the disturbance's varying part is wider than the certificate's w_box at this level"
+        for ok in fits
+    )
+    return replace(atoms, offset=atoms.offset + shift), excluded
+
+
+def _outside_start_box(prob, e0, u0, excluded):
+    """Plant scope: runs whose (e(0), u(0)) lies outside the closure's start box are excluded (it speaks of none)."""
+    e_lo, e_hi, u_lo, u_hi = prob.start_box
+    inside = np.all((e0 >= e_lo) & (e0 <= e_hi), axis=1) & np.all((u0 >= u_lo) & (u0 <= u_hi), axis=1)
+    return tuple(
+        r or ("" if ok else "(e(0), u(0)) lies outside the certificate's closure start box") for r, ok in zip(excluded, inside)
+    )
 
 
 def _initial_conditions(prob, atoms, s0, u_op):

@@ -179,10 +179,17 @@ def falsify(
         "region_lo": cert.region.lo.tolist(),
         "region_hi": cert.region.hi.tolist(),
         "u_box": None if prob.u_box is None else [prob.u_box[0].tolist(), prob.u_box[1].tolist()],
+        "scope": cert.scope,
+        "w_box": None if prob.w_box is None else [prob.w_box[0].tolist(), prob.w_box[1].tolist()],
         "plant": plant.name,
         "K": gains.to_dict(),
     }
     return _result(prob, search, verified, seed, budget, settings, time.perf_counter() - t_start)
+
+
+def _breaks(run):
+    """A verified run that breaks a plant-scope certificate's boxes or limits."""
+    return bool(run.check is not None and run.check.details.get("plant_scope_breach"))
 
 
 def _checked_certificate(plant, gains, cert):
@@ -260,7 +267,8 @@ def _verify_best(search, families, n_verify):
 
 def _result(prob, search, verified, seed, budget, settings, seconds):
     good = [v for v in verified if v.valid]
-    worst = max(good, key=lambda v: v.ratio) if good else None
+    # a run that breaks a plant-scope certificate's boxes is the worst whatever its ratio
+    worst = max(good, key=lambda v: (_breaks(v), v.ratio)) if good else None
     history = tuple(
         r if r is worst or r.trajectory is None else replace(r, trajectory=None) for r in list(search.runs) + verified
     )
@@ -280,8 +288,10 @@ def _result(prob, search, verified, seed, budget, settings, seconds):
         "linear_worst_ratio": float(prob.lwc.values[0]),
         "initial_state_worst_ratio": float(prob.lwc.ic_values[0]),
     }
+    breach = worst.reason if worst is not None and _breaks(worst) else ""
     return FalsificationResult(
-        violated=bool(worst is not None and worst.ratio > 1.0),
+        violated=bool(worst is not None and (worst.ratio > 1.0 or breach)),
+        breach=breach,
         worst_ratio=None if worst is None else float(worst.ratio),
         worst=worst,
         n_evaluated=len(history),

@@ -32,8 +32,8 @@ class FalsificationFamily:
     """Base class of the run families :func:`mimopi.falsify` searches (strategy objects).
 
     A run of a family is a point of the unit box ``[0, 1]^d``: the family's own parameters, then the
-    operating point (m coordinates, when the loop's Jacobians depend on u), then the level (always
-    last). A subclass sets ``name`` and implements :meth:`parameter_count` and :meth:`candidates`
+    operating point (m coordinates, when the loop's Jacobians depend on u; for a plant-scope
+    certificate l coordinates: the constant part of w inside its w_box), then the level (always last). A subclass sets ``name`` and implements :meth:`parameter_count` and :meth:`candidates`
     (its parameters -> initial-state directions and disturbances); it may give :meth:`starts`.
 
     The methods get the falsification problem ``prob``; a family uses its sizes ``q``, ``l``, ``m``,
@@ -158,7 +158,8 @@ class FalsificationFamily:
         Returns
         -------
         FalsificationCandidates
-            With ``xs`` (the clipped rows) and, when searched, ``u_op`` set.
+            With ``xs`` (the clipped rows) and, when searched, ``u_op`` (or, for a plant-scope certificate,
+            ``w_op``) set.
         """
         X_full = np.atleast_2d(np.clip(np.asarray(X, dtype=float), 0.0, 1.0))
         d = self.parameter_count(prob)
@@ -167,7 +168,11 @@ class FalsificationFamily:
         c = replace(c, info=info, xs=tuple(X_full))
         if not prob.n_op:
             return c
-        u_op = prob.op_from_unit(X_full[:, d : d + prob.n_op])
+        op = X_full[:, d : d + prob.n_op]
+        if prob.w_box is not None:  # plant scope: where the constant part of w sits in the room the w_box leaves
+            info = tuple(dict(row, w_offset_unit=x.tolist()) for row, x in zip(c.info, op))
+            return replace(c, info=info, w_op=op)
+        u_op = prob.op_from_unit(op)
         info = tuple(dict(row, operating_point=u.tolist()) for row, u in zip(c.info, u_op))
         return replace(c, info=info, u_op=u_op)
 

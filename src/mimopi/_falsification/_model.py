@@ -12,6 +12,18 @@ def simulation_model(plant, cert, model):
     """(plant to simulate, "plant" | "frozen", notes)."""
     notes = []
     region = cert.region
+    if cert.scope == "plant":
+        if model == "frozen":
+            raise InputError("model: a plant-scope certificate is about the plant itself; 'frozen' is for model scope")
+        return (
+            plant,
+            "plant",
+            (
+                "plant-scope certificate: simulated on the plant itself with w(t) inside its w_box (constant offsets "
+                "searched) and the actuator limits on; a run from its validity region that leaves its input or "
+                "state box or activates a limit breaks it",
+            ),
+        )
     if model == "plant":
         if region.u_box is None and not _jacobians_independent_of_u(plant, region):
             notes.append(

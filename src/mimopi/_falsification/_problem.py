@@ -13,6 +13,7 @@ from ._model import operating_box, simulation_model
 
 _LEVEL_DECADES = 3.0  # the searched level spans max_level * [1e-3, 1]
 _FREEZE_MARGIN = 0.05  # a screened run stops (is frozen) this fraction of a width outside its box
+_PLANT_LEVEL_MARGIN = 1e-4  # plant scope: the searched levels stay this fraction below max_level
 
 
 class Problem:
@@ -40,7 +41,15 @@ class Problem:
         self.C_null = Vt[rank:].T  # (n, n - rank)
         self.Gamma_pinv = np.linalg.pinv(self.Gamma)
         self.op_box = operating_box(self.sim_plant, self.region, limits)
-        self.n_op = 0 if self.op_box is None else self.m
+        # A plant-scope certificate: the operating point is searched through constant offsets of w inside its
+        # w_box (one coordinate per channel), which is what moves the equilibrium input for the plant.
+        self.w_box = self.region.w_box if cert.scope == "plant" else None
+        if self.w_box is not None:
+            self.n_op = self.l
+            self.start_box = cert.closure.start_box
+            self.input_box, self.state_box = cert.input_box, cert.state_box
+        else:
+            self.n_op = 0 if self.op_box is None else self.m
         self._freeze_boxes(limits)
 
     def _certificate(self, plant, gains, cert):
@@ -111,11 +120,17 @@ class Problem:
         X = np.clip(X, 0.0, 1.0)
         return np.where(X < 0.5, ref + (lo - ref) * (1.0 - 2.0 * X), ref + (hi - ref) * (2.0 * X - 1.0))
 
+    @property
+    def top_level(self):
+        """The largest searched level: ``max_level``, strictly inside it for a plant-scope certificate (whose
+        promise is for levels below rho; the energy quadrature is not exact)."""
+        return self.max_level * (1.0 - _PLANT_LEVEL_MARGIN) if self.w_box is not None else self.max_level
+
     def level_from_unit(self, x):
-        return self.max_level * 10.0 ** (-_LEVEL_DECADES * (1.0 - np.clip(x, 0.0, 1.0)))
+        return self.top_level * 10.0 ** (-_LEVEL_DECADES * (1.0 - np.clip(x, 0.0, 1.0)))
 
     def unit_from_level(self, f):
-        return 1.0 + np.log10(f / self.max_level) / _LEVEL_DECADES
+        return 1.0 + np.log10(f / self.top_level) / _LEVEL_DECADES
 
     def freq_from_unit(self, x, lo=None, hi=None):
         lo = self.w_lo if lo is None else lo
@@ -146,3 +161,10 @@ class Problem:
             energy[sl] = np.einsum("t,ntl->n", wts, wd * wd)
             mean[sl] = np.einsum("t,ntl->nl", wts, w) / self.T
         return energy, mean
+
+    def w_range(self, atoms):
+        """Per candidate and channel, the min and max of ``w`` over the horizon (on the energy grid), (N, l) each."""
+        lo, hi = np.empty((atoms.N, self.l)), np.empty((atoms.N, self.l))
+        for sl, (w, _) in atoms.chunks(self.t_energy):
+            lo[sl], hi[sl] = w.min(axis=1), w.max(axis=1)
+        return lo, hi

@@ -129,7 +129,8 @@ class FalsificationResult:
     Attributes
     ----------
     violated : bool
-        A verified valid run broke the dissipation inequality (``worst_ratio > 1``).
+        A verified valid run broke the dissipation inequality (``worst_ratio > 1``) or, for a plant-scope
+        certificate, left its input or state box or activated a limit (``breach``).
     worst_ratio : float or None
         Largest running ratio ``lhs / rhs`` over the verified valid runs (None if none was valid).
     worst : FalsificationRun or None
@@ -153,6 +154,8 @@ class FalsificationResult:
         Linearised references: H-infinity norm and peak frequency of the loop at
         ``A_K(0)``, ``(hinf / gamma)^2``, and the linearised finite-horizon worst ratio.
     notes : tuple of str
+    breach : str
+        How the worst run breaks a plant-scope certificate's boxes ("" when it does not).
 
     Examples
     --------
@@ -189,6 +192,7 @@ class FalsificationResult:
     settings: dict = field(default_factory=dict)
     predictions: dict = field(default_factory=dict)
     notes: tuple = ()
+    breach: str = ""
 
     def __post_init__(self):
         if not (
@@ -196,8 +200,8 @@ class FalsificationResult:
             and self.n_excluded == len(self.excluded)
         ):
             raise InputError("result: the run counts do not match the history")
-        if self.violated != (self.worst_ratio is not None and self.worst_ratio > 1.0):
-            raise InputError("result: violated means a worst ratio above 1")
+        if self.violated != (self.worst_ratio is not None and (self.worst_ratio > 1.0 or bool(self.breach))):
+            raise InputError("result: violated means a worst ratio above 1 or a breach of a plant-scope certificate")
 
     @property
     def ratios(self):
@@ -243,6 +247,7 @@ class FalsificationResult:
                 "settings",
                 "predictions",
                 "notes",
+                "breach",
             )
         }
         d["screen_worst_ratio"] = self.screen_worst_ratio
@@ -328,7 +333,9 @@ class FalsificationResult:
         lines.append(
             "verdict        "
             + (
-                "VIOLATED: a run breaks the dissipation inequality"
+                f"VIOLATED: {self.breach}"
+                if self.breach
+                else "VIOLATED: a run breaks the dissipation inequality"
                 if self.violated
                 else "no violation found"
                 if self.worst is not None

@@ -112,7 +112,10 @@ def _judge(prob, batch, Y, failed):
     e, ui = Y[..., :n], Y[..., n : n + m]
     u = e @ prob.KP.T + ui
     lhs, wsq = Y[..., n + m], Y[..., n + m + 1]
-    reason = _exclusions(prob, e, u, np.isfinite(Y).all(axis=(1, 2)) & ~failed)
+    finite = np.isfinite(Y).all(axis=(1, 2)) & ~failed
+    reason = _exclusions(prob, e, u, finite)
+    breach = _breaches(prob, batch, e, u, finite)
+    reason = [b or x or r for b, x, r in zip(breach, batch.excluded, reason)]
     ok = np.array([not r for r in reason])
     s = np.zeros(e.shape[:2] + (prob.q,))
     if ok.any():
@@ -129,9 +132,14 @@ def _judge(prob, batch, Y, failed):
             if not rate[i].all():
                 reason[i] = f"an actuator rate limit would be active at {_first_time(t, ~rate[i])}"
                 ok[i] = False
+                if prob.w_box is not None:
+                    breach[i] = f"breaks the plant-scope certificate: {reason[i]}"
     energy = wsq[:, -1]
     results = []
     for i in range(N):
+        if breach[i]:  # a run the plant-scope certificate speaks about left its boxes: a violation, ranked first
+            results.append(Screened(True, np.inf, None, batch.s0_target[i], float(energy[i]), breach[i]))
+            continue
         if not ok[i]:
             results.append(Screened.excluded(batch.s0_target[i], float(energy[i]), reason[i]))
             continue
@@ -139,6 +147,23 @@ def _judge(prob, batch, Y, failed):
         ratio, k = running_ratio(t, lhs[i], prob.gamma**2 * wsq[i] + float(s0 @ prob.P @ s0))
         results.append(Screened(True, ratio, None if k is None else float(t[k]), s0, float(energy[i]), ""))
     return results
+
+
+def _breaches(prob, batch, e, u, finite):
+    """Plant scope: per run the certificate speaks about (not excluded before the run, integrated to the end),
+    the first box it leaves ("breaks the plant-scope certificate: ..."), else ""."""
+    N = e.shape[0]
+    if prob.w_box is None:
+        return [""] * N
+    t = prob.t
+    out = [""] * N
+    for name, x, (lo, hi) in (("e", e, prob.state_box), ("u", u, prob.input_box)):
+        inside = np.all((x >= lo) & (x <= hi), axis=2)
+        for i in range(N):
+            if not out[i] and not batch.excluded[i] and finite[i] and not inside[i].all():
+                box = "state" if name == "e" else "input"
+                out[i] = f"breaks the plant-scope certificate: {name} leaves its {box} box at {_first_time(t, ~inside[i])}"
+    return out
 
 
 def _first_time(t, bad):

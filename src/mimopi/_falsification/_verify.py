@@ -24,7 +24,9 @@ def verify(prob, run, index, params):
     chk = check_dissipation(tr, prob.cert)
     s0 = tr.s[0]
     energy = float(tr.integrals["omega_dot_sq"][-1])
-    valid, ratio, rt, reason = chk.applies, None, None, "" if chk.applies else chk.reason
+    valid, ratio, rt = chk.applies, None, None
+    # a valid run's reason is empty, unless it breaks a plant-scope certificate's boxes
+    reason = chk.reason if not chk.applies or chk.details.get("plant_scope_breach") else ""
     if valid and tr.metadata.get("status") != "completed":
         valid, reason = False, f"the run did not complete ({tr.metadata.get('status')})"
     if valid:
