@@ -26,6 +26,9 @@ from ._bounds import (
 )
 from ._certificate import Certificate
 from ._certify import certify
+
+# plant scope: the input and state box a certificate implies through the plant equation
+from ._closure import InputClosure, close_inputs
 from ._closedloop import closed_loop_matrix, disturbance_matrix, velocity_form
 from ._falsification import (
     ChirpFamily,
@@ -124,6 +127,9 @@ __all__ = [
     "Certificate",
     "ValidityRegion",
     "validity_region",
+    # plant scope: the input and state box a certificate implies
+    "InputClosure",
+    "close_inputs",
     # levels area: range methods, polytopes, batched kernels
     "BoundMethod",
     "AutoBounds",

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._region import Box
-from .exceptions import ComputationError
+from .exceptions import ComputationError, InputTypeError
 
 _EPS = np.finfo(float).eps
 _TINY = 1e-300
@@ -59,7 +59,22 @@ class InputClosure:
     reason : str
         One line: why it closes or where it fails, with the numbers.
     details : dict
-        The requested boxes, the expansion point and the failure's component.
+        The names of the unknowns ``(e, u)`` and the expansion point ``z_ref``.
+
+    See Also
+    --------
+    close_inputs : computes it; :attr:`Certificate.closure` holds a plant-scope certificate's.
+
+    Examples
+    --------
+    >>> import mimopi as mp
+    >>> from mimopi.examples import K_STAR, REGIONS, uav_guidance
+    >>> region = REGIONS["Omega4"].with_u_box(([-0.2618, 0.8], [0.2618, 1.2])).with_w_box(([-0.02] * 2, [0.02] * 2))
+    >>> cl = mp.certify(uav_guidance(), K_STAR, region, level="lmi").closure
+    >>> cl.closed, cl.iterations >= 1, bool(cl.rho < cl.rho_validity)
+    (True, True, True)
+    >>> mp.InputClosure.from_dict(cl.to_dict()).input_box[0].round(4).tolist()
+    [-0.1324, 0.8]
     """
 
     closed: bool
@@ -404,21 +419,37 @@ def close_inputs(plant, K, region, P, validity, method="auto"):
         ``closed`` with the largest level found (bisection below the validity level when needed), or the
         reason it does not close.
 
+    Raises
+    ------
+    InputError
+        An argument of the wrong kind or size.
+
     Examples
     --------
     >>> import mimopi as mp
-    >>> from mimopi._closure import close_inputs
     >>> from mimopi.examples import K_STAR, REGIONS, uav_guidance
     >>> uav = uav_guidance()
     >>> region = REGIONS["Omega4"].with_u_box(([-0.2618, 0.8], [0.2618, 1.2])).with_w_box(([-0.02] * 2, [0.02] * 2))
     >>> c = mp.certify(uav, K_STAR, region, level="lmi", scope="model")
-    >>> cl = close_inputs(uav, K_STAR, region, c.P, c.validity)
+    >>> cl = mp.close_inputs(uav, K_STAR, region, c.P, c.validity)
     >>> cl.closed, bool(cl.rho <= c.validity.rho)
     (True, True)
     """
+    from ._bounds import as_bound_method
     from ._gains import as_gains
+    from ._plant import check_plant
+    from ._validation import as_float_array
+    from ._validity import ValidityRegion
 
+    check_plant(plant)
     gains = as_gains(K, plant)
+    if not isinstance(region, Box):
+        raise InputTypeError(f"region: expected a mimopi.Box, got {type(region).__name__}")
+    region.check_fits(plant)
+    P = as_float_array(P, "P", shape=(plant.q, plant.q))
+    if not isinstance(validity, ValidityRegion):
+        raise InputTypeError(f"validity: expected a ValidityRegion, got {type(validity).__name__}")
+    method = as_bound_method(method)
     rho_v = float(min(validity.rho, validity.rho_rate))
     if region.w_box is None or region.u_box is None:
         missing = "w_box" if region.w_box is None else "u_box"
