@@ -26,10 +26,10 @@ from ._bounds import (
 )
 from ._certificate import Certificate
 from ._certify import certify
+from ._closedloop import closed_loop_matrix, disturbance_matrix, velocity_form
 
 # plant scope: the input and state box a certificate implies through the plant equation
 from ._closure import InputClosure, close_inputs
-from ._closedloop import closed_loop_matrix, disturbance_matrix, velocity_form
 from ._falsification import (
     ChirpFamily,
     FalsificationCandidates,

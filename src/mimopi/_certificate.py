@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._gains import PIGains
 from ._closure import InputClosure
+from ._gains import PIGains
 from ._io import atomic_write_text, read_json, to_jsonable
 from ._region import Box
 from ._validity import ValidityRegion

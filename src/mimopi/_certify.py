@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
+
 from ._bounds import JacobianBounds, as_bound_method
 from ._gains import as_gains
 from ._levels import make_level
@@ -121,3 +123,37 @@ def with_gamma(certificate, gamma):
     if validity is not None:
         validity = replace(validity, gamma=float(gamma))
     return replace(certificate, gamma=float(gamma), validity=validity)
+
+
+def with_w_box(certificate, factor):
+    """A copy of a plant-scope certificate whose claims are tested for a w_box ``factor`` times as large.
+
+    NOT a certificate (its boxes were proven for the original w_box): the falsifier then searches the larger
+    disturbance box, and a breach shows that the search has teeth.
+    """
+    region = certificate.region
+    if certificate.scope != "plant" or region is None or region.w_box is None:
+        raise InputError("certificate: only a plant-scope certificate has a w_box to scale")
+    lo, hi = region.w_box
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    return replace(certificate, region=region.with_w_box((mid - factor * half, mid + factor * half)))
+
+
+def with_box_scale(certificate, factor):
+    """A copy of a plant-scope certificate whose input and state boxes are scaled by ``factor`` about the closure's
+    expansion point (``factor < 1``: a claim the proof does not support, to show that the falsifier catches a
+    run leaving a box).
+    """
+    if certificate.scope != "plant" or certificate.closure is None or certificate.input_box is None:
+        raise InputError("certificate: only a plant-scope certificate has input and state boxes to scale")
+    z_ref = np.asarray(certificate.closure.details["z_ref"], dtype=float)
+    n = certificate.state_box[0].size
+
+    def scaled(box, ref):
+        return ref + factor * (box[0] - ref), ref + factor * (box[1] - ref)
+
+    return replace(
+        certificate,
+        input_box=scaled(certificate.input_box, z_ref[n:]),
+        state_box=scaled(certificate.state_box, z_ref[:n]),
+    )

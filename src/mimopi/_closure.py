@@ -463,15 +463,17 @@ def close_inputs(plant, K, region, P, validity, method="auto"):
     prob = _problem(plant, gains, region, P, method)
     names = tuple(plant.state_names) + tuple(plant.input_names)
     if np.any((prob.z_ref < prob.zmax_lo) | (prob.z_ref > prob.zmax_hi)):
-        return _not_closed(rho_v, f"the expansion point (0, u = {prob.z_ref[plant.n :].tolist()}) is outside the input box")
+        return _not_closed(
+            rho_v, f"the expansion point (0, u = {prob.z_ref[plant.n :].tolist()}) is outside the input box"
+        )
     first = _closes_at(prob, rho_v)
     if first.closed:
         return _closed(prob, first, rho_v, rho_v, 0, names, None)
     base = _closes_at(prob, 0.0)
     if not base.closed:
         return _not_closed(rho_v, _failure_text(prob, base, names, "even as rho -> 0 the w_box alone"), base.iterations)
-    lo, hi, best, k = 0.0, rho_v, base, 0
-    for k in range(1, BISECTIONS + 1):
+    lo, hi, best = 0.0, rho_v, base
+    for _ in range(BISECTIONS):
         mid = 0.5 * (lo + hi)
         att = _closes_at(prob, mid)
         if att.closed:
@@ -479,8 +481,10 @@ def close_inputs(plant, K, region, P, validity, method="auto"):
         else:
             hi = mid
     if lo == 0.0:
-        return _not_closed(rho_v, _failure_text(prob, first, names, "at every level tried"), first.iterations, k)
-    return _closed(prob, best, lo, rho_v, k, names, _failure_text(prob, first, names, "at the validity level"))
+        return _not_closed(
+            rho_v, _failure_text(prob, first, names, "at every level tried"), first.iterations, BISECTIONS
+        )
+    return _closed(prob, best, lo, rho_v, BISECTIONS, names, _failure_text(prob, first, names, "at the validity level"))
 
 
 def _not_closed(rho_v, why, iterations=0, bisections=0):

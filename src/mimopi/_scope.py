@@ -29,7 +29,9 @@ def resolve_scope(scope, region, convention):
     if scope == "model":
         return scope
     if convention == "paper-code":
-        raise InputError("scope: convention 'paper-code' reproduces the paper's frozen-J_u model; it has no plant scope")
+        raise InputError(
+            "scope: convention 'paper-code' reproduces the paper's frozen-J_u model; it has no plant scope"
+        )
     if region.w_box is None:
         raise InputError(
             "scope: 'plant' needs a disturbance amplitude bound region.w_box (int ||dw/dt||^2 alone does not "

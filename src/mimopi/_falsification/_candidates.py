@@ -217,7 +217,8 @@ def _outside_start_box(prob, e0, u0, excluded):
     e_lo, e_hi, u_lo, u_hi = prob.start_box
     inside = np.all((e0 >= e_lo) & (e0 <= e_hi), axis=1) & np.all((u0 >= u_lo) & (u0 <= u_hi), axis=1)
     return tuple(
-        r or ("" if ok else "(e(0), u(0)) lies outside the certificate's closure start box") for r, ok in zip(excluded, inside)
+        r or ("" if ok else "(e(0), u(0)) lies outside the certificate's closure start box")
+        for r, ok in zip(excluded, inside)
     )
 
 

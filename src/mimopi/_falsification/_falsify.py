@@ -187,11 +187,6 @@ def falsify(
     return _result(prob, search, verified, seed, budget, settings, time.perf_counter() - t_start)
 
 
-def _breaks(run):
-    """A verified run that breaks a plant-scope certificate's boxes or limits."""
-    return bool(run.check is not None and run.check.details.get("plant_scope_breach"))
-
-
 def _checked_certificate(plant, gains, cert):
     from .._certificate import Certificate
 
@@ -267,8 +262,7 @@ def _verify_best(search, families, n_verify):
 
 def _result(prob, search, verified, seed, budget, settings, seconds):
     good = [v for v in verified if v.valid]
-    # a run that breaks a plant-scope certificate's boxes is the worst whatever its ratio
-    worst = max(good, key=lambda v: (_breaks(v), v.ratio)) if good else None
+    worst = max(good, key=lambda v: v.ratio) if good else None
     history = tuple(
         r if r is worst or r.trajectory is None else replace(r, trajectory=None) for r in list(search.runs) + verified
     )
@@ -288,9 +282,9 @@ def _result(prob, search, verified, seed, budget, settings, seconds):
         "linear_worst_ratio": float(prob.lwc.values[0]),
         "initial_state_worst_ratio": float(prob.lwc.ic_values[0]),
     }
-    breach = worst.reason if worst is not None and _breaks(worst) else ""
+    breach = worst.reason if worst is not None and worst.reason.startswith("breaks the plant-scope") else ""
     return FalsificationResult(
-        violated=bool(worst is not None and (worst.ratio > 1.0 or breach)),
+        violated=bool(worst is not None and worst.ratio > 1.0),
         breach=breach,
         worst_ratio=None if worst is None else float(worst.ratio),
         worst=worst,

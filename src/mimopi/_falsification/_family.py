@@ -33,8 +33,9 @@ class FalsificationFamily:
 
     A run of a family is a point of the unit box ``[0, 1]^d``: the family's own parameters, then the
     operating point (m coordinates, when the loop's Jacobians depend on u; for a plant-scope
-    certificate l coordinates: the constant part of w inside its w_box), then the level (always last). A subclass sets ``name`` and implements :meth:`parameter_count` and :meth:`candidates`
-    (its parameters -> initial-state directions and disturbances); it may give :meth:`starts`.
+    certificate l coordinates: the constant part of w inside its w_box), then the level (always last).
+    A subclass sets ``name`` and implements :meth:`parameter_count` and :meth:`candidates` (its
+    parameters -> initial-state directions and disturbances); it may give :meth:`starts`.
 
     The methods get the falsification problem ``prob``; a family uses its sizes ``q``, ``l``, ``m``,
     horizon ``T``, searched band ``w_lo``..``w_hi``, linearisation ``A0``, ``G``, ``P``, ``gamma`` (with

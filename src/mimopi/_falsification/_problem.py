@@ -48,6 +48,7 @@ class Problem:
             self.n_op = self.l
             self.start_box = cert.closure.start_box
             self.input_box, self.state_box = cert.input_box, cert.state_box
+            self.box_ref = np.asarray(cert.closure.details["z_ref"], dtype=float)
         else:
             self.n_op = 0 if self.op_box is None else self.m
         self._freeze_boxes(limits)

@@ -129,10 +129,11 @@ class FalsificationResult:
     Attributes
     ----------
     violated : bool
-        A verified valid run broke the dissipation inequality (``worst_ratio > 1``) or, for a plant-scope
-        certificate, left its input or state box or activated a limit (``breach``).
+        A verified valid run broke the certificate (``worst_ratio > 1``).
     worst_ratio : float or None
-        Largest running ratio ``lhs / rhs`` over the verified valid runs (None if none was valid).
+        Largest running ratio ``lhs / rhs`` over the verified valid runs (None if none was valid); for a
+        plant-scope certificate the larger of that and the box ratio (the largest fraction of the way from
+        the expansion point to a face of its input or state box, or to a rate limit).
     worst : FalsificationRun or None
         That run, with its :class:`~mimopi.Trajectory` and :class:`~mimopi.DissipationCheck`.
     n_evaluated, n_valid, n_excluded : int
@@ -200,8 +201,8 @@ class FalsificationResult:
             and self.n_excluded == len(self.excluded)
         ):
             raise InputError("result: the run counts do not match the history")
-        if self.violated != (self.worst_ratio is not None and (self.worst_ratio > 1.0 or bool(self.breach))):
-            raise InputError("result: violated means a worst ratio above 1 or a breach of a plant-scope certificate")
+        if self.violated != (self.worst_ratio is not None and self.worst_ratio > 1.0):
+            raise InputError("result: violated means a worst ratio above 1")
 
     @property
     def ratios(self):

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._score import running_ratio
+from ._score import box_ratio, breach_text, running_ratio
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,17 +113,11 @@ def _judge(prob, batch, Y, failed):
     u = e @ prob.KP.T + ui
     lhs, wsq = Y[..., n + m], Y[..., n + m + 1]
     finite = np.isfinite(Y).all(axis=(1, 2)) & ~failed
+    if prob.w_box is not None:
+        return _judge_plant_scope(prob, batch, e, u, lhs, wsq, finite)
     reason = _exclusions(prob, e, u, finite)
-    breach = _breaches(prob, batch, e, u, finite)
-    reason = [b or x or r for b, x, r in zip(breach, batch.excluded, reason)]
     ok = np.array([not r for r in reason])
-    s = np.zeros(e.shape[:2] + (prob.q,))
-    if ok.any():
-        idx = np.nonzero(ok)[0]
-        w = np.concatenate([w for _, (w, _) in batch.atoms.take(idx).chunks(t)])
-        ee, uu = e[idx].reshape(-1, n), u[idx].reshape(-1, m)
-        ed = (prob.sim_plant.f(ee, uu) + w.reshape(-1, prob.l) @ prob.Gamma.T).reshape(idx.size, t.size, n)
-        s[idx] = np.concatenate([ed, e[idx] @ prob.C.T], axis=2)
+    s = _velocity_states(prob, batch, e, u, ok)
     lim = prob.limits
     if lim is not None and lim.has_rate and ok.any():
         ud = s @ prob.Kst.T
@@ -132,14 +126,9 @@ def _judge(prob, batch, Y, failed):
             if not rate[i].all():
                 reason[i] = f"an actuator rate limit would be active at {_first_time(t, ~rate[i])}"
                 ok[i] = False
-                if prob.w_box is not None:
-                    breach[i] = f"breaks the plant-scope certificate: {reason[i]}"
     energy = wsq[:, -1]
     results = []
     for i in range(N):
-        if breach[i]:  # a run the plant-scope certificate speaks about left its boxes: a violation, ranked first
-            results.append(Screened(True, np.inf, None, batch.s0_target[i], float(energy[i]), breach[i]))
-            continue
         if not ok[i]:
             results.append(Screened.excluded(batch.s0_target[i], float(energy[i]), reason[i]))
             continue
@@ -149,21 +138,44 @@ def _judge(prob, batch, Y, failed):
     return results
 
 
-def _breaches(prob, batch, e, u, finite):
-    """Plant scope: per run the certificate speaks about (not excluded before the run, integrated to the end),
-    the first box it leaves ("breaks the plant-scope certificate: ..."), else ""."""
-    N = e.shape[0]
-    if prob.w_box is None:
-        return [""] * N
-    t = prob.t
-    out = [""] * N
-    for name, x, (lo, hi) in (("e", e, prob.state_box), ("u", u, prob.input_box)):
-        inside = np.all((x >= lo) & (x <= hi), axis=2)
-        for i in range(N):
-            if not out[i] and not batch.excluded[i] and finite[i] and not inside[i].all():
-                box = "state" if name == "e" else "input"
-                out[i] = f"breaks the plant-scope certificate: {name} leaves its {box} box at {_first_time(t, ~inside[i])}"
-    return out
+def _velocity_states(prob, batch, e, u, ok):
+    """``s = [de/dt; C e]`` along the runs ``ok`` (zeros elsewhere)."""
+    n, t = prob.n, prob.t
+    s = np.zeros(e.shape[:2] + (prob.q,))
+    if ok.any():
+        idx = np.nonzero(ok)[0]
+        w = np.concatenate([w for _, (w, _) in batch.atoms.take(idx).chunks(t)])
+        ee, uu = e[idx].reshape(-1, n), u[idx].reshape(-1, prob.m)
+        ed = (prob.sim_plant.f(ee, uu) + w.reshape(-1, prob.l) @ prob.Gamma.T).reshape(idx.size, t.size, n)
+        s[idx] = np.concatenate([ed, e[idx] @ prob.C.T], axis=2)
+    return s
+
+
+def _judge_plant_scope(prob, batch, e, u, lhs, wsq, finite):
+    """A plant-scope certificate speaks about every run that starts as it assumes (the others were excluded
+    before the run): the score is the worse of the dissipation ratio and the box ratio (how far toward its
+    input and state box and the rate limits the run goes; above 1 breaks it)."""
+    t, N = prob.t, batch.N
+    reason = [
+        x or ("" if finite[i] else "the run diverged or the plant could not be evaluated")
+        for i, x in enumerate(batch.excluded)
+    ]
+    ok = np.array([not r for r in reason])
+    s = _velocity_states(prob, batch, e, u, ok)
+    boxed, kb, what = box_ratio(prob, t, e, u, s @ prob.Kst.T)
+    energy = wsq[:, -1]
+    results = []
+    for i in range(N):
+        if not ok[i]:
+            results.append(Screened.excluded(batch.s0_target[i], float(energy[i]), reason[i]))
+            continue
+        s0 = s[i, 0]
+        ratio, k = running_ratio(t, lhs[i], prob.gamma**2 * wsq[i] + float(s0 @ prob.P @ s0))
+        if boxed[i] > ratio:
+            ratio, k = float(boxed[i]), int(kb[i])
+        text = breach_text(t, float(boxed[i]), int(kb[i]), what[i])
+        results.append(Screened(True, ratio, None if k is None else float(t[k]), s0, float(energy[i]), text))
+    return results
 
 
 def _first_time(t, bad):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from .._simulation import check_dissipation, simulate
 from ._results import FalsificationRun
-from ._score import running_ratio
+from ._score import box_ratio, breach_text, running_ratio
 
 
 def verify(prob, run, index, params):
@@ -31,6 +31,11 @@ def verify(prob, run, index, params):
         valid, reason = False, f"the run did not complete ({tr.metadata.get('status')})"
     if valid:
         ratio, k = running_ratio(tr.t, chk.details["lhs_t"], chk.details["rhs_t"])
+        if chk.details.get("plant_scope"):  # the worse of the inequality and the boxes, as in the screening
+            boxed, kb, what = box_ratio(prob, tr.t, tr.e[None], tr.u[None], tr.u_dot[None])
+            if boxed[0] > ratio:
+                ratio, k = float(boxed[0]), int(kb[0])
+            reason = breach_text(tr.t, float(boxed[0]), int(kb[0]), what[0]) or reason
         rt = None if k is None else float(tr.t[k])
     return FalsificationRun(
         index=index,

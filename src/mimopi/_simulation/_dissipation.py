@@ -232,6 +232,7 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
     if region is None:
         return no("the certificate has no region")
     breach = _plant_scope_breach(tr, cert, P)
+    details["plant_scope"] = breach is not None
     if breach:
         details["plant_scope_breach"] = breach
         return _checked(tr, cert, P, details, inside, limit_active, rtol, broken=breach)
@@ -308,20 +309,22 @@ def _checked(tr, cert, P, details, inside, limit_active, rtol, broken=""):
 
 def _plant_scope_breach(tr, cert, P, tol=1e-7):
     """For a plant-scope certificate and a run it speaks about (w in its w_box, a start in its validity region and
-    in the closure's start box): the first box or limit the run breaks, else "" (also for runs it does not speak
-    about: those are judged as for a model-scope certificate, whose inequality the plant-scope one contains)."""
+    in the closure's start box): the first box or limit the run breaks, else ""; None for the runs it does not
+    speak about (those are judged as for a model-scope certificate, whose inequality the plant-scope one contains)."""
     if cert.scope != "plant" or cert.closure is None or cert.validity is None:
-        return ""
+        return None
     w_lo, w_hi = cert.region.w_box
-    if tr.omega.size and not np.all((tr.omega >= w_lo - tol * (1 + np.abs(w_lo))) & (tr.omega <= w_hi + tol * (1 + np.abs(w_hi)))):
-        return ""
+    pad_w = tol * (1 + np.maximum(np.abs(w_lo), np.abs(w_hi)))
+    if tr.omega.size and not np.all((tr.omega >= w_lo - pad_w) & (tr.omega <= w_hi + pad_w)):
+        return None
     w_sq = tr.integrals["omega_dot_sq"]
     s0 = tr.s[0]
-    if not (np.isfinite(w_sq[-1]) and float(s0 @ P @ s0) + float(cert.gamma) ** 2 * float(w_sq[-1]) < cert.validity.rho):
-        return ""
+    level = float(s0 @ P @ s0) + float(cert.gamma) ** 2 * float(w_sq[-1])
+    if not (np.isfinite(level) and level < cert.validity.rho):
+        return None
     e_lo, e_hi, u_lo, u_hi = cert.closure.start_box
     if not (np.all((tr.e[0] >= e_lo) & (tr.e[0] <= e_hi)) and np.all((tr.u[0] >= u_lo) & (tr.u[0] <= u_hi))):
-        return ""
+        return None
     for name, x, (lo, hi) in (("e", tr.e, cert.state_box), ("u", tr.u, cert.input_box)):
         pad = tol * np.maximum(hi - lo, 1e-12)
         out = ~np.all((x >= lo - pad) & (x <= hi + pad), axis=1)

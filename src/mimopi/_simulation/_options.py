@@ -47,9 +47,7 @@ DEFAULTS = Preset(t_end=None, limits="plant", anti_windup="back-calculation", me
 
 #: Simulation presets (see docs/simulation.md); the paper's integrator starts at 0.
 PRESETS = {
-    "paper": Preset(
-        t_end=40.0, limits="magnitude", anti_windup=None, method="RK45", rtol=1e-3, atol=1e-6, u_int0=None
-    ),
+    "paper": Preset(t_end=40.0, limits="magnitude", anti_windup=None, method="RK45", rtol=1e-3, atol=1e-6, u_int0=None),
 }
 
 

@@ -99,7 +99,11 @@ def register(sub):
     p.add_argument(
         "--tracking-time", type=float, default=None, help="back-calculation tracking time T_t in s [||K_P||/||K_I||]"
     )
-    p.add_argument("--u-int0", default=None, help='initial integrator output: zero | trim | "a,b,..." [trim when the plant has one, else zero; preset paper: zero]')
+    p.add_argument(
+        "--u-int0",
+        default=None,
+        help='initial integrator output: zero | trim | "a,b,..." [trim when the plant has one, else zero; preset paper: zero]',
+    )
     p.add_argument(
         "--u0", default=None, help='initial actuator output of rate-limited channels "a,b,..." [the command]'
     )
