@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._region import Box
-from .exceptions import ComputationError, InputTypeError
+from .exceptions import InputError, InputTypeError
 
 _EPS = np.finfo(float).eps
 _TINY = 1e-300
@@ -90,7 +90,7 @@ class InputClosure:
 
     def __post_init__(self):
         if self.closed and (self.input_box is None or self.state_box is None or not self.rho > 0):
-            raise ComputationError("closure: a closed box needs its input and state boxes and a level > 0")
+            raise InputError("closure: a closed box needs its input and state boxes and a level > 0")
 
     def to_dict(self):
         """JSON-ready dict (boxes as lists).
