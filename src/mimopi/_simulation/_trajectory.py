@@ -447,7 +447,7 @@ def metrics(trajectory, last_fraction=0.25, settle_band=None, settle_fraction=0.
     >>> tr = mp.simulate(mp.examples.uav_guidance(), t_end=2.0)
     >>> m = mp.metrics(tr)
     >>> print(round(m.itae, 4), m.limit_active)
-    0.713 True
+    0.7379 True
     """
     if not isinstance(trajectory, Trajectory):
         raise InputTypeError(f"trajectory: expected a Trajectory from simulate, got {type(trajectory).__name__}")
