@@ -205,6 +205,20 @@ class FalsificationResult:
             raise InputError("result: violated means a worst ratio above 1")
 
     @property
+    def worst_parts(self):
+        """Plant scope: the largest dissipation ratio and box ratio over the verified valid runs (None otherwise)."""
+        runs = [r for r in self.history if r.phase == "verify" and r.valid and "box_ratio" in r.params]
+        if not runs:
+            return None
+        d = max(runs, key=lambda r: r.params["dissipation_ratio"])
+        b = max(runs, key=lambda r: r.params["box_ratio"])
+        return {
+            "dissipation_ratio": d.params["dissipation_ratio"],
+            "box_ratio": b.params["box_ratio"],
+            "box_ratio_of": b.params["box_ratio_of"],
+        }
+
+    @property
     def ratios(self):
         """Ratio of every run in order (NaN for excluded runs)."""
         return np.array([np.nan if r.ratio is None else r.ratio for r in self.history])
@@ -252,6 +266,7 @@ class FalsificationResult:
             )
         }
         d["screen_worst_ratio"] = self.screen_worst_ratio
+        d["worst_parts"] = self.worst_parts
         d["worst"] = None if self.worst is None else self.worst.to_dict()
         if trajectory and self.worst is not None and self.worst.trajectory is not None:
             d["worst"]["trajectory"] = self.worst.trajectory.to_dict(arrays=True)
@@ -319,6 +334,12 @@ class FalsificationResult:
                 f"worst ratio    {self.worst_ratio:.6g} ({w.family}, s0'Ps0 = {w.level0:.3g} rho, "
                 f"int||dw/dt||^2 = {w.energy:.4g}, at t = {at})"
             )
+            parts = self.worst_parts
+            if parts:
+                lines.append(
+                    f"plant scope    worst dissipation ratio {parts['dissipation_ratio']:.6g}, worst box ratio "
+                    f"{parts['box_ratio']:.6g} ({parts['box_ratio_of']}) over the verified runs"
+                )
         p = self.predictions
         if p:
             lines.append(

@@ -15,7 +15,8 @@ class Screened:
     """The screening outcome of one run: its ratio, or why it is excluded.
 
     ``s0`` is the run's actual initial velocity-form state (the target when the run is excluded) and
-    ``energy`` its ``int ||dw/dt||^2``.
+    ``energy`` its ``int ||dw/dt||^2``; ``parts`` (plant scope) the dissipation ratio and the box ratio whose
+    larger is ``ratio``.
     """
 
     valid: bool
@@ -24,6 +25,7 @@ class Screened:
     s0: np.ndarray
     energy: float
     reason: str
+    parts: dict | None = None
 
     @classmethod
     def excluded(cls, s0, energy, reason):
@@ -171,10 +173,11 @@ def _judge_plant_scope(prob, batch, e, u, lhs, wsq, finite):
             continue
         s0 = s[i, 0]
         ratio, k = running_ratio(t, lhs[i], prob.gamma**2 * wsq[i] + float(s0 @ prob.P @ s0))
+        parts = {"dissipation_ratio": ratio, "box_ratio": float(boxed[i]), "box_ratio_of": what[i]}
         if boxed[i] > ratio:
             ratio, k = float(boxed[i]), int(kb[i])
         text = breach_text(t, float(boxed[i]), int(kb[i]), what[i])
-        results.append(Screened(True, ratio, None if k is None else float(t[k]), s0, float(energy[i]), text))
+        results.append(Screened(True, ratio, None if k is None else float(t[k]), s0, float(energy[i]), text, parts))
     return results
 
 

@@ -75,6 +75,7 @@ def batch_run(prob, batch, i, index, screened=None):
     params["level"] = float(batch.level[i])
     if screened is None:
         screened = Screened.excluded(batch.s0_target[i], float("nan"), "not screened")
+    params.update(screened.parts or {})
     s0 = np.asarray(screened.s0, dtype=float)
     return FalsificationRun(
         index=index,

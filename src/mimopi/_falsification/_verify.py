@@ -33,6 +33,7 @@ def verify(prob, run, index, params):
         ratio, k = running_ratio(tr.t, chk.details["lhs_t"], chk.details["rhs_t"])
         if chk.details.get("plant_scope"):  # the worse of the inequality and the boxes, as in the screening
             boxed, kb, what = box_ratio(prob, tr.t, tr.e[None], tr.u[None], tr.u_dot[None])
+            params = dict(params, dissipation_ratio=ratio, box_ratio=float(boxed[0]), box_ratio_of=what[0])
             if boxed[0] > ratio:
                 ratio, k = float(boxed[0]), int(kb[0])
             reason = breach_text(tr.t, float(boxed[0]), int(kb[0]), what[0]) or reason
