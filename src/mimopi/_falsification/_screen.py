@@ -110,7 +110,7 @@ def _plant_rates(sp, e, u, idx, failed):
 def _judge(prob, batch, Y, failed):
     """Screened runs of the integrated states Y (N, M, nx): excluded when they diverge, leave the region or
     the input box, or would activate an actuator limit; else their running ratio."""
-    n, m, N, t = prob.n, prob.m, batch.N, prob.t
+    n, m, t = prob.n, prob.m, prob.t
     e, ui = Y[..., :n], Y[..., n : n + m]
     u = e @ prob.KP.T + ui
     lhs, wsq = Y[..., n + m], Y[..., n + m + 1]
@@ -128,15 +128,29 @@ def _judge(prob, batch, Y, failed):
             if not rate[i].all():
                 reason[i] = f"an actuator rate limit would be active at {_first_time(t, ~rate[i])}"
                 ok[i] = False
+    return _scored(prob, batch, s, lhs, wsq, ok, reason)
+
+
+def _scored(prob, batch, s, lhs, wsq, ok, reason, boxes=None):
+    """A :class:`Screened` per run: excluded with its reason, or its running ratio (with ``boxes``, the output of
+    :func:`box_ratio`: the worse of that and the box ratio)."""
+    t = prob.t
     energy = wsq[:, -1]
     results = []
-    for i in range(N):
+    for i in range(batch.N):
         if not ok[i]:
             results.append(Screened.excluded(batch.s0_target[i], float(energy[i]), reason[i]))
             continue
         s0 = s[i, 0]
         ratio, k = running_ratio(t, lhs[i], prob.gamma**2 * wsq[i] + float(s0 @ prob.P @ s0))
-        results.append(Screened(True, ratio, None if k is None else float(t[k]), s0, float(energy[i]), ""))
+        text, parts = "", None
+        if boxes is not None:
+            boxed, kb, what = float(boxes[0][i]), int(boxes[1][i]), boxes[2][i]
+            parts = {"dissipation_ratio": ratio, "box_ratio": boxed, "box_ratio_of": what}
+            if boxed > ratio:
+                ratio, k = boxed, kb
+            text = breach_text(t, boxed, kb, what)
+        results.append(Screened(True, ratio, None if k is None else float(t[k]), s0, float(energy[i]), text, parts))
     return results
 
 
@@ -157,28 +171,13 @@ def _judge_plant_scope(prob, batch, e, u, lhs, wsq, finite):
     """A plant-scope certificate speaks about every run that starts as it assumes (the others were excluded
     before the run): the score is the worse of the dissipation ratio and the box ratio (how far toward its
     input and state box and the rate limits the run goes; above 1 breaks it)."""
-    t, N = prob.t, batch.N
     reason = [
         x or ("" if finite[i] else "the run diverged or the plant could not be evaluated")
         for i, x in enumerate(batch.excluded)
     ]
     ok = np.array([not r for r in reason])
     s = _velocity_states(prob, batch, e, u, ok)
-    boxed, kb, what = box_ratio(prob, t, e, u, s @ prob.Kst.T)
-    energy = wsq[:, -1]
-    results = []
-    for i in range(N):
-        if not ok[i]:
-            results.append(Screened.excluded(batch.s0_target[i], float(energy[i]), reason[i]))
-            continue
-        s0 = s[i, 0]
-        ratio, k = running_ratio(t, lhs[i], prob.gamma**2 * wsq[i] + float(s0 @ prob.P @ s0))
-        parts = {"dissipation_ratio": ratio, "box_ratio": float(boxed[i]), "box_ratio_of": what[i]}
-        if boxed[i] > ratio:
-            ratio, k = float(boxed[i]), int(kb[i])
-        text = breach_text(t, float(boxed[i]), int(kb[i]), what[i])
-        results.append(Screened(True, ratio, None if k is None else float(t[k]), s0, float(energy[i]), text, parts))
-    return results
+    return _scored(prob, batch, s, lhs, wsq, ok, reason, boxes=box_ratio(prob, prob.t, e, u, s @ prob.Kst.T))
 
 
 def _first_time(t, bad):
