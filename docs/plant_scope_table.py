@@ -6,7 +6,8 @@ the plant equation proves that u stays in a box inside U and Table 1's limits; t
 the level rho at which it closes (and the validity level it started from), the energy admitted from
 rest and the implied boxes. Then, per input box, region and level, the largest amplitude a that
 certifies, and the input boxes that certify the paper's own disturbance amplitude 0.1.
-Writes docs/plant_scope_results.json; progress on stderr.
+Writes docs/plant_scope_results.json; progress on stderr. ``--print`` prints the tables from that file
+without recomputing them.
 """
 
 import json
@@ -137,22 +138,46 @@ def main():
     print_tables(out)
 
 
+def _why(reason):
+    return "w_box alone leaves U" if "w_box alone" in reason else reason.split(":")[0][:60]
+
+
+def _level_cell(r):
+    """rho (its ratio to the sampled upper bound) / the energy admitted from rest, or why not certified."""
+    if not r["certified"]:
+        return f"not certified ({_why(r['reason'])})"
+    return f"{r['rho']:.3g} ({r['rho'] / r['rho_sampled_bound']:.2f}) / {r['energy']:.2g}"
+
+
 def print_tables(out):
+    lo, hi = out["limits"]["u"]
     print(
-        "| input box U | region | level | a | gamma | rho (validity level) | rho / sampled bound | energy from rest "
-        "| input box (phi; n_z) |"
+        f"Table 1's magnitude limits: phi in [{lo[0]:.3f}, {hi[0]:.3f}], n_z in [{lo[1]:g}, {hi[1]:g}]. "
+        "Cells: rho (rho / sampled upper bound) / energy from rest.\n"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    amps = sorted({r["amplitude"] for r in out["rows"]})
+    print(
+        "| input box U | region | level | gamma | validity level | "
+        + " | ".join(f"\\|d\\| <= {a:g}" for a in amps)
+        + f" | implied input box at \\|d\\| <= {amps[1]:g} (phi; n_z) |"
+    )
+    print("|---|---|---|---|---|" + "---|" * len(amps) + "---|")
+    groups = {}
     for r in out["rows"]:
-        head = f"| {r['u_box']} | {r['region']} | {r['level']} | {r['amplitude']:g} |"
-        if not r["certified"]:
-            why = r["reason"]
-            why = "w_box alone leaves U" if "w_box alone" in why else why.split(":")[0][:60]
-            print(f"{head} not certified ({why}) | | | | |")
+        groups.setdefault((r["u_box"], r["region"], r["level"]), {})[r["amplitude"]] = r
+    for (ub, reg, level), cells in groups.items():
+        head = f"| {ub} | {reg} | {level} |"
+        certified = [r for r in cells.values() if r["certified"]]
+        if not certified:
+            print(f"{head} not certified ({_why(cells[amps[0]]['reason'])}) |" + " |" * (len(amps) + 2))
             continue
+        c = certified[0]
+        ref = cells[amps[1]]
+        box = box_text(ref["input_box"]) if ref["certified"] else ""
         print(
-            f"{head} **{r['gamma']:.4g}** | {r['rho']:.3g} ({r['rho_validity']:.3g}) | "
-            f"{r['rho'] / r['rho_sampled_bound']:.2f} | {r['energy']:.3g} | {box_text(r['input_box'])} |"
+            f"{head} **{c['gamma']:.4g}** | {c['rho_validity']:.3g} | "
+            + " | ".join(_level_cell(cells[a]) for a in amps)
+            + f" | {box} |"
         )
     print()
     print("| input box U | region | paper | lyapunov | lmi |")
@@ -176,9 +201,12 @@ def print_tables(out):
                 f"{r['rho'] / r['rho_sampled_bound']:.2f} | {r['energy']:.3g} | {box_text(r['input_box'])} |"
             )
         else:
-            why = "w_box alone leaves U" if "w_box alone" in r["reason"] else r["reason"].split(":")[0][:60]
-            print(f"| {r['u_box']} | {r['region']} | not certified ({why}) | | | | |")
+            print(f"| {r['u_box']} | {r['region']} | not certified ({_why(r['reason'])}) | | | | |")
 
 
 if __name__ == "__main__":
-    main()
+    if "--print" in sys.argv[1:]:
+        with open(os.path.join(HERE, "plant_scope_results.json"), encoding="utf-8") as fh:
+            print_tables(json.load(fh))
+    else:
+        main()

@@ -117,7 +117,7 @@ def test_uav_closure_contains_the_plant_equations_solutions(uav_cert):
     u = _solved_inputs(c.P, cl.rho, 0.02)
     lo, hi = c.input_box
     assert np.all(u >= lo) and np.all(u <= hi)
-    # not loose: the solutions reach 97 % of the box's half-widths around trim
+    # not loose: the solutions reach more than 85 % of the box's half-widths around trim
     trim = np.array([0.0, np.cos(np.pi / 12)])
     reach = np.maximum(np.abs(u - trim).max(axis=0) / np.maximum(hi - trim, trim - lo), 0)
     assert np.all(reach > 0.85), reach
