@@ -292,3 +292,12 @@ def test_cli_prints_the_scope_first(capsys):
     )
     assert code == 0 and out.startswith("scope: plant -- the plant with its actuators")
     assert "input box      phi in [-0.13237, 0.13237], n_z in [0.80001, 1.135]" in out
+
+
+def test_verify_certificate_rederives_the_plant_scope_boxes(uav, uav_cert):
+    d = uav_cert.to_dict()
+    assert mp.verify_certificate(mp.Certificate.from_dict(d), uav).ok
+    lo, hi = uav_cert.input_box
+    tampered = {**d, "input_box": [lo.tolist(), (hi - [0.0, 0.05]).tolist()]}  # claims n_z stays lower
+    v = mp.verify_certificate(mp.Certificate.from_dict(tampered), uav)
+    assert not v.ok and "input box does not contain" in v.reason

@@ -102,7 +102,10 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", sco
     region = resolve_region(plant, region)
     lvl = make_level(level, convention, **options)
     scope = resolve_scope(scope, region, getattr(lvl, "convention", convention))
-    cert = lvl.certify(plant, gains, region)
+    # Overflow inside an intermediate (huge gains) is judged by the level's own finiteness checks, in
+    # its reason: no RuntimeWarning on top of it.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        cert = lvl.certify(plant, gains, region)
     return scoped(cert, plant, gains, region, scope, _closure_bounds(lvl))
 
 

@@ -247,7 +247,7 @@ class _Problem:
         ):
             return None
         region = Box(np.minimum(zlo[:n], -_TINY), np.maximum(zhi[:n], _TINY), samples=2, u_box=(zlo[n:], zhi[n:]))
-        found, _, _ = _interval_cells(plant, region, edges, ENCLOSURE_BUDGET)
+        found = _interval_cells(plant, region, edges, ENCLOSURE_BUDGET)[0]
         if set(found) != {"e", "u"}:
             return None
         (e_lo, e_hi), (u_lo, u_hi) = found["e"], found["u"]

@@ -33,7 +33,18 @@ class Screened:
 
 
 def screen(prob, batch):
-    """Simulate the batch together (one DOP853 over the stacked states); a :class:`Screened` per run."""
+    """Simulate the batch together (one DOP853 over the stacked states); a :class:`Screened` per run.
+
+    A run excluded before it is simulated (``batch.excluded``: its initial state could not be set up, or the
+    certificate does not speak about it) is reported with its reason.
+    """
+    if any(batch.excluded):
+        out = [Screened.excluded(batch.s0_target[i], float("nan"), r) for i, r in enumerate(batch.excluded)]
+        good = [i for i, r in enumerate(batch.excluded) if not r]
+        if good:
+            for i, res in zip(good, screen(prob, batch.pick(good))):
+                out[i] = res
+        return out
     sol, failed = _integrate(prob, batch)
     if sol.status != 0 or sol.y.shape[1] != prob.t.size:
         reason = f"the screening integration failed: {sol.message}"
@@ -168,13 +179,10 @@ def _velocity_states(prob, batch, e, u, ok):
 
 
 def _judge_plant_scope(prob, batch, e, u, lhs, wsq, finite):
-    """A plant-scope certificate speaks about every run that starts as it assumes (the others were excluded
-    before the run): the score is the worse of the dissipation ratio and the box ratio (how far toward its
-    input and state box and the rate limits the run goes; above 1 breaks it)."""
-    reason = [
-        x or ("" if finite[i] else "the run diverged or the plant could not be evaluated")
-        for i, x in enumerate(batch.excluded)
-    ]
+    """A plant-scope certificate speaks about every run that starts as it assumes (the others are excluded
+    before they are simulated, :func:`screen`): the score is the worse of the dissipation ratio and the box
+    ratio (how far toward its input and state box and the rate limits the run goes; above 1 breaks it)."""
+    reason = ["" if ok else "the run diverged or the plant could not be evaluated" for ok in finite]
     ok = np.array([not r for r in reason])
     s = _velocity_states(prob, batch, e, u, ok)
     return _scored(prob, batch, s, lhs, wsq, ok, reason, boxes=box_ratio(prob, prob.t, e, u, s @ prob.Kst.T))

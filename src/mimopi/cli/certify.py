@@ -20,8 +20,10 @@ from .._levels import LEVELS
 from .._validation import as_positive_int, check_choice
 from ..exceptions import InputError
 from ._common import (
+    _renamed,
     add_plant_args,
     check_output_path,
+    integer,
     load_plant,
     parse_gains,
     parse_intervals,
@@ -49,7 +51,7 @@ def register(sub):
     p.add_argument("--bounds", default="auto", help="auto | interval | sampled | grid (grid is NOT a bound) [auto]")
     p.add_argument("--partition", default="1", help="cells per axis of the (e, u) box, an int or one per axis [1]")
     p.add_argument(
-        "--max-vertices", dest="max_vertices", type=int, default=None, help="cap on polytope vertices [1024]"
+        "--max-vertices", dest="max_vertices", type=integer, default=None, help="cap on polytope vertices [1024]"
     )
     p.add_argument("--solver", help="cvxpy solver of level lmi [CLARABEL]")
     p.add_argument("--json", action="store_true", help="print the certificate as JSON")
@@ -176,6 +178,10 @@ def run(args):
             )
         options["solver"] = args.solver.upper()
     cert = certify(plant, gains, region, level=args.level, convention=args.convention, scope=scope, **options)
-    text = cert.to_json(out)  # writes FILE too when --out is given
-    print(text if args.json else cert.summary(), file=sys.stdout)
+    try:
+        text = cert.to_json(out)  # writes FILE too when --out is given
+    except InputError as exc:  # the disk or device said no
+        raise InputError(_renamed(exc, {"output": "--out"})) from None
+    # With --out - the JSON is standard output; the summary then goes to standard error.
+    print(text if args.json else cert.summary(), file=sys.stderr if out == "-" else sys.stdout)
     return 1 if args.strict and not cert.feasible else 0
