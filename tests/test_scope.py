@@ -144,7 +144,7 @@ def test_uav_assumptions_and_header(uav_cert):
         assert gone not in text
     assert c.validity.rates_covered and c.validity.rho < c.validity.rho_region
     d = json.loads(c.to_json())
-    assert list(d)[:2] == ["scope", "header"] and d["header"][0] == head
+    assert list(d)[:3] == ["caveat", "scope", "header"] and d["caveat"] == "" and d["header"][0] == head
     back = mp.Certificate.from_dict(d)
     assert back.scope == "plant" and back.closure.iterations == c.closure.iterations
     np.testing.assert_array_equal(back.input_box[1], c.input_box[1])
@@ -157,7 +157,9 @@ def test_model_scope_says_what_model_at_the_top(uav):
         "scope: model -- J_u of this plant varies with u: this certifies the frozen-J_u model"
     )
     paper = mp.certify(uav, K_STAR, REGIONS["Omega1"], convention="paper-code")
-    assert paper.header()[0].startswith("scope: model -- the paper's model") and round(paper.gamma, 2) == 16.0
+    head = paper.header()  # the paper's sup over grid samples: "sampled, not a guarantee" first, then the scope
+    assert head[0].startswith("sampled, not a guarantee") and head[1].startswith("scope: model -- the paper's model")
+    assert round(paper.gamma, 2) == 16.0
     plant = linear_plant(A, B)
     lin = mp.certify(plant, lqr_gains(plant), mp.Box([-1, -1], [1, 1]), level="lyapunov")
     assert "frozen-J_u" not in lin.scope_note and lin.scope == "model"

@@ -90,7 +90,7 @@ class Certificate:
     solver : dict or None
         Level lmi: solver name, status, solve time, verification.
     caveat : str
-        What the certificate is not, in one line, at the top right after the scope (summary, JSON, CLI): "sampled, not a
+        What the certificate is not, in one line, shown first, before the scope (summary, JSON, CLI): "sampled, not a
         guarantee: ..." when the sup over the region or the Jacobian ranges rest on samples; empty
         for a certificate whose bounds are guarantees.
     scope : {"model", "plant"}
@@ -175,7 +175,8 @@ class Certificate:
     def header(self):
         """The lines that open :meth:`summary` (and the JSON): what the certificate is about.
 
-        Each function in ``HEADER_LINES`` contributes a line (or None); the first says the scope.
+        Each function in ``HEADER_LINES`` contributes a line (or None): "sampled, not a guarantee" where the
+        bounds rest on samples, then the scope.
 
         Returns
         -------
@@ -209,9 +210,9 @@ class Certificate:
             return None if a is None else _jsonable(np.asarray(a, dtype=float))
 
         return {
+            "caveat": self.caveat,
             "scope": self.scope,
             "header": self.header(),
-            "caveat": self.caveat,
             "feasible": bool(self.feasible),
             "gamma": _finite_or_none(self.gamma),
             "L": _finite_or_none(self.L),
@@ -574,12 +575,12 @@ def _scope_line(cert):
 
 
 def _caveat_line(cert):
-    """What the certificate is not (sampled bounds), right after the scope."""
+    """What the certificate is not (sampled bounds): before anything else, the scope included."""
     return cert.caveat or None
 
 
 #: The functions whose lines open a certificate's summary and JSON, in order (a function returns a line or None).
-HEADER_LINES = [_scope_line, _caveat_line]
+HEADER_LINES = [_caveat_line, _scope_line]
 
 
 def _fmt_box(box, names):
