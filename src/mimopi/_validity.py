@@ -58,6 +58,9 @@ class ValidityRegion:
         Names of the error axes and inputs (for the summary).
     details : dict
         The levels ``rho`` of every face and rate limit.
+    scope : {"model", "plant"}
+        "plant" when ``rho`` is also the level at which the inputs and the uncovered axes are proven to stay
+        in their boxes (the certificate's closure): then nothing about ``u`` is assumed.
 
     See Also
     --------
@@ -90,6 +93,7 @@ class ValidityRegion:
     state_names: tuple = ()
     input_names: tuple = ()
     details: dict = field(default_factory=dict)
+    scope: str = "model"
 
     @property
     def max_energy(self):
@@ -231,6 +235,7 @@ class ValidityRegion:
             "state_names": list(self.state_names),
             "input_names": list(self.input_names),
             "statement": self.statement(),
+            "scope": self.scope,
             **self.details,
         }
 
@@ -278,6 +283,7 @@ class ValidityRegion:
             details={"include_rates": d.get("include_rates", True)},
             state_names=tuple(str(x) for x in d.get("state_names") or ()),
             input_names=tuple(str(x) for x in d.get("input_names") or ()),
+            scope=d.get("scope", "model") if d.get("scope") in ("model", "plant") else "model",
         )
 
     def statement(self):
@@ -295,11 +301,16 @@ class ValidityRegion:
         if s(0)^T P s(0) + 10.5556^2 * int||dw/dt||^2 < 0.297847 (from rest: int||dw/dt||^2 < 0.00267316)
         and u stays in the covered input box, then e stays in the region and no rate limit is active
         """
-        s = (
+        head = (
             f"if s(0)^T P s(0) + {self.gamma:.6g}^2 * int||dw/dt||^2 < {self.rho:.6g} "
-            f"(from rest: int||dw/dt||^2 < {self.max_energy:.6g}) and u stays in the covered input box, "
-            "then e stays in the region"
+            f"(from rest: int||dw/dt||^2 < {self.max_energy:.6g})"
         )
+        if self.scope == "plant":
+            return (
+                f"{head}, w(t) stays in the w_box and (e(0), u(0)) lies in the closure's start box, then u and e "
+                "stay in the certificate's input and state boxes and no actuator limit is active"
+            )
+        s = f"{head} and u stays in the covered input box, then e stays in the region"
         if self.rates_covered:
             s += " and no rate limit is active"
         if self.uncovered_axes:
@@ -337,7 +348,28 @@ def _quad_inv(L, c):
     return np.sum(y * y, axis=0)
 
 
-def validity_region(plant, K, region, P, gamma, include_rates=True):
+def covered_axes(plant):
+    """The error axes the velocity-form state determines, and the rows that pick them out of ``s``.
+
+    ``e_i = w^T (C e)`` needs ``C^T w = unit_i``: solvable iff ``e_i`` lies in the row space of ``C``.
+
+    Returns
+    -------
+    covered : ndarray of bool (n,)
+    c : ndarray (k, q)
+        ``c[j] @ s = e_i`` for the j-th covered axis ``i``.
+    """
+    n, q = plant.n, plant.q
+    C = plant.integral_outputs
+    W, *_ = np.linalg.lstsq(C.T, np.eye(n), rcond=None)  # (p, n): column i is w for e_i
+    covered = np.linalg.norm(C.T @ W - np.eye(n), axis=0) <= 1e-10 * max(1.0, np.abs(C).max())
+    axes = np.flatnonzero(covered)
+    c = np.zeros((axes.size, q))
+    c[:, n:] = W[:, axes].T
+    return covered, c
+
+
+def validity_region(plant, K, region, P, gamma, include_rates=True, rho_max=None, rho_max_reason=""):
     """The region of validity of storage ``P`` with gain ``gamma``: the largest level set of ``s^T P s`` in the region.
 
     ``rho = min_i h_i^2 / (c_i^T P^-1 c_i)`` over the faces ``|e_i| <= h_i`` of
@@ -360,6 +392,11 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
         The certified gain.
     include_rates : bool
         Cap ``rho`` so that the plant's rate limits cannot be active.
+    rho_max : float, optional
+        A further cap on ``rho`` (the level at which a certificate's inputs are proven to stay in their box);
+        the region's ``scope`` is then "plant".
+    rho_max_reason : str
+        What fixes ``rho_max`` (the region's ``binding`` when it is the smallest).
 
     Returns
     -------
@@ -389,13 +426,8 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
         L = np.linalg.cholesky(P)
     except np.linalg.LinAlgError:
         raise InputError("P: not positive definite, no level set to speak of") from None
-    C = plant.integral_outputs
-    # e_i = w^T (C e) needs C^T w = unit_i: solvable iff e_i is in C's row space.
-    W, *_ = np.linalg.lstsq(C.T, np.eye(n), rcond=None)  # (p, n): column i is w for e_i
-    covered = np.linalg.norm(C.T @ W - np.eye(n), axis=0) <= 1e-10 * max(1.0, np.abs(C).max())
+    covered, c = covered_axes(plant)
     axes = np.flatnonzero(covered)
-    c = np.zeros((axes.size, q))
-    c[:, n:] = W[:, axes].T  # c_i^T s = e_i for each covered axis
     # c_i^T P^-1 c_i (e_i^2 <= rho d_i on the level set rho), one solve per axis: a multi-column solve
     # rounds differently in the last bit for badly scaled P, and the published validity numbers are kept.
     d = np.array([_quad_inv(L, ci)[0] for ci in c])
@@ -422,6 +454,8 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
         rho, binding = rho_region, face
     # Rounding: shrink by a few ulps so the strict inequalities survive floating point.
     rho = float(rho) * (1.0 - 16 * q * _EPS) if np.isfinite(rho) else rho
+    if rho_max is not None and rho_max < rho:
+        rho, binding = float(rho_max), rho_max_reason
     rates_covered = bool(rho <= rho_rate)
     rates_active = bool(rho_region > rho_rate)
     e_ext = np.full(n, np.nan)
@@ -445,7 +479,8 @@ def validity_region(plant, K, region, P, gamma, include_rates=True):
         state_names=tuple(plant.state_names),
         input_names=tuple(plant.input_names),
         details={"include_rates": bool(include_rates)},
+        scope="model" if rho_max is None else "plant",
     )
 
 
-__all__ = ["ValidityRegion", "validity_region"]
+__all__ = ["ValidityRegion", "covered_axes", "validity_region"]
