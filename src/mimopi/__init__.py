@@ -27,6 +27,9 @@ from ._bounds import (
 from ._certificate import Certificate
 from ._certify import certify
 from ._closedloop import closed_loop_matrix, disturbance_matrix, velocity_form
+
+# plant scope: the input and state box a certificate implies through the plant equation
+from ._closure import InputClosure, close_inputs
 from ._falsification import (
     ChirpFamily,
     FalsificationCandidates,
@@ -132,6 +135,9 @@ __all__ = [
     "Certificate",
     "ValidityRegion",
     "validity_region",
+    # plant scope: the input and state box a certificate implies
+    "InputClosure",
+    "close_inputs",
     # levels area: range methods, polytopes, batched kernels
     "BoundMethod",
     "AutoBounds",

@@ -9,6 +9,7 @@ import numpy as np
 from ._certificate import Certificate
 from ._certify import certify
 from ._closedloop import disturbance_matrix
+from ._closure import close_inputs
 from ._plant import check_plant
 from ._sdp import verify_storage
 from ._validity import validity_region
@@ -68,7 +69,9 @@ def verify_certificate(certificate, plant):
     ``(P, gamma)`` must pass the numpy storage check (the dissipation LMI at every vertex of the
     recomputed polytope, its rounding margin and the polytope's residual included), and its validity
     level ``rho`` must not exceed the one its ``P`` gives on the region. Where the level works on
-    samples only (no polytope), the re-certification must be feasible with a gamma no larger.
+    samples only (no polytope), the re-certification must be feasible with a gamma no larger. For a
+    plant-scope certificate its input and state box must close through the plant equation from its own
+    ``P`` at its level and contain the boxes that closure gives.
 
     Parameters
     ----------
@@ -106,6 +109,7 @@ def verify_certificate(certificate, plant):
             certificate.region,
             level=certificate.level,
             convention=certificate.convention,
+            scope="model",  # the storage is checked here; a plant scope's boxes are re-derived from its own P
             **_options_of(certificate),
         )
     except (MimopiError, ValueError, TypeError) as exc:
@@ -153,9 +157,37 @@ def _check_storage(cert, fresh, plant, fresh_gamma):
                 fresh_gamma,
             )
     n = fresh.vertices.shape[0]
+    if cert.scope == "plant":
+        problem = _closure_problem(cert, plant, P)
+        if problem:
+            return CertificateVerification(False, f"does not verify: {problem}", fresh_gamma)
+        return CertificateVerification(
+            True,
+            f"its storage passes the dissipation inequality at all {n} vertices and its input and state box "
+            "close through the plant equation",
+            fresh_gamma,
+        )
     return CertificateVerification(
         True, f"its storage passes the dissipation inequality at all {n} vertices", fresh_gamma
     )
+
+
+def _closure_problem(cert, plant, P):
+    """A plant-scope certificate's input and state box, re-derived from its own P at its level ("" when they hold)."""
+    if cert.validity is None or cert.region.w_box is None or cert.region.u_box is None:
+        return "a plant-scope certificate needs its validity region and a region with u_box and w_box"
+    closure = close_inputs(plant, cert.K, cert.region, P, cert.validity, _options_of(cert).get("bounds", "auto"))
+    if not closure.closed or closure.rho < cert.validity.rho * (1 - 1e-9):
+        return f"its input and state box do not close at rho = {cert.validity.rho:.6g} ({closure.reason})"
+    for what, claimed, derived in (
+        ("input box", cert.input_box, closure.input_box),
+        ("state box", cert.state_box, closure.state_box),
+    ):
+        lo, hi = (np.asarray(x, dtype=float) for x in claimed)
+        tol = 1e-9 * np.maximum(1.0, np.abs(derived[1] - derived[0]))
+        if np.any(derived[0] < lo - tol) or np.any(derived[1] > hi + tol):
+            return f"its {what} does not contain the one the plant equation gives at its level"
+    return ""
 
 
 __all__ = ["CertificateVerification", "verify_certificate"]

@@ -220,6 +220,8 @@ def falsify(
         "region_lo": cert.region.lo.tolist(),
         "region_hi": cert.region.hi.tolist(),
         "u_box": None if prob.u_box is None else [prob.u_box[0].tolist(), prob.u_box[1].tolist()],
+        "scope": cert.scope,
+        "w_box": None if prob.w_box is None else [prob.w_box[0].tolist(), prob.w_box[1].tolist()],
         "plant": plant.name,
         "K": gains.to_dict(),
     }
@@ -333,8 +335,10 @@ def _result(prob, search, verified, seed, budget, settings, seconds):
         "linear_worst_ratio": float(prob.lwc.values[0]),
         "initial_state_worst_ratio": float(prob.lwc.ic_values[0]),
     }
+    breach = worst.reason if worst is not None and worst.reason.startswith("breaks the plant-scope") else ""
     return FalsificationResult(
         violated=bool(worst is not None and worst.ratio > 1.0),
+        breach=breach,
         worst_ratio=None if worst is None else float(worst.ratio),
         worst=worst,
         n_evaluated=len(history),

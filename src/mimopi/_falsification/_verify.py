@@ -8,7 +8,7 @@ import numpy as np
 from .._simulation import BatchIntegrator, BatchRK, SolveIVP, check_dissipation, simulate, simulate_many
 from ..disturbances import ChirpSumBatch
 from ._results import FalsificationRun
-from ._score import running_ratio
+from ._score import box_ratio, breach_text, running_ratio
 
 
 def batched(integrator):
@@ -67,11 +67,19 @@ def _checked(prob, run, index, params, tr):
     chk = check_dissipation(tr, prob.cert)
     s0 = tr.s[0]
     energy = float(tr.integrals["omega_dot_sq"][-1])
-    valid, ratio, rt, reason = chk.applies, None, None, "" if chk.applies else chk.reason
+    valid, ratio, rt = chk.applies, None, None
+    # a valid run's reason is empty, unless it breaks a plant-scope certificate's boxes
+    reason = chk.reason if not chk.applies or chk.details.get("plant_scope_breach") else ""
     if valid and tr.metadata.get("status") != "completed":
         valid, reason = False, f"the run did not complete ({tr.metadata.get('status')})"
     if valid:
         ratio, k = running_ratio(tr.t, chk.details["lhs_t"], chk.details["rhs_t"])
+        if chk.details.get("plant_scope"):  # the worse of the inequality and the boxes, as in the screening
+            boxed, kb, what = box_ratio(prob, tr.t, tr.e[None], tr.u[None], tr.u_dot[None])
+            params = dict(params, dissipation_ratio=ratio, box_ratio=float(boxed[0]), box_ratio_of=what[0])
+            if boxed[0] > ratio:
+                ratio, k = float(boxed[0]), int(kb[0])
+            reason = breach_text(tr.t, float(boxed[0]), int(kb[0]), what[0]) or reason
         rt = None if k is None else float(tr.t[k])
     return FalsificationRun(
         index=index,

@@ -26,7 +26,7 @@ def simulate_many(
     *,
     anti_windup=PRESET,
     tracking_time=None,
-    u_int0=None,
+    u_int0=PRESET,
     u0=None,
     dt=0.01,
     t_eval=None,
@@ -79,8 +79,9 @@ def simulate_many(
         As in :func:`simulate`; the default tracking time follows each run's gains.
     tracking_time : float, optional
         Tracking time of ``"back-calculation"``.
-    u_int0 : array (m,), array (N, m), "trim" or None
-        Initial integrator output, for every run or per run.
+    u_int0 : array (m,), array (N, m), "auto", "trim" or None
+        Initial integrator output, for every run or per run; as in :func:`simulate` (default ``"auto"``: the
+        plant's trim input when it has one, else zeros; preset paper: zeros).
     u0 : array (m,) or (N, m), optional
         Initial actuator output of rate-limited channels.
     dt : float
