@@ -431,10 +431,11 @@ def test_lmi_object_equals_string_form(uav, synthesised):
 def test_string_method_is_the_default_object():
     from mimopi._tuning import METHODS, STRATEGIES
 
-    assert METHODS == {"search": mimopi.DESearch, "lmi": mimopi.LMISynthesis}
+    assert METHODS == {"search": mimopi.DESearch, "lmi": mimopi.LMISynthesis, "iterated-lmi": mimopi.IteratedLMI}
     assert STRATEGIES["multistart"] is mimopi.MultiStart and STRATEGIES["grid"] is mimopi.GridSearch
     assert repr(mimopi.DESearch()) == (
-        "DESearch(maxiter=60, popsize=15, tol=0.0001, bounds=None, local=NelderMead(maxfev=None))"
+        "DESearch(maxiter=60, popsize=15, tol=0.0001, bounds=None, local=NelderMead(maxfev=None), gain_bound=None, "
+        "span=1000.0)"
     )
 
 
@@ -455,13 +456,13 @@ def test_objective_objects_equal_their_names(uav):
         (dict(strategy="grid", maxiter=3), "^maxiter: not an option of GridSearch"),
         (dict(method="lmi", maxiter=3), "^maxiter: not an option of LMISynthesis"),
         (dict(method="lmi", strategy="grid"), "^strategy: not an option of LMISynthesis"),
-        (dict(gain_bound=2.0), "^gain_bound: not an option of DESearch"),
+        (dict(refine_tol=2.0), "^refine_tol: not an option of DESearch"),
         (
             dict(method=mimopi.DESearch(), maxiter=3),
             "^maxiter: method is a DESearch object; give maxiter= to its constructor",
         ),
         (dict(method=mimopi.DESearch(), strategy="grid"), "^strategy: not an option of DESearch"),
-        (dict(method=mimopi.DESearch), "^method: expected 'search', 'lmi' or a TuningMethod object"),
+        (dict(method=mimopi.DESearch), "^method: expected 'search', 'lmi', 'iterated-lmi' or a TuningMethod object"),
         (dict(method="lmi", m_method="exact"), "^m_method: not an option of LMISynthesis"),
         (dict(strategy="multistart", local=False), "^local: a multi-start refines each start locally"),
         (dict(local=mimopi.NelderMead(), local_maxfev=30), "^local_maxfev: give the budget to the NelderMead object"),

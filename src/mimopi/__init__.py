@@ -71,6 +71,7 @@ from ._simulation import (
 from ._tuning import (
     DESearch,
     GridSearch,
+    IteratedLMI,
     LMISynthesis,
     MaxRobustRate,
     MinAttractorIndex,
@@ -150,6 +151,7 @@ __all__ = [
     "GridSearch",
     "NelderMead",
     "LMISynthesis",
+    "IteratedLMI",
     "TuningObjective",
     "MinGamma",
     "MaxRobustRate",

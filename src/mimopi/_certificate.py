@@ -64,8 +64,9 @@ class Certificate:
         Solution of ``A_K(0)^T P + P A_K(0) + I = 0``.
     closed_form_gamma : float or None
         The value of the level's closed-form gamma expression even where the
-        condition fails (to compare with published numbers). It is **not** a
-        bound unless ``feasible``; ``gamma`` is the certified value.
+        condition fails (to compare with published numbers); None where it is
+        not a positive number. It is **not** a bound unless ``feasible``;
+        ``gamma`` is the certified value.
     K : PIGains
     region : Box
     plant : str

@@ -85,7 +85,33 @@ class _SimpleBar(_NullBar):
             pass
 
 
-def progress_bar(total=None, desc="", enable=None):
+class _LineBar(_SimpleBar):
+    """For a stderr that is not a terminal (a pipe, a log file): a whole line at most every ``interval`` seconds."""
+
+    def __init__(self, total, desc, interval, stream=None):
+        super().__init__(total, desc, stream, min_interval=interval)
+        self.last = self.t0  # the first line after one interval, not at once
+
+    def _draw(self, force=False):
+        now = time.perf_counter()
+        if not force and now - self.last < self.min_interval:
+            return
+        self.last = now
+        count = f"{self.n}/{self.total}" if self.total else f"{self.n}"
+        tail = f"  {self.postfix}" if self.postfix else ""
+        try:
+            self.stream.write(f"{self.desc}: {count} {now - self.t0:.1f} s{tail}\n")
+            self.stream.flush()
+        except (OSError, ValueError):
+            pass
+
+    def close(self):
+        if not self.closed:
+            self.closed = True
+            self._draw(force=True)
+
+
+def progress_bar(total=None, desc="", enable=None, piped_interval=None):
     """A progress bar on stderr.
 
     Parameters
@@ -95,9 +121,15 @@ def progress_bar(total=None, desc="", enable=None):
     desc : str
     enable : bool or None
         None shows the bar only when stderr is a terminal.
+    piped_interval : float, optional
+        When stderr is not a terminal and ``enable`` is not False: one line
+        every ``piped_interval`` seconds (and one at the end) instead.
     """
+    tty = _auto_enabled()
+    if piped_interval is not None and enable is not False and not tty:
+        return _LineBar(total, desc, piped_interval)
     if enable is None:
-        enable = _auto_enabled()
+        enable = tty
     if not enable:
         return _NullBar()
     try:

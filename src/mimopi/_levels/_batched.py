@@ -213,7 +213,7 @@ class SoundKernel(BatchKernel):
             I=o.I,
             alpha0=o.alpha0,
             alpha_sup=alpha_sup,
-            closed_form_gamma=np.where(ok & np.isfinite(closed), closed, np.nan),
+            closed_form_gamma=np.where(ok & np.isfinite(closed) & (closed > 0), closed, np.nan),
             n_points=self.n_points,
             n_distinct=self.n_distinct,
         )

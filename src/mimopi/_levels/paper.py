@@ -126,7 +126,10 @@ class PaperLevel(_SoundLevel):
             details["gamma_alpha0_factor"] = (
                 2.0 * abs(alpha0) / (abs(alpha0) - S) * float(spectral_norm(P_tilde @ setup.G))
             )
-        fields.update(L=L, S=S, closed_form_gamma=closed if np.isfinite(closed) else None, details=details)
+        # 1 - S/L < 0 where L > 0: the expression is then no gamma of anything, and is not reported as one.
+        fields.update(
+            L=L, S=S, closed_form_gamma=closed if np.isfinite(closed) and closed > 0 else None, details=details
+        )
         if setup.bounds.failed:
             return self._result(
                 plant, gains, region, setup, feasible=False, reason=_grid_failed_reason(setup.bounds), **fields

@@ -16,11 +16,13 @@ from ._objectives import (
 from ._pareto import ParetoSweep, pareto_front, pareto_sweep, widths
 from ._rates import rate_limit_check
 from ._result import TuneResult
-from ._search import SearchMethod, default_bounds
+from ._search import SearchMethod, default_bounds, ray_test
+from ._space import SearchSpace
 from ._structures import GainStructure, make_structure
-from ._vertices import JacobianVertices, jacobian_vertices, sound_jacobian_vertices, vertex_gamma
+from ._vertices import JacobianVertices, cell_vertices, jacobian_vertices, sound_jacobian_vertices, vertex_gamma
 from .de import DESearch
 from .grid import MAX_GRID, GridSearch
+from .iterated_lmi import IteratedLMI
 from .lmi_synthesis import LMISolution, LMISynthesis
 from .multistart import MultiStart
 from .nelder_mead import NelderMead
@@ -41,6 +43,10 @@ __all__ = [
     "NelderMead",
     "LMISynthesis",
     "LMISolution",
+    "IteratedLMI",
+    "SearchSpace",
+    "ray_test",
+    "cell_vertices",
     "TuningObjective",
     "MinGamma",
     "MaxRobustRate",

@@ -15,21 +15,22 @@ from .._batch import check_executor
 from .._certify import certify, resolve_region
 from .._levels import LEVELS
 from .._limits import resolve_limits
-from .._validation import as_optional_bool, as_positive_int, as_seed, check_choice
+from .._validation import as_optional_bool, as_positive_float, as_positive_int, as_seed, check_choice
 from ..exceptions import InputError, InputTypeError
 from ._method import TuningMethod, TuningProblem
 from ._objectives import make_objective
 from ._result import TuneResult
 from .de import DESearch
 from .grid import GridSearch
+from .iterated_lmi import IteratedLMI
 from .lmi_synthesis import LMISynthesis
 from .multistart import MultiStart
 
 #: The string aliases of ``method``: the default object of the class.
-METHODS = {"search": DESearch, "lmi": LMISynthesis}
+METHODS = {"search": DESearch, "lmi": LMISynthesis, "iterated-lmi": IteratedLMI}
 #: ``method="search", strategy=...``: the search class (older spelling of the method objects).
 STRATEGIES = {"de": DESearch, "multistart": MultiStart, "grid": GridSearch}
-_ALL_METHODS = (DESearch, MultiStart, GridSearch, LMISynthesis)
+_ALL_METHODS = (DESearch, MultiStart, GridSearch, LMISynthesis, IteratedLMI)
 
 
 def _method_class(method, options):
@@ -37,7 +38,9 @@ def _method_class(method, options):
     if isinstance(method, TuningMethod):
         return type(method)
     if not isinstance(method, str):
-        raise InputTypeError(f"method: expected 'search', 'lmi' or a TuningMethod object, got {type(method).__name__}")
+        raise InputTypeError(
+            f"method: expected {', '.join(map(repr, METHODS))} or a TuningMethod object, got {type(method).__name__}"
+        )
     check_choice(method, "method", METHODS)
     if method == "search" and "strategy" in options:
         return STRATEGIES[check_choice(options.pop("strategy"), "strategy", STRATEGIES)]
@@ -89,27 +92,33 @@ def make_method(method, options, level):
     return method, options
 
 
-def _recertify(plant, K, region, level, convention):
-    """The certificate at the requested level and at every registered level."""
-    notes = []
-    main = certify(plant, K, region, level=level, convention=convention)
-    certs = {}
-    for name in list(LEVELS):
-        if name == level and (name != "paper" or convention == "theorem"):
-            certs[name] = main
+def default_level(method, options):
+    """The level ``tune(level=None)`` certifies at: the one the method optimises, else "paper"."""
+    cls = _method_class(method, dict(options))
+    return cls.optimised_level or "paper"
+
+
+def _recertify(plant, K, region, level, convention, level_options):
+    """The certificate at the requested level (with the options the method's candidates had) and at every level.
+
+    The other levels get the options they name too (e.g. ``bounds``, ``u_samples``), so the table compares like
+    with like; a level that cannot run on the region is noted, never fatal.
+    """
+    main = certify(plant, K, region, level=level, convention=convention, **level_options)
+    certs, notes = {}, []
+    keys = [(name, "theorem") for name in LEVELS] + ([("paper", "paper-code")] if "paper" in LEVELS else [])
+    for name, conv in keys:
+        key = name if conv == "theorem" else "paper-code"
+        if name == level and conv == convention:
+            certs[key] = main
             continue
+        # paper-code is the published convention: its own defaults, nothing else.
+        opts = {k: v for k, v in level_options.items() if k in _level_option_names(name)} if conv == "theorem" else {}
         try:
-            certs[name] = certify(plant, K, region, level=name)
+            certs[key] = certify(plant, K, region, level=name, convention=conv, **opts)
         except Exception as exc:  # a level that cannot run here must not lose the tuning result
-            notes.append(
-                f"level {name!r} could not certify the result: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
-            )
-    if "paper" in LEVELS:
-        certs["paper-code"] = (
-            main
-            if (level == "paper" and convention == "paper-code")
-            else certify(plant, K, region, level="paper", convention="paper-code")
-        )
+            first = str(exc).splitlines()[0] if str(exc) else ""
+            notes.append(f"level {key!r} could not certify the result: {type(exc).__name__}: {first}")
     return main, certs, notes
 
 
@@ -129,8 +138,11 @@ def _problem(
     callback,
     level_options,
     t0,
+    max_seconds,
 ):
     """The validated :class:`TuningProblem` (the method's options are checked by its constructor)."""
+    if max_seconds is not None:
+        max_seconds = as_positive_float(max_seconds, "max_seconds")
     if callback is not None and not callable(callback):
         raise InputTypeError(f"callback: expected a callable, got {type(callback).__name__}")
     resolve_limits(plant, limits)
@@ -155,6 +167,7 @@ def _problem(
         callback=callback,
         level_options=level_options,
         t0=t0,
+        max_seconds=max_seconds,
     )
 
 
@@ -162,7 +175,7 @@ def tune(
     plant,
     region=None,
     method="search",
-    level="paper",
+    level=None,
     objective="gamma",
     structure="full",
     *,
@@ -174,6 +187,7 @@ def tune(
     chunk_size=None,
     progress=None,
     callback=None,
+    max_seconds=None,
     **options,
 ):
     """Tune MIMO-PI gains for the smallest certified gamma on a region.
@@ -193,9 +207,11 @@ def tune(
         :class:`GridSearch`, :class:`LMISynthesis`), or a string for the default
         object of a class: ``"search"`` is ``DESearch()`` (the paper's search),
         ``"lmi"`` is ``LMISynthesis()`` (convex synthesis).
-    level : str
-        Certificate level the search optimises and the headline certificate
-        uses ("paper", "lyapunov", "lmi").
+    level : str, optional
+        Certificate level of the headline certificate, and the level a search
+        certifies its candidates at ("paper", "lyapunov", "lmi"). Default: the
+        level the method optimises -- "lmi" for :class:`LMISynthesis` and
+        :class:`IteratedLMI`, "paper" for the searches.
     objective : {"gamma", "R", "I"} or TuningObjective
         Minimise gamma, maximise R_K or minimise I_K (:class:`MinGamma`,
         :class:`MaxRobustRate`, :class:`MinAttractorIndex`), each subject to the
@@ -214,10 +230,14 @@ def tune(
         How a search certifies its candidates (:class:`~mimopi.BatchCertifier`;
         ``"process"`` starts one pool for the whole run).
     progress : bool or None
-        Progress bar on stderr (None: when stderr is a terminal).
+        Progress on stderr: a bar on a terminal, else a line every few seconds
+        (None: both; False: nothing).
     callback : callable, optional
         Called with each history record; returning True stops the run (the
         best so far is returned, ``interrupted=True``), as Ctrl-C does.
+    max_seconds : float, optional
+        Time budget: the run stops after the evaluation that spends it and
+        returns the best so far (``interrupted=True``, as with Ctrl-C).
     **options
         With a string ``method``: the options of its class (e.g. ``maxiter``,
         ``popsize``, ``gain_bound``), ``strategy="de" | "multistart" | "grid"``
@@ -260,6 +280,8 @@ def tune(
     if not isinstance(plant, Plant):
         raise InputTypeError(f"plant: expected a mimopi.Plant, got {type(plant).__name__}")
     region = resolve_region(plant, region)
+    if level is None:
+        level = default_level(method, options)
     if not isinstance(level, str) or level not in LEVELS:
         raise InputError(f"level: must be one of {', '.join(map(repr, LEVELS))}; got {level!r}")
     objective = make_objective(objective)
@@ -280,10 +302,17 @@ def tune(
         callback,
         level_options,
         t0,
+        max_seconds,
     )
     outcome = method.run(problem)
     t = time.perf_counter()
-    main, certs, notes = _recertify(plant, outcome.gains, region, level, convention)
+    main, certs, notes = _recertify(plant, outcome.gains, region, level, convention, level_options)
+    if method.optimised_level not in (None, level):
+        notes.append(
+            f"method {method.name!r} optimises the {method.optimised_level} level's bound "
+            f"(gamma_{method.optimised_level} {_gamma_text(certs.get(method.optimised_level))}); the headline "
+            f"certificate is at level {level!r} as asked"
+        )
     timings = {**outcome.timings, "certify": time.perf_counter() - t}
     end = outcome.conclude(problem, certs, notes)
     return TuneResult(
@@ -310,8 +339,15 @@ def tune(
         region=region,
         message=end.message,
         notes=end.notes,
+        on_bound=outcome.on_bound,
+        ray_test=outcome.ray_test,
+        refinement=end.refinement,
         evaluated=outcome.evaluated,
     )
 
 
-__all__ = ["tune", "make_method", "TuneResult", "METHODS", "STRATEGIES"]
+def _gamma_text(certificate):
+    return "n/a" if certificate is None else (f"{certificate.gamma:.6g}" if certificate.feasible else "not certified")
+
+
+__all__ = ["tune", "make_method", "default_level", "TuneResult", "METHODS", "STRATEGIES"]

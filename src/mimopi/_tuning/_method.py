@@ -19,7 +19,8 @@ class TuningProblem:
 
     ``structure`` is as given to ``tune`` (a name, a mask or a GainStructure);
     ``level_options`` are the keyword options for the certificate level; ``t0``
-    is the run's start (``time.perf_counter()``), the origin of the history's times.
+    is the run's start (``time.perf_counter()``), the origin of the history's
+    times; ``max_seconds`` the time budget from ``t0`` (None: none).
     """
 
     plant: object
@@ -37,6 +38,7 @@ class TuningProblem:
     callback: object
     level_options: dict
     t0: float
+    max_seconds: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,12 +49,15 @@ class Conclusion:
     synthesis: dict | None
     message: str
     notes: tuple
+    refinement: dict | None = None
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
 class MethodOutcome:
     """What a method returns: its gains and its record of the run (before the re-certification).
 
+    ``on_bound`` names the parameters left on a face of a search box and
+    ``ray_test`` is the search's test for a missing minimiser (:func:`ray_test`).
     Subclasses implement :meth:`conclude`.
     """
 
@@ -67,6 +72,8 @@ class MethodOutcome:
     evaluated: CertificateBatch | None = None
     message: str = ""
     notes: tuple = ()
+    on_bound: tuple = ()
+    ray_test: dict | None = None
 
     def conclude(self, problem, certificates, notes):  # pragma: no cover - interface
         """The :class:`Conclusion` given the gains' ``certificates`` per level and the re-certification's ``notes``."""
@@ -90,6 +97,9 @@ class TuningMethod:
     """
 
     name = "base"
+    #: The level whose bound the method optimises whatever the problem's level (None: the problem's level);
+    #: ``tune(level=None)`` headlines it.
+    optimised_level = None
     #: tune() keyword options the method also reads (older spellings), besides its constructor's parameters.
     legacy_options = ()
 

@@ -43,8 +43,8 @@ class TuneResult:
         One record per iteration: stage, iteration, n_evaluations, best_value
         (penalized), best_objective, elapsed.
     interrupted : bool
-        True if the run was stopped (Ctrl-C or a callback): ``K`` is the best
-        found so far.
+        True if the run was stopped (Ctrl-C, a callback or the time budget):
+        ``K`` is the best found so far (``message`` says which).
     seed : int or None
     theta, bounds : ndarray or None
         Structure parameters of ``K`` (d,) and the search box (d, 2).
@@ -58,6 +58,16 @@ class TuneResult:
     plant, message : str
     region : Box
     notes : tuple of str
+    on_bound : tuple of str
+        The structure parameters of ``K`` on a face of the final search box
+        (e.g. ``"KP[0,0] (upper bound 3.39)"``); empty when none is.
+    ray_test : dict or None
+        A search whose best candidate touched its default box: the objective at
+        ``c K`` for ``factors`` c = 1, 2, ..., 1024 and ``improving`` (it gets
+        better all along: the problem has no minimiser without a gain bound).
+    refinement : dict or None
+        The iterated-LMI refinement: the start, the bound after each step, the
+        steps taken and why it stopped.
     evaluated : CertificateBatch or None
         Every candidate of a search's global stage (a grid: the certified ones
         only); written by :meth:`to_dict` only when asked.
@@ -101,7 +111,15 @@ class TuneResult:
     region: Box | None = None
     message: str = ""
     notes: tuple = ()
+    on_bound: tuple = ()
+    ray_test: dict | None = None
+    refinement: dict | None = None
     evaluated: CertificateBatch | None = field(default=None, repr=False)
+
+    @property
+    def no_minimiser(self):
+        """True if the search found the objective improving without bound as the gains grow (:attr:`ray_test`)."""
+        return bool(self.ray_test and self.ray_test.get("improving"))
 
     @property
     def gamma(self):
@@ -150,6 +168,9 @@ class TuneResult:
             "region": None if self.region is None else self.region.to_dict(),
             "message": self.message,
             "notes": list(self.notes),
+            "on_bound": list(self.on_bound),
+            "ray_test": to_jsonable(self.ray_test),
+            "refinement": to_jsonable(self.refinement),
         }
         if include_evaluated and self.evaluated is not None:
             d["evaluated"] = self.evaluated.to_dict()
@@ -234,6 +255,9 @@ class TuneResult:
             region=None if d.get("region") is None else Box.from_dict(d["region"]),
             message=d.get("message", ""),
             notes=tuple(d.get("notes") or ()),
+            on_bound=tuple(d.get("on_bound") or ()),
+            ray_test=d.get("ray_test"),
+            refinement=d.get("refinement"),
         )
 
     @classmethod
@@ -276,6 +300,12 @@ class TuneResult:
             ("method", f"{self.method} (objective {self.objective}, structure {self.structure})"),
             ("level", f"{self.level} (convention {self.convention})"),
             ("gamma", g(self.certificate)),
+        ]
+        if self.no_minimiser:
+            rows.append(("minimiser", f"none: {self.objective} keeps improving as the gains grow (see the notes)"))
+        if self.on_bound:
+            rows.append(("on bound", ", ".join(self.on_bound)))
+        rows += [
             ("K_P", np.array2string(self.K.KP, precision=5, separator=", ").replace("\n", "")),
             ("K_I", np.array2string(self.K.KI, precision=5, separator=", ").replace("\n", "")),
             ("R_K", f"{self.certificate.R:.6g}"),
@@ -285,6 +315,14 @@ class TuneResult:
         if self.synthesis:
             s = self.synthesis
             rows.append(("synthesis bound", f"{s['gamma_bound']:.6g} (solver {s['gamma_solver']:.6g}, {s['status']})"))
+        if self.refinement:
+            ref = self.refinement
+            rows.append(
+                (
+                    "refinement",
+                    f"{ref['start_gamma']:.6g} -> {ref['gamma']:.6g} in {ref['steps']} step(s) ({ref['stopped']})",
+                )
+            )
         if self.rate_check is not None:
             rc = self.rate_check
             if rc.get("available"):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
 import time
 from dataclasses import dataclass, replace
 
@@ -10,13 +9,17 @@ import numpy as np
 
 from .._batch import ARRAY_FIELDS, BatchCertifier
 from .._gains import as_gains
-from .._validation import as_bool, as_float_array, as_positive_int
+from .._validation import as_bool, as_float_array, as_positive_float, as_positive_int
 from ..exceptions import InputError
 from ._method import Conclusion, MethodOutcome, TuningMethod
 from ._objectives import PENALTY_UNCERTIFIED, penalized_objective
 from ._rates import _pointwise_storage, rate_limit_check
+from ._space import DEFAULT_SPAN, SearchSpace, scipy_rng_kw
 from ._structures import make_structure
 from .nelder_mead import NelderMead, as_local
+
+#: Factors of the ray test: is the objective still improving at c * theta for every c up to 1024?
+RAY_FACTORS = 2.0 ** np.arange(1, 11)
 
 
 def default_bounds(plant, structure, reference=None):
@@ -73,39 +76,44 @@ def _fit_box(bounds, structure):
     return bounds
 
 
-def scipy_rng_kw(fn, seed):
-    """``rng=`` or (older scipy) ``seed=``: a Generator from ``seed`` for the scipy routine ``fn``."""
-    params = inspect.signature(fn).parameters
-    rng = np.random.default_rng(seed)
-    return {"rng": rng} if "rng" in params else {"seed": rng}
-
-
 class _Stop(Exception):
-    """A callback asked the run to stop."""
+    """The run must stop now (the callback asked, or the time budget is spent); ``args[0]`` says why."""
 
 
 class Tracker:
-    """Evaluates candidates (structure parameters), keeps the best one found and the history."""
+    """Evaluates candidates (structure parameters), keeps the best one found and the history.
 
-    def __init__(self, certifier, structure, objective, bar, callback, t0):
+    The optimisers pass coordinates of the :class:`SearchSpace`; the tracker
+    turns them into structure parameters (repaired into the gain bound) and
+    keeps the best parameters. ``deadline`` (a ``time.perf_counter()`` value)
+    stops the run after the batch that passes it.
+    """
+
+    def __init__(self, certifier, space, objective, bar, callback, t0, deadline=None):
         self.certifier = certifier
-        self.structure = structure
+        self.space = space
+        self.structure = space.structure
         self.objective = objective
         self.bar = bar
         self.callback = callback
         self.t0 = t0
+        self.deadline = deadline
+        self.round = 0
         self.best_value = np.inf
         self.best_theta = None
         self.n = 0
         self.batches = []
         self.history = []
 
-    def __call__(self, theta, record=False):
-        """The penalized objective of each row of ``theta``; ``record`` keeps the batch (``"feasible"``: its certified part)."""
-        theta = np.atleast_2d(theta)
+    def _values(self, theta):
         batch = self.certifier(self.structure.to_K(theta))
-        values = penalized_objective(batch, self.objective)
         self.n += theta.shape[0]
+        return batch, penalized_objective(batch, self.objective)
+
+    def __call__(self, x, record=False):
+        """The penalized objective of each row of coordinates ``x``; ``record`` keeps the batch (``"feasible"``: its certified part)."""
+        theta = self.space.theta(x)
+        batch, values = self._values(theta)
         i = int(np.argmin(values))
         if values[i] < self.best_value:
             self.best_value = float(values[i])
@@ -114,13 +122,21 @@ class Tracker:
             batch = batch.select(batch.feasible)
         if record:
             self.batches.append(batch)
+        self.bar.update(0)  # a line on a pipe every few seconds even inside a long stage
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            raise _Stop("time")
         return values
+
+    def probe(self, theta):
+        """The penalized objective of structure parameters ``theta`` (k, d), counted but never the result (a diagnostic)."""
+        return self._values(np.atleast_2d(theta))[1]
 
     def log(self, stage, iteration):
         """Append a history record; the callback may stop the run."""
         rec = {
             "stage": stage,
             "iteration": int(iteration),
+            "round": int(self.round),
             "n_evaluations": int(self.n),
             "best_value": self.best_value if np.isfinite(self.best_value) else None,
             "best_objective": self.objective.from_score(self.best_value),
@@ -132,11 +148,11 @@ class Tracker:
             f"{stage} best {self.objective.name} {best:.5g}" if best is not None else f"{stage}: none certified yet"
         )
         if self.callback is not None and self.callback(rec):
-            raise _Stop()
+            raise _Stop("callback")
 
     def best_start(self):
-        """The best candidate so far as the one start of a local stage (none before any evaluation)."""
-        return [] if self.best_theta is None else [self.best_theta]
+        """The coordinates of the best candidate so far, as the one start of a local stage (none before any)."""
+        return [] if self.best_theta is None else [self.space.coords(self.best_theta)]
 
     def evaluated(self):
         """One batch of every recorded candidate (one certifier's, so the metadata is the first batch's)."""
@@ -146,6 +162,26 @@ class Tracker:
         return replace(
             first, **{name: np.concatenate([getattr(b, name) for b in self.batches]) for name in ("K",) + ARRAY_FIELDS}
         )
+
+
+def ray_test(tracker, theta):
+    """Does the objective keep improving along ``c theta`` for every c in :data:`RAY_FACTORS`?
+
+    Returns
+    -------
+    dict
+        ``factors`` (1 first), ``objective`` (the index at each, None where not certified) and ``improving``:
+        every point certified and each strictly better than the one before. The points are evaluated apart
+        (:meth:`Tracker.probe`): they are never the result.
+    """
+    values = np.concatenate([[tracker.best_value], tracker.probe(RAY_FACTORS[:, None] * theta[None])])
+    certified = values < PENALTY_UNCERTIFIED - 1.0
+    improving = bool(certified.all() and np.all(np.diff(values) < 0))
+    return {
+        "factors": [1.0] + RAY_FACTORS.tolist(),
+        "objective": [tracker.objective.from_score(v) for v in values],
+        "improving": improving,
+    }
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -177,6 +213,13 @@ class SearchOutcome(MethodOutcome):
         return Conclusion(rate_check=rc, synthesis=None, message=message, notes=self.notes + tuple(notes))
 
 
+#: Why a run stopped early (:class:`_Stop`), as the result's message.
+_STOP_MESSAGES = {
+    "callback": "stopped by the callback: the best candidate found so far",
+    "time": "time budget max_seconds={:g} s spent: the best candidate found so far",
+}
+
+
 class SearchMethod(TuningMethod):
     """Base class of the searches over a gain structure: a global stage, then local refinement of its starts.
 
@@ -184,23 +227,43 @@ class SearchMethod(TuningMethod):
     and :meth:`_progress_total`. Every candidate is certified at the problem's
     level by one :class:`~mimopi.BatchCertifier` (so level options reach it).
 
+    The default search box is wide: each parameter ranges over ``theta0 +- span
+    w`` (``theta0``, ``w`` as in :func:`default_bounds`) in the coordinate
+    ``x = asinh((theta - theta0) / w)``, fine near the reference gains and
+    logarithmic beyond, with half of every initial sample within ``theta0 +- w``.
+    A parameter left on (within 0.1 % of) a face of the box is named in
+    :attr:`TuneResult.on_bound`. In the default box the ray test
+    (:func:`ray_test`) then says whether the objective keeps improving as the
+    gains grow: if so the problem has no minimiser without a bound on the
+    gains, and the result says so.
+
     Parameters
     ----------
     bounds : array (d, 2) or (2,), optional
-        Search box of the structure's parameters (one (lo, hi) pair for all when
-        (2,)); default :func:`default_bounds`.
+        Search box of the structure's parameters, linear (one (lo, hi) pair for
+        all when (2,)); default the wide box above, or with ``gain_bound`` the
+        box ``|K_ij| <= gain_bound``.
     local : NelderMead, bool or None
         Local refinement of the global stage's start(s); True: ``NelderMead()``,
         False or None: none.
+    gain_bound : float, optional
+        Constraint ``||K||_2 <= gain_bound``: a candidate outside it is scaled
+        back onto it before it is certified.
+    span : float
+        Reach of the default box, in units of ``w`` (> 1).
     """
 
     name = "search"
     strategy = "base"
     legacy_options = ("local_maxfev",)
 
-    def __init__(self, bounds=None, local=True):
+    def __init__(self, bounds=None, local=True, gain_bound=None, span=DEFAULT_SPAN):
         self.bounds = None if bounds is None else _check_box(bounds)
         self.local = as_local(local)
+        self.gain_bound = None if gain_bound is None else as_positive_float(gain_bound, "gain_bound")
+        self.span = as_positive_float(span, "span")
+        if not self.span > 1.0:
+            raise InputError(f"span: must be > 1 (the default box reaches span times the reference scale), got {span}")
 
     @classmethod
     def from_options(cls, options):
@@ -221,19 +284,41 @@ class SearchMethod(TuningMethod):
         """Steps of the progress bar (None: unknown)."""
         raise NotImplementedError
 
-    def _explore(self, tracker, box, x0, seed, bar):  # pragma: no cover - interface
-        """The global stage: evaluate candidates through ``tracker``; return (local starts, notes)."""
+    def _explore(self, tracker, space, x0, seed, bar):  # pragma: no cover - interface
+        """The global stage: evaluate coordinates of ``space`` through ``tracker``; return (local starts, notes)."""
         raise NotImplementedError
+
+    def space(self, plant, structure):
+        """The :class:`SearchSpace` of this search for ``structure``, and the coordinates of the reference (or None).
+
+        Parameters
+        ----------
+        plant : Plant
+            Its reference gains centre the default box and start the search when they lie in the box.
+        structure : GainStructure
+            The parameters searched.
+
+        Returns
+        -------
+        space : SearchSpace
+        x0 : ndarray (d,) or None
+        """
+        core, theta0 = default_bounds(plant, structure)
+        if self.bounds is not None:
+            space = SearchSpace.linear(structure, _fit_box(self.bounds, structure), self.gain_bound)
+        elif self.gain_bound is not None:
+            space = SearchSpace.for_gain_bound(structure, self.gain_bound)
+        else:
+            space = SearchSpace.around(structure, theta0, core[:, 1] - theta0, self.span)
+        x0 = space.coords(theta0)
+        inside = np.all((x0 >= space.box[:, 0]) & (x0 <= space.box[:, 1]))
+        return space, x0 if plant.reference_gains is not None and inside else None
 
     def run(self, problem):
         """The best candidate of the global stage and its local refinement, in the box of the problem's structure."""
         plant = problem.plant
         structure = make_structure(problem.structure, plant)
-        box, theta0 = default_bounds(plant, structure)
-        if self.bounds is not None:
-            box = _fit_box(self.bounds, structure)
-        inside = np.all((theta0 >= box[:, 0]) & (theta0 <= box[:, 1]))
-        x0 = theta0 if plant.reference_gains is not None and inside else None
+        space, x0 = self.space(plant, structure)
         executor, own_pool = problem.executor, None
         if executor == "process":
             # One pool for the whole run: a pool per generation would pay its start-up every time.
@@ -241,15 +326,13 @@ class SearchMethod(TuningMethod):
 
             own_pool = executor = ProcessPoolExecutor(max_workers=problem.max_workers)
         try:
-            return self._search(problem, structure, box, x0, executor)
+            return self._search(problem, space, x0, executor)
         finally:
             if own_pool is not None:
                 own_pool.shutdown(wait=False, cancel_futures=True)
 
-    def _search(self, problem, structure, box, x0, executor):
-        from .._progress import progress_bar
-
-        certifier = BatchCertifier(
+    def _certifier(self, problem, executor):
+        return BatchCertifier(
             problem.plant,
             problem.region,
             problem.level,
@@ -258,49 +341,81 @@ class SearchMethod(TuningMethod):
             chunk_size=problem.chunk_size,
             **problem.level_options,
         )
+
+    def _search(self, problem, space, x0, executor):
+        from .._progress import progress_bar
+
+        certifier = self._certifier(problem, executor)
         notes = []
         if not certifier.batched:
             notes.append(
                 f"level {certifier.level_name!r} has no batched kernel: the search certifies one candidate at a time"
             )
         timings, interrupted, message = {}, False, ""
-        bar = progress_bar(self._progress_total(), f"tune ({self.strategy})", problem.progress)
-        tracker = Tracker(certifier, structure, problem.objective, bar, problem.callback, problem.t0)
+        bar = progress_bar(self._progress_total(), f"tune ({self.strategy})", problem.progress, piped_interval=5.0)
+        deadline = None if problem.max_seconds is None else problem.t0 + problem.max_seconds
+        tracker = Tracker(certifier, space, problem.objective, bar, problem.callback, problem.t0, deadline)
+        ray = None
         try:
             t = time.perf_counter()
-            starts, explore_notes = self._explore(tracker, box, x0, problem.seed, bar)
+            starts, explore_notes = self._explore(tracker, space, x0, problem.seed, bar)
             notes += explore_notes
             timings["global"] = time.perf_counter() - t
             t = time.perf_counter()
             if self.local is not None:
                 for x in starts:
-                    self.local.refine(tracker, x, box)
+                    self.local.refine(tracker, x, space.box)
                     bar.update(1)
             timings["local"] = time.perf_counter() - t
+            if space.kind == "default":
+                ray = ray_test(tracker, tracker.best_theta)
         except KeyboardInterrupt:
-            interrupted = True
-            message = "interrupted (Ctrl-C): the best candidate found so far"
-        except _Stop:
-            interrupted = True
-            message = "stopped by the callback: the best candidate found so far"
+            interrupted, message = True, "interrupted (Ctrl-C): the best candidate found so far"
+        except _Stop as stop:
+            interrupted, message = True, _STOP_MESSAGES[stop.args[0]].format(problem.max_seconds or 0)
         finally:
             bar.close()
         if tracker.best_theta is None:
             raise InputError("tune: interrupted before any candidate was evaluated")
+        faces = space.faces(tracker.best_theta)
+        notes += _position_notes(space, tracker.best_theta, faces, ray, tracker.objective.name)
         return SearchOutcome(
-            gains=structure.to_gains(tracker.best_theta),
-            structure=structure.name,
+            gains=space.structure.to_gains(tracker.best_theta),
+            structure=space.structure.name,
             timings=timings,
             history=tuple(tracker.history),
             n_evaluations=tracker.n,
             interrupted=interrupted,
             theta=tracker.best_theta,
-            bounds=box,
+            bounds=space.bounds_as_gains(),
             evaluated=tracker.evaluated(),
             message=message,
             notes=tuple(notes),
+            on_bound=space.face_names(faces),
+            ray_test=ray,
             best_value=tracker.best_value,
         )
 
 
-__all__ = ["SearchMethod", "SearchOutcome", "Tracker", "default_bounds", "scipy_rng_kw"]
+def _position_notes(space, theta, faces, ray, name):
+    """What the result's position says about the problem: on the box, on the gain bound, no minimiser."""
+    out = []
+    if ray is not None and ray["improving"]:
+        obj = ray["objective"]
+        out.append(
+            f"no minimiser: {name} keeps improving along the ray c K of the best candidate ({obj[0]:.4g} at c = 1, "
+            f"{obj[5]:.4g} at c = 32, {obj[-1]:.4g} at c = 1024), so without a bound on the gains the optimum is "
+            "not attained (the model rejects the disturbance ever better as the gains grow); K is the best "
+            "candidate in the search box -- bound the gains (gain_bound=...) for a question with an answer"
+        )
+    if faces:
+        out.append(f"on the search box: {', '.join(space.face_names(faces))}")
+    if space.gain_bound_active(theta):
+        out.append(
+            f"the gain bound ||K||_2 <= {space.gain_bound:g} is active: the optimum lies on it ({name} would "
+            "improve with larger gains)"
+        )
+    return out
+
+
+__all__ = ["SearchMethod", "SearchOutcome", "SearchSpace", "Tracker", "default_bounds", "ray_test", "scipy_rng_kw"]

@@ -115,6 +115,52 @@ def jacobian_vertices(plant, region, u_samples=5, max_entries=12):
     )
 
 
+def cell_vertices(plant, bounds, max_vertices=1024):
+    """Vertices of the per-cell boxes of a :class:`~mimopi.JacobianBounds`: every varying entry a coordinate.
+
+    In each cell of the bounds' partition the ``2^k`` corners of the box of its
+    ``k`` varying entries; together they span a polytope (``A_i(K) = D1_i +
+    D2_i K``, affine in K) that contains every ``A_K(e, u)`` of the region, for
+    every K -- what a synthesis over K needs (the levels' own polytope may fix
+    some entries for a given K).
+
+    Parameters
+    ----------
+    plant : Plant
+    bounds : JacobianBounds
+    max_vertices : int
+        Refuse more vertices than this (an InputError naming the region).
+
+    Returns
+    -------
+    JacobianVertices
+    """
+    n, m, q = plant.n, plant.m, plant.q
+    D1s, D2s = [], []
+    for lo, hi in zip(bounds.cell_lo, bounds.cell_hi):
+        varying = np.nonzero(hi > lo)[0]
+        vals = _box_vertices(lo, hi, 0.5 * (lo + hi), varying, int(np.log2(max_vertices)))
+        D1 = np.zeros((vals.shape[0], q, q))
+        D1[:, :n, :n] = vals[:, : n * n].reshape(-1, n, n)
+        D1[:, n:, :n] = bounds.integral_outputs
+        D2 = np.zeros((vals.shape[0], q, m))
+        D2[:, :n, :] = vals[:, n * n :].reshape(-1, n, m)
+        D1s.append(D1)
+        D2s.append(D2)
+    D1, D2 = np.concatenate(D1s), np.concatenate(D2s)
+    if D1.shape[0] > max_vertices:
+        raise InputError(f"region: {D1.shape[0]} vertices over the cells of the partition; at most {max_vertices}")
+    lo = np.concatenate([bounds.J_e_lo.reshape(-1), bounds.J_u_lo.reshape(-1)])
+    hi = np.concatenate([bounds.J_e_hi.reshape(-1), bounds.J_u_hi.reshape(-1)])
+    return JacobianVertices(
+        D1=D1,
+        D2=D2,
+        entries=_entry_records(np.nonzero(hi > lo)[0], lo, hi, n, m),
+        sound=bool(bounds.sound),
+        method=f"corners of the entry ranges of {bounds.cell_lo.shape[0]} cell(s) ({bounds.method} bounds)",
+    )
+
+
 def sound_jacobian_vertices(plant, region, max_entries=12, **bound_options):
     """Vertices of the box of **sound** ranges of the varying Jacobian entries (the default of ``method="lmi"``).
 
@@ -185,4 +231,4 @@ def vertex_gamma(D1, D2, K, P, G):
     return float(per.max()), per
 
 
-__all__ = ["JacobianVertices", "jacobian_vertices", "sound_jacobian_vertices", "vertex_gamma"]
+__all__ = ["cell_vertices", "JacobianVertices", "jacobian_vertices", "sound_jacobian_vertices", "vertex_gamma"]

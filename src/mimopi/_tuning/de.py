@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from .._validation import as_positive_float, as_positive_int
-from ._search import SearchMethod, scipy_rng_kw
+from ._search import SearchMethod
+from ._space import DEFAULT_SPAN, scipy_rng_kw
 
 
 class _Carried(Exception):
@@ -13,10 +16,12 @@ class _Carried(Exception):
 class DESearch(SearchMethod):
     """The paper's search: differential evolution, then Nelder-Mead from its best (``method="search"``).
 
-    scipy's ``differential_evolution`` (Latin-hypercube start, ``updating="deferred"``,
-    no polish) with the whole population of a generation certified by one
-    :class:`~mimopi.BatchCertifier` call; the plant's reference gains, when in
-    the box, are in the first population.
+    scipy's ``differential_evolution`` (``updating="deferred"``, no polish) with
+    the whole population of a generation certified by one
+    :class:`~mimopi.BatchCertifier` call. The first population is a Latin
+    hypercube of the box, half of it near the reference gains
+    (:meth:`SearchSpace.sample`), and holds the reference gains themselves when
+    they lie in the box.
 
     Parameters
     ----------
@@ -27,9 +32,13 @@ class DESearch(SearchMethod):
     tol : float
         Relative convergence tolerance (>= 0).
     bounds : array (d, 2) or (2,), optional
-        Search box of the structure's parameters; default :func:`default_bounds`.
+        Search box of the structure's parameters (linear); default the wide box of :class:`SearchMethod`.
     local : NelderMead, bool or None
         Refinement of the best candidate; True: ``NelderMead()``; False or None: none.
+    gain_bound : float, optional
+        Constraint ``||K||_2 <= gain_bound`` (candidates outside are scaled back onto it).
+    span : float
+        Reach of the default (wide, log-scaled) box in units of the reference scale (:class:`SearchMethod`).
 
     See Also
     --------
@@ -47,16 +56,16 @@ class DESearch(SearchMethod):
 
     strategy = "de"
 
-    def __init__(self, maxiter=60, popsize=15, tol=1e-4, bounds=None, local=True):
+    def __init__(self, maxiter=60, popsize=15, tol=1e-4, bounds=None, local=True, gain_bound=None, span=DEFAULT_SPAN):
         self.maxiter = as_positive_int(maxiter, "maxiter")
         self.popsize = as_positive_int(popsize, "popsize")
         self.tol = as_positive_float(tol, "tol", strict=False)
-        super().__init__(bounds=bounds, local=local)
+        super().__init__(bounds=bounds, local=local, gain_bound=gain_bound, span=span)
 
     def _progress_total(self):
         return self.maxiter + (self.local is not None)
 
-    def _explore(self, tracker, box, x0, seed, bar):
+    def _explore(self, tracker, space, x0, seed, bar):
         from scipy.optimize import differential_evolution
 
         it = [0]
@@ -72,17 +81,19 @@ class DESearch(SearchMethod):
             bar.update(1)
             tracker.log("global", it[0])
 
+        d = space.box.shape[0]
+        init = space.sample(max(5, self.popsize * d), np.random.default_rng(seed))  # scipy's own minimum
         try:
             differential_evolution(
                 func,
-                box,
+                space.box,
                 maxiter=self.maxiter,
                 popsize=self.popsize,
                 tol=self.tol,
                 polish=False,
                 vectorized=True,
                 updating="deferred",
-                init="latinhypercube",
+                init=init,
                 x0=x0,
                 callback=cb,
                 **scipy_rng_kw(differential_evolution, seed),

@@ -7,6 +7,7 @@ import numpy as np
 from .._validation import as_positive_int
 from ..exceptions import InputError, InputTypeError
 from ._search import SearchMethod
+from ._space import DEFAULT_SPAN
 
 #: Largest exhaustive grid (candidates) a GridSearch accepts.
 MAX_GRID = 2_000_000
@@ -31,6 +32,9 @@ def _check_grid_points(grid_points):
 class GridSearch(SearchMethod):
     """Every point of a regular grid over the search box (``grid_points`` per parameter), then local refinement.
 
+    The grid is regular in the box's coordinates: linear for a box you give
+    (or the gain bound's), log-spaced away from the reference in the wide default box.
+
     Meant for small structures (at most :data:`MAX_GRID` candidates); only the
     certified candidates are kept in :attr:`TuneResult.evaluated`.
 
@@ -39,9 +43,13 @@ class GridSearch(SearchMethod):
     grid_points : int or sequence of int
         Points per parameter (>= 2 each; one count for all or one per parameter).
     bounds : array (d, 2) or (2,), optional
-        Search box of the structure's parameters; default :func:`default_bounds`.
+        Search box of the structure's parameters (linear); default the wide box of :class:`SearchMethod`.
     local : NelderMead, bool or None
         Refinement of the grid's best point; True: ``NelderMead()``; False or None: none.
+    gain_bound : float, optional
+        Constraint ``||K||_2 <= gain_bound`` (candidates outside are scaled back onto it).
+    span : float
+        Reach of the default (wide, log-scaled) box in units of the reference scale (:class:`SearchMethod`).
 
     See Also
     --------
@@ -59,9 +67,9 @@ class GridSearch(SearchMethod):
 
     strategy = "grid"
 
-    def __init__(self, grid_points=5, bounds=None, local=True):
+    def __init__(self, grid_points=5, bounds=None, local=True, gain_bound=None, span=DEFAULT_SPAN):
         self.grid_points = _check_grid_points(grid_points)
-        super().__init__(bounds=bounds, local=local)
+        super().__init__(bounds=bounds, local=local, gain_bound=gain_bound, span=span)
 
     def _progress_total(self):
         return None
@@ -79,10 +87,10 @@ class GridSearch(SearchMethod):
             )
         return counts, total
 
-    def _explore(self, tracker, box, x0, seed, bar):
-        d = box.shape[0]
+    def _explore(self, tracker, space, x0, seed, bar):
+        d = space.box.shape[0]
         counts, total = self._counts(d)
-        axes = [np.linspace(lo, hi, c) for (lo, hi), c in zip(box, counts)]
+        axes = [np.linspace(lo, hi, c) for (lo, hi), c in zip(space.box, counts)]
         # Walk the grid in blocks, without materialising all of it at once.
         for it, start in enumerate(range(0, total, _BLOCK)):
             idx = np.arange(start, min(start + _BLOCK, total))

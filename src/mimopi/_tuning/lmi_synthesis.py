@@ -166,6 +166,7 @@ class LMISynthesis(TuningMethod):
     """
 
     name = "lmi"
+    optimised_level = "lmi"
 
     def __init__(
         self,

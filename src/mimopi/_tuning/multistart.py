@@ -6,14 +6,16 @@ import numpy as np
 
 from .._validation import as_positive_int
 from ..exceptions import InputError
-from ._search import SearchMethod, scipy_rng_kw
+from ._search import SearchMethod
+from ._space import DEFAULT_SPAN
 
 
 class MultiStart(SearchMethod):
     """A Latin-hypercube sample of ``popsize`` points per parameter, then local refinement of the best ``n_starts``.
 
-    The sample (and the plant's reference gains, when in the box) is certified
-    in one :class:`~mimopi.BatchCertifier` call.
+    The sample (half of it near the reference gains, :meth:`SearchSpace.sample`,
+    and the reference gains themselves when in the box) is certified in one
+    :class:`~mimopi.BatchCertifier` call.
 
     Parameters
     ----------
@@ -22,9 +24,13 @@ class MultiStart(SearchMethod):
     popsize : int
         Sample points per structure parameter.
     bounds : array (d, 2) or (2,), optional
-        Search box of the structure's parameters; default :func:`default_bounds`.
+        Search box of the structure's parameters (linear); default the wide box of :class:`SearchMethod`.
     local : NelderMead or True
         The refinement (True: ``NelderMead()``); a multi-start needs one.
+    gain_bound : float, optional
+        Constraint ``||K||_2 <= gain_bound`` (candidates outside are scaled back onto it).
+    span : float
+        Reach of the default (wide, log-scaled) box in units of the reference scale (:class:`SearchMethod`).
 
     See Also
     --------
@@ -42,21 +48,18 @@ class MultiStart(SearchMethod):
 
     strategy = "multistart"
 
-    def __init__(self, n_starts=4, popsize=15, bounds=None, local=True):
+    def __init__(self, n_starts=4, popsize=15, bounds=None, local=True, gain_bound=None, span=DEFAULT_SPAN):
         self.n_starts = as_positive_int(n_starts, "n_starts")
         self.popsize = as_positive_int(popsize, "popsize")
-        super().__init__(bounds=bounds, local=local)
+        super().__init__(bounds=bounds, local=local, gain_bound=gain_bound, span=span)
         if self.local is None:
             raise InputError("local: a multi-start refines each start locally; give a NelderMead (or True)")
 
     def _progress_total(self):
         return self.n_starts
 
-    def _explore(self, tracker, box, x0, seed, bar):
-        from scipy.stats import qmc
-
-        sampler = qmc.LatinHypercube(d=box.shape[0], **scipy_rng_kw(qmc.LatinHypercube, seed))
-        pts = qmc.scale(sampler.random(self.popsize * box.shape[0]), box[:, 0], box[:, 1])
+    def _explore(self, tracker, space, x0, seed, bar):
+        pts = space.sample(self.popsize * space.box.shape[0], seed)
         if x0 is not None:
             pts = np.vstack([x0[None], pts])
         values = tracker(pts, record=True)

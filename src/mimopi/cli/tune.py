@@ -1,7 +1,8 @@
-"""``mimopi tune``: gains with the smallest certified γ (the paper's search, or LMI synthesis).
+"""``mimopi tune``: gains with the smallest certified γ (the paper's search, LMI synthesis, or iterated LMI).
 
-The JSON written by ``--out`` holds the gains under "K"; ``mimopi certify --gains FILE``
-reads it.
+The headline certificate is at the level the method optimises (``--level`` to
+choose another). The JSON written by ``--out`` holds the gains under "K";
+``mimopi certify --gains FILE`` reads it.
 """
 
 from __future__ import annotations
@@ -30,8 +31,10 @@ def register(sub):
     add_plant_args(p, gains=False)
     p.add_argument("--region", help='box "lo:hi,lo:hi,..." (one interval per state) [plant default]')
     p.add_argument("--samples", help="points per axis of the region sample, e.g. 40,20 [region default]")
-    p.add_argument("--method", default="search", help="search | lmi [search]")
-    p.add_argument("--level", default="paper", help="certificate level the search optimises and reports [paper]")
+    p.add_argument("--method", default="search", help="search | lmi | iterated-lmi [search]")
+    p.add_argument(
+        "--level", default=None, help="certificate level the search optimises and reports [the method's: paper, lmi]"
+    )
     p.add_argument("--convention", default="theorem", help="theorem | paper-code (level paper) [theorem]")
     p.add_argument("--objective", default="gamma", help="search: gamma | R | I [gamma]")
     p.add_argument("--structure", default="full", help="search: full | diagonal | coupled [full]")
@@ -43,13 +46,22 @@ def register(sub):
     p.add_argument("--grid-points", type=int, default=5, help="search, strategy grid: points per parameter [5]")
     p.add_argument("--no-local", action="store_true", help="search: skip the Nelder-Mead refinement")
     p.add_argument("--no-limits", action="store_true", help="ignore the plant's actuator limits")
-    p.add_argument("--gain-bound", type=float, default=None, help="lmi: bound on ||K||_2")
+    p.add_argument("--gain-bound", type=float, default=None, help="bound on ||K||_2 (every method)")
+    p.add_argument(
+        "--start",
+        default="search",
+        help="iterated-lmi: start from the paper's 'search' or the 'lmi' synthesis [search]",
+    )
+    p.add_argument("--max-steps", type=int, default=30, help="iterated-lmi: refinement steps at most [30]")
+    p.add_argument("--max-seconds", type=float, default=None, help="time budget: return the best so far after it")
     p.add_argument("--executor", default=None, help="search: 'process' to spread certification over local cores")
     p.add_argument("--workers", type=int, default=None, help="process pool size [all cores]")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--out", metavar="FILE", help="write the result JSON (gains under 'K') to FILE")
     p.add_argument("--plot", metavar="PNG", help="search: write the convergence plot")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument(
+        "--no-progress", action="store_true", help="no progress on stderr (a bar, or a line every 5 s in a pipe)"
+    )
     p.set_defaults(func=run)
 
 
@@ -62,7 +74,9 @@ def run(args):
     from .certify import check_level
 
     check_choice(args.method, "--method", METHODS)
-    check_level(args.level, args.convention)
+    if args.level is not None:
+        check_level(args.level, args.convention)
+    check_choice(args.start, "--start", ("search", "lmi"))
     check_choice(args.objective, "--objective", OBJECTIVES)
     check_choice(args.structure, "--structure", tuple(STRUCTURES))
     check_choice(args.strategy, "--strategy", STRATEGIES)
@@ -74,11 +88,13 @@ def run(args):
         (args.popsize, "--popsize", 1),
         (args.grid_points, "--grid-points", 2),
         (args.workers, "--workers", 1),
+        (args.max_steps, "--max-steps", 1),
     ):
         if value is not None:
             as_positive_int(value, name, minimum)
-    if args.gain_bound is not None:
-        as_positive_float(args.gain_bound, "--gain-bound")
+    for value, name in ((args.gain_bound, "--gain-bound"), (args.max_seconds, "--max-seconds")):
+        if value is not None:
+            as_positive_float(value, name)
     if args.method == "lmi":
         for flag, given in (
             ("--structure", args.structure != "full"),
@@ -109,6 +125,7 @@ def run(args):
             executor=args.executor,
             max_workers=args.workers,
             progress=False if args.no_progress else None,
+            max_seconds=args.max_seconds,
         )
     except ValueError as exc:
         if str(exc).startswith("limits: the LMI synthesis needs"):
@@ -123,13 +140,24 @@ def run(args):
 
 def _method(args, bounds):
     """The method object of the flags (a flag another method does not use is ignored, as --help says)."""
-    from .._tuning import DESearch, GridSearch, LMISynthesis, MultiStart
+    from .._tuning import IteratedLMI, LMISynthesis
 
     if args.method == "lmi":
         return LMISynthesis(gain_bound=args.gain_bound)
+    if args.method == "iterated-lmi":
+        start = _search(args, bounds) if args.start == "search" else LMISynthesis(gain_bound=args.gain_bound)
+        return IteratedLMI(start=start, gain_bound=args.gain_bound, max_steps=args.max_steps)
+    return _search(args, bounds)
+
+
+def _search(args, bounds):
+    """The search of the flags (strategy, budget, box, gain bound)."""
+    from .._tuning import DESearch, GridSearch, MultiStart
+
+    common = dict(bounds=bounds, gain_bound=args.gain_bound)
     if args.strategy == "multistart":
-        return MultiStart(popsize=args.popsize, bounds=bounds)  # it always refines locally
+        return MultiStart(popsize=args.popsize, **common)  # it always refines locally
     local = not args.no_local
     if args.strategy == "grid":
-        return GridSearch(grid_points=args.grid_points, bounds=bounds, local=local)
-    return DESearch(maxiter=args.maxiter, popsize=args.popsize, bounds=bounds, local=local)
+        return GridSearch(grid_points=args.grid_points, local=local, **common)
+    return DESearch(maxiter=args.maxiter, popsize=args.popsize, local=local, **common)
