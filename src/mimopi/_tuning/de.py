@@ -51,7 +51,7 @@ class DESearch(SearchMethod):
     >>> method = mp.DESearch(maxiter=2, popsize=3, local=None)
     >>> r = mp.tune(uav_guidance(), REGIONS["Omega1"], method=method, structure="diagonal", seed=0, progress=False)
     >>> r.method, r.n_evaluations, r.certificate.feasible
-    ('search', 36, True)
+    ('search', 46, True)
     """
 
     strategy = "de"

@@ -9,27 +9,36 @@ from ..exceptions import InputTypeError
 class NelderMead:
     """Bounded Nelder-Mead refinement of a search's best candidates (scipy's ``minimize``).
 
+    A run that ends better than it began is restarted from the best candidate
+    with a fresh simplex, at most ``restarts`` times: a simplex collapses in a
+    narrow valley (an optimum on a constraint, such as a gain bound) long
+    before it reaches the bottom, and a fresh one moves on.
+
     Parameters
     ----------
     maxfev : int, optional
-        Evaluation budget per start; default 200 per structure parameter.
+        Evaluation budget per run; default 200 per structure parameter.
+    restarts : int
+        Further runs from the best candidate while the last one improved it.
 
     Examples
     --------
     >>> import mimopi as mp
     >>> mp.DESearch(maxiter=5, local=mp.NelderMead(maxfev=100)).local
-    NelderMead(maxfev=100)
+    NelderMead(maxfev=100, restarts=2)
     """
 
-    def __init__(self, maxfev=None):
+    def __init__(self, maxfev=None, restarts=2):
         self.maxfev = None if maxfev is None else as_positive_int(maxfev, "maxfev")
+        self.restarts = as_positive_int(restarts, "restarts", minimum=0)
 
     def refine(self, tracker, x0, bounds, stage="local"):
         """Minimise the tracker's penalized objective from ``x0`` inside ``bounds``.
 
         scipy's bounded Nelder-Mead (``xatol=1e-7``, ``fatol=1e-10``, the adaptive variant above 4
-        parameters) with ``maxfev`` evaluations. Every evaluation goes through ``tracker``, which keeps the
-        best candidate, so nothing is returned; a history record every 10 iterations and one at the end.
+        parameters) with ``maxfev`` evaluations per run, restarted as the class says. Every evaluation goes
+        through ``tracker``, which keeps the best candidate, so nothing is returned; a history record every
+        10 iterations and one at the end.
 
         Parameters
         ----------
@@ -37,9 +46,9 @@ class NelderMead:
             ``tracker(theta)`` certifies the structure parameters ``theta`` (k, d) and returns their penalized
             objective; ``tracker.log(stage, iteration)`` records the history (a callback may stop the run there).
         x0 : ndarray (d,)
-            The start (structure parameters).
+            The start (coordinates of the tracker's search space).
         bounds : ndarray (d, 2)
-            The search box.
+            The search box (in the same coordinates).
         stage : str
             The stage name of the history records.
         """
@@ -57,18 +66,23 @@ class NelderMead:
 
         d = bounds.shape[0]
         maxfev = self.maxfev if self.maxfev is not None else 200 * d
-        minimize(
-            fun,
-            x0,
-            method="Nelder-Mead",
-            bounds=[tuple(b) for b in bounds],
-            callback=cb,
-            options={"maxfev": maxfev, "xatol": 1e-7, "fatol": 1e-10, "adaptive": d > 4},
-        )
+        for run in range(self.restarts + 1):
+            before = tracker.best_value
+            minimize(
+                fun,
+                x0,
+                method="Nelder-Mead",
+                bounds=[tuple(b) for b in bounds],
+                callback=cb,
+                options={"maxfev": maxfev, "xatol": 1e-7, "fatol": 1e-10, "adaptive": d > 4},
+            )
+            if run == self.restarts or not tracker.best_value < before - 1e-9 * max(1.0, abs(before)):
+                break
+            x0 = tracker.best_start()[0]
         tracker.log(stage, it[0])
 
     def __repr__(self):
-        return f"NelderMead(maxfev={self.maxfev!r})"
+        return f"NelderMead(maxfev={self.maxfev!r}, restarts={self.restarts!r})"
 
 
 def as_local(local):
