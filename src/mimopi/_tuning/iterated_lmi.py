@@ -39,7 +39,10 @@ class RefinementOutcome(MethodOutcome):
             rc = {"available": False, "reason": "the lmi level does not certify K"}
         ref = dict(self.refinement)
         ref["gamma_level"] = cert.gamma if cert is not None and cert.feasible else None
-        message = f"lmi bound {ref['start_gamma']:.6g} -> {ref['gamma']:.6g} in {ref['steps']} step(s)"
+        if ref["gamma"] is None:
+            message = f"no refinement: {ref['stopped']}"
+        else:
+            message = f"lmi bound {ref['start_gamma']:.6g} -> {ref['gamma']:.6g} in {ref['steps']} step(s)"
         if self.message:
             message = f"{self.message}; {message}"
         return Conclusion(
