@@ -434,8 +434,8 @@ def test_string_method_is_the_default_object():
     assert METHODS == {"search": mimopi.DESearch, "lmi": mimopi.LMISynthesis, "iterated-lmi": mimopi.IteratedLMI}
     assert STRATEGIES["multistart"] is mimopi.MultiStart and STRATEGIES["grid"] is mimopi.GridSearch
     assert repr(mimopi.DESearch()) == (
-        "DESearch(maxiter=60, popsize=15, tol=0.0001, bounds=None, local=NelderMead(maxfev=None, restarts=2), gain_bound=None, "
-        "span=1000.0)"
+        "DESearch(maxiter=60, popsize=15, tol=0.0001, bounds=None, local=NelderMead(maxfev=None, restarts=2), "
+        "gain_bound=None, span=1000.0, start=None)"
     )
 
 

@@ -114,6 +114,32 @@ def test_gain_bound_repair_keeps_fixed_entries():
     np.testing.assert_array_equal(inside, 0.01 * np.ones((1, s.n_params)))  # inside the bound: unchanged
 
 
+def test_search_at_a_tight_level_is_never_worse_than_its_start(uav):
+    """Started from the paper level's optimum, a lyapunov search returns gains at least as good there."""
+    paper = tune(
+        uav, OMEGA1, mimopi.DESearch(maxiter=3, popsize=4, gain_bound=8.0), structure="diagonal", seed=0, progress=False
+    )
+    at_lyapunov = mimopi.certify(uav, paper.K, OMEGA1, level="lyapunov")
+    for method in (mimopi.DESearch, mimopi.GridSearch):  # the start is certified in the code they share
+        options = {"grid_points": 2} if method is mimopi.GridSearch else {"popsize": 2}
+        options.update(maxiter=2) if method is mimopi.DESearch else None
+        local = mimopi.NelderMead(maxfev=20)
+        r = tune(
+            uav,
+            OMEGA1,
+            method(gain_bound=8.0, start=paper.K, local=local, **options),
+            level="lyapunov",
+            structure="diagonal",
+            seed=1,
+            progress=False,
+        )
+        assert r.level == "lyapunov" and r.gamma <= at_lyapunov.gamma * (1 + 1e-12)
+    with pytest.raises(ValueError, match="^start: the gains do not have structure 'diagonal'"):
+        tune(uav, OMEGA1, mimopi.DESearch(start=K_STAR), structure="diagonal", progress=False)
+    with pytest.raises(TypeError, match="^start: a search starts from gains"):
+        mimopi.DESearch(start=mimopi.DESearch())
+
+
 # ------------------------------------------------------------ iterated LMI
 @pytest.fixture(scope="module")
 def refined(uav):

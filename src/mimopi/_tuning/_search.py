@@ -8,9 +8,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .._batch import ARRAY_FIELDS, BatchCertifier
-from .._gains import as_gains
+from .._gains import PIGains, as_gains
 from .._validation import as_bool, as_float_array, as_positive_float, as_positive_int
-from ..exceptions import InputError
+from ..exceptions import InputError, InputTypeError
 from ._method import Conclusion, MethodOutcome, TuningMethod
 from ._objectives import PENALTY_UNCERTIFIED, penalized_objective
 from ._rates import _pointwise_storage, rate_limit_check
@@ -74,6 +74,23 @@ def _fit_box(bounds, structure):
             f"bounds: expected ({d}, 2) pairs (lo, hi), one per parameter of structure {structure.name!r}, got shape {bounds.shape}"
         )
     return bounds
+
+
+def _check_start(start):
+    """None, PIGains or a 2-D array of gains (its shape is checked against the plant when the search runs)."""
+    if start is None or isinstance(start, PIGains):
+        return start
+    if isinstance(start, (type, TuningMethod)):
+        raise InputTypeError("start: a search starts from gains (PIGains or an array [KP, KI]); run the method first")
+    return as_float_array(start, "start", ndim=2)
+
+
+def _start_theta(start, plant, structure):
+    """The structure parameters of the start gains; an error if they do not have the structure."""
+    K = as_gains(start, plant, "start").K
+    if not structure.contains(K, tol=1e-9):
+        raise InputError(f"start: the gains do not have structure {structure.name!r}; start from gains that do")
+    return structure.from_K(K)
 
 
 class _Stop(Exception):
@@ -251,14 +268,21 @@ class SearchMethod(TuningMethod):
         back onto it before it is certified.
     span : float
         Reach of the default box, in units of ``w`` (> 1).
+    start : PIGains or array (m, n + p), optional
+        Gains of the structure certified before the global stage (and its
+        first candidate in place of the reference gains when they lie in the
+        box): the result is never worse than the start at the search's level.
+        A search at a tight level started from the paper level's optimum is
+        never worse than that optimum certified there.
     """
 
     name = "search"
     strategy = "base"
     legacy_options = ("local_maxfev",)
 
-    def __init__(self, bounds=None, local=True, gain_bound=None, span=DEFAULT_SPAN):
+    def __init__(self, bounds=None, local=True, gain_bound=None, span=DEFAULT_SPAN, start=None):
         self.bounds = None if bounds is None else _check_box(bounds)
+        self.start = _check_start(start)
         self.local = as_local(local)
         self.gain_bound = None if gain_bound is None else as_positive_float(gain_bound, "gain_bound")
         self.span = as_positive_float(span, "span")
@@ -310,9 +334,10 @@ class SearchMethod(TuningMethod):
             space = SearchSpace.for_gain_bound(structure, self.gain_bound)
         else:
             space = SearchSpace.around(structure, theta0, core[:, 1] - theta0, self.span)
-        x0 = space.coords(theta0)
+        given = self.start is not None
+        x0 = space.coords(_start_theta(self.start, plant, structure) if given else theta0)
         inside = np.all((x0 >= space.box[:, 0]) & (x0 <= space.box[:, 1]))
-        return space, x0 if plant.reference_gains is not None and inside else None
+        return space, x0 if (given or plant.reference_gains is not None) and inside else None
 
     def run(self, problem):
         """The best candidate of the global stage and its local refinement, in the box of the problem's structure."""
@@ -358,6 +383,8 @@ class SearchMethod(TuningMethod):
         ray = None
         try:
             t = time.perf_counter()
+            if self.start is not None:  # certified first: nothing the search returns is worse
+                tracker(space.coords(_start_theta(self.start, problem.plant, space.structure))[None], record=True)
             starts, explore_notes = self._explore(tracker, space, x0, problem.seed, bar)
             notes += explore_notes
             timings["global"] = time.perf_counter() - t

@@ -39,6 +39,9 @@ class DESearch(SearchMethod):
         Constraint ``||K||_2 <= gain_bound`` (candidates outside are scaled back onto it).
     span : float
         Reach of the default (wide, log-scaled) box in units of the reference scale (:class:`SearchMethod`).
+    start : PIGains or array (m, n + p), optional
+        Gains certified first (e.g. the paper level's optimum for a search at a tighter level): the result is
+        never worse than they are at the search's level (:class:`SearchMethod`).
 
     See Also
     --------
@@ -56,11 +59,13 @@ class DESearch(SearchMethod):
 
     strategy = "de"
 
-    def __init__(self, maxiter=60, popsize=15, tol=1e-4, bounds=None, local=True, gain_bound=None, span=DEFAULT_SPAN):
+    def __init__(
+        self, maxiter=60, popsize=15, tol=1e-4, bounds=None, local=True, gain_bound=None, span=DEFAULT_SPAN, start=None
+    ):
         self.maxiter = as_positive_int(maxiter, "maxiter")
         self.popsize = as_positive_int(popsize, "popsize")
         self.tol = as_positive_float(tol, "tol", strict=False)
-        super().__init__(bounds=bounds, local=local, gain_bound=gain_bound, span=span)
+        super().__init__(bounds=bounds, local=local, gain_bound=gain_bound, span=span, start=start)
 
     def _progress_total(self):
         return self.maxiter + (self.local is not None)

@@ -50,6 +50,9 @@ class GridSearch(SearchMethod):
         Constraint ``||K||_2 <= gain_bound`` (candidates outside are scaled back onto it).
     span : float
         Reach of the default (wide, log-scaled) box in units of the reference scale (:class:`SearchMethod`).
+    start : PIGains or array (m, n + p), optional
+        Gains certified first (e.g. the paper level's optimum for a search at a tighter level): the result is
+        never worse than they are at the search's level (:class:`SearchMethod`).
 
     See Also
     --------
@@ -67,9 +70,9 @@ class GridSearch(SearchMethod):
 
     strategy = "grid"
 
-    def __init__(self, grid_points=5, bounds=None, local=True, gain_bound=None, span=DEFAULT_SPAN):
+    def __init__(self, grid_points=5, bounds=None, local=True, gain_bound=None, span=DEFAULT_SPAN, start=None):
         self.grid_points = _check_grid_points(grid_points)
-        super().__init__(bounds=bounds, local=local, gain_bound=gain_bound, span=span)
+        super().__init__(bounds=bounds, local=local, gain_bound=gain_bound, span=span, start=start)
 
     def _progress_total(self):
         return None

@@ -31,6 +31,9 @@ class MultiStart(SearchMethod):
         Constraint ``||K||_2 <= gain_bound`` (candidates outside are scaled back onto it).
     span : float
         Reach of the default (wide, log-scaled) box in units of the reference scale (:class:`SearchMethod`).
+    start : PIGains or array (m, n + p), optional
+        Gains certified first (e.g. the paper level's optimum for a search at a tighter level): the result is
+        never worse than they are at the search's level (:class:`SearchMethod`).
 
     See Also
     --------
@@ -48,10 +51,10 @@ class MultiStart(SearchMethod):
 
     strategy = "multistart"
 
-    def __init__(self, n_starts=4, popsize=15, bounds=None, local=True, gain_bound=None, span=DEFAULT_SPAN):
+    def __init__(self, n_starts=4, popsize=15, bounds=None, local=True, gain_bound=None, span=DEFAULT_SPAN, start=None):
         self.n_starts = as_positive_int(n_starts, "n_starts")
         self.popsize = as_positive_int(popsize, "popsize")
-        super().__init__(bounds=bounds, local=local, gain_bound=gain_bound, span=span)
+        super().__init__(bounds=bounds, local=local, gain_bound=gain_bound, span=span, start=start)
         if self.local is None:
             raise InputError("local: a multi-start refines each start locally; give a NelderMead (or True)")
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from .._validation import as_bool, as_positive_int
 from ..exceptions import InputTypeError
 
@@ -65,6 +67,7 @@ class NelderMead:
                 tracker.log(stage, it[0])
 
         d = bounds.shape[0]
+        x0 = np.clip(x0, bounds[:, 0], bounds[:, 1])  # a start outside the box (given gains) starts on its face
         maxfev = self.maxfev if self.maxfev is not None else 200 * d
         for run in range(self.restarts + 1):
             before = tracker.best_value
