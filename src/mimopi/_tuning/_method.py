@@ -93,7 +93,7 @@ class TuningMethod:
     >>> [isinstance(m, mp.TuningMethod) for m in (mp.DESearch(), mp.LMISynthesis())]
     [True, True]
     >>> mp.GridSearch.option_names()
-    ('grid_points', 'bounds', 'local', 'local_maxfev')
+    ('grid_points', 'bounds', 'local', 'gain_bound', 'span', 'start', 'local_maxfev')
     """
 
     name = "base"
@@ -148,8 +148,8 @@ class TuningMethod:
         Examples
         --------
         >>> import mimopi as mp
-        >>> mp.DESearch.from_options({"maxiter": 5, "local": False})
-        DESearch(maxiter=5, popsize=15, tol=0.0001, bounds=None, local=None)
+        >>> mp.DESearch.from_options({"maxiter": 5, "local": False}).local is None
+        True
         """
         return cls(**options)
 

@@ -64,8 +64,8 @@ class GridSearch(SearchMethod):
     >>> from mimopi.examples import REGIONS, uav_guidance
     >>> method = mp.GridSearch(grid_points=2, local=None)
     >>> r = mp.tune(uav_guidance(), REGIONS["Omega1"], method=method, structure="diagonal", progress=False)
-    >>> r.n_evaluations, r.notes[0]
-    (16, 'exhaustive grid of 16 candidates (2 x 2 x 2 x 2)')
+    >>> r.n_evaluations, r.notes[0]  # the grid, then the 10 points of the ray test in the default box
+    (26, 'exhaustive grid of 16 candidates (2 x 2 x 2 x 2)')
     """
 
     strategy = "grid"
