@@ -185,6 +185,8 @@ def test_iterated_lmi_is_never_worse_than_its_start(uav, refined):
     bad = tune(uav, OMEGA1, mimopi.IteratedLMI(start=-K_STAR.K), progress=False)
     assert bad.K == PIGains_of(-K_STAR.K) and not bad.certificate.feasible
     assert bad.refinement["steps"] == 0 and "not certified" in bad.refinement["stopped"]
+    assert "refinement          none (the start is not certified at level lmi)" in bad.summary()
+    assert bad.message == "no refinement: the start is not certified at level lmi"
 
 
 def PIGains_of(K):

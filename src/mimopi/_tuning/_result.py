@@ -317,12 +317,15 @@ class TuneResult:
             rows.append(("synthesis bound", f"{s['gamma_bound']:.6g} (solver {s['gamma_solver']:.6g}, {s['status']})"))
         if self.refinement:
             ref = self.refinement
-            rows.append(
-                (
-                    "refinement",
-                    f"{ref['start_gamma']:.6g} -> {ref['gamma']:.6g} in {ref['steps']} step(s) ({ref['stopped']})",
+            if ref.get("gamma") is None:
+                rows.append(("refinement", f"none ({ref['stopped']})"))
+            else:
+                rows.append(
+                    (
+                        "refinement",
+                        f"{ref['start_gamma']:.6g} -> {ref['gamma']:.6g} in {ref['steps']} step(s) ({ref['stopped']})",
+                    )
                 )
-            )
         if self.rate_check is not None:
             rc = self.rate_check
             if rc.get("available"):
