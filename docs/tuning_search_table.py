@@ -67,17 +67,31 @@ def main():
         "runs on a box face | runs on the gain bound | median time [s] |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
-    best_paper, lines = {}, []
+    best_paper, lines, every = {}, [], None
     for rn, region in REGIONS.items():
         strategies = list(STRATEGIES) if rn == "Omega1" else ["de"]
         for level in ("paper", "lyapunov"):
             log(f"{rn} {level}")
-            text, best = row(rn, level, runs(plant, region, level, strategies))
+            results = runs(plant, region, level, strategies)
+            text, best = row(rn, level, results)
             print(text)
+            if (rn, level) == ("Omega1", "paper"):
+                every = results
             if level == "paper":
                 best_paper[rn] = best
             else:
                 lines.append((rn, best_paper[rn], best))
+
+    print("\n### Omega1, paper level: every run\n")
+    print("| strategy | seed | gamma | above the best | on the gain bound | time [s] |")
+    print("|---|---|---|---|---|---|")
+    best = min(r.gamma for _, _, r in every)
+    for name, seed, r in every:
+        on = any("gain bound" in n for n in r.notes)
+        print(
+            f"| {name} | {seed} | {r.gamma:.5g} | {100 * (r.gamma - best) / best:.2f} % | {'yes' if on else 'no'} | "
+            f"{r.elapsed:.1f} |"
+        )
 
     print("\n### The tight levels: the paper-level optimum certified there, and optimised there\n")
     print(

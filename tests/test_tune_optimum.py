@@ -249,3 +249,13 @@ def test_progress_in_a_pipe_is_a_line_every_interval(monkeypatch):
     assert len(lines) == 3 and lines[-1].startswith("tune (de): 3/10 ") and lines[-1].endswith("best gamma 3.1")
     assert "\r" not in stream.getvalue()
     assert type(_progress.progress_bar(10, "x", False, piped_interval=5.0)).__name__ == "_NullBar"
+
+
+def test_cli_iterated_lmi_from_the_synthesis(capsys, refined):
+    argv = ["tune", "--method", "iterated-lmi", "--start", "lmi", "--gain-bound", "8", "--no-limits", "--json"]
+    code, out, err = run(capsys, *argv, "--no-progress")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["method"] == "iterated-lmi" and d["level"] == "lmi" and d["certified"]
+    assert d["refinement"]["start_method"] == "lmi" and d["refinement"]["steps"] >= 2
+    assert d["gamma"] == pytest.approx(refined.gamma, rel=5e-3)  # the optimum reached from K* too
