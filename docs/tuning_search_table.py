@@ -129,6 +129,7 @@ def main():
     ):
         r = mimopi.tune(plant, o1, method, structure="coupled", seed=0, progress=False)
         notes = "; ".join(n.split(" (")[0] if n.startswith("no minimiser") else n for n in r.notes) or "-"
+        notes = notes.replace("||K||_2", "‖K‖₂")  # no pipes in a table cell
         print(f"| {name} | {r.gamma:.5g} | {', '.join(r.on_bound) or 'none'} | {notes} |")
         if r.ray_test is not None and r.no_minimiser:
             obj = r.ray_test["objective"]
