@@ -8,17 +8,20 @@ from dataclasses import replace
 
 import numpy as np
 
+from .._executor import Workers, check_executor
 from .._gains import as_gains
 from .._plant import check_plant
 from .._simulation import SOLVE_IVP_METHODS, as_integrator
 from .._validation import as_optional_bool, as_positive_float, as_positive_int, check_choice
 from ..exceptions import InputError, InputTypeError
+from . import _evolution as evolution
 from ._candidates import prepare
 from ._families import as_families, search_order
 from ._problem import Problem
 from ._results import FalsificationResult
-from ._search import Search, batch_run, differential_evolution, verification_picks
+from ._search import Search, batch_run, verification_picks
 from ._verify import verify as verify_run
+from ._verify import verify_all
 
 MODELS = ("auto", "plant", "frozen")
 DEFAULT_BUDGET = 200
@@ -64,6 +67,8 @@ def falsify(
     screen_rtol=1e-7,
     n_out=1000,
     progress=False,
+    executor=None,
+    max_workers=None,
 ):
     """Search for a simulated run that breaks a certificate's dissipation inequality.
 
@@ -122,6 +127,11 @@ def falsify(
         Output intervals over the horizon (where the inequality and the region are checked).
     progress : bool or None
         Progress bar on stderr (None: only when stderr is a terminal).
+    executor : None, "process", concurrent.futures.Executor or dask.distributed.Client
+        Where the screening batches run (:func:`simulate_many`'s chunks): ``"process"`` forks a pool whose
+        workers get the plant in memory; another executor pickles it (cloudpickle handles closures).
+    max_workers : int, optional
+        Size of the pool of ``executor="process"``.
 
     Returns
     -------
@@ -174,6 +184,9 @@ def falsify(
     screen_rtol = as_positive_float(screen_rtol, "screen_rtol")
     n_out = as_positive_int(n_out, "n_out", minimum=10)
     progress = as_optional_bool(progress, "progress")
+    executor = check_executor(executor)
+    if max_workers is not None:
+        max_workers = as_positive_int(max_workers, "max_workers")
 
     from .._progress import progress_bar
 
@@ -185,9 +198,11 @@ def falsify(
     bar = progress_bar(total=budget - n_verify + n_verify * VERIFY_COST, desc="falsify", enable=progress)
     search = Search(prob, budget, n_verify, bar)
     try:
-        _explore(search, search_order(fams), rng)
+        with Workers(prob, executor, max_workers) as prob.workers:  # the workers get the problem once
+            _explore(search, search_order(fams), rng)
         verified = _verify_best(search, search_order(fams), n_verify)
     finally:
+        prob.workers = Workers(None)
         bar.close()
     settings = {
         "t_end": prob.T,
@@ -243,8 +258,8 @@ def _starts(prob, families):
 
 def _explore(search, families, rng):
     """1. deterministic starts and 2. a seeded random screening of every family, in one batch; 3. differential
-    evolution on the most promising families: half of what is left to the best, then a quarter each to the
-    next two (a share too small for DE is screened at random)."""
+    evolution on the most promising families, together (:mod:`._evolution`): half of what is left to the best, then
+    a quarter each to the next two (a share too small for DE is screened at random)."""
     prob = search.prob
     starts = _starts(prob, families)[: max(0, search.left)]
     batches = []
@@ -263,12 +278,18 @@ def _explore(search, families, rng):
     if batches:
         search.evaluate(*batches)
     ranked = sorted(families, key=lambda f: -search.family_worst(f.name))
+    plans, left = [], search.left
     for i, fam in enumerate(ranked[:3]):
-        if search.left <= 0:
+        if left <= 0:
             break
-        share = search.left if i == min(2, len(ranked) - 1) else max(1, search.left // 2)
-        if differential_evolution(search, fam, share, rng) == 0:
+        share = left if i == min(2, len(ranked) - 1) else max(1, left // 2)
+        p = evolution.plan(search, fam, share, rng)
+        if p is None:  # a share too small for DE: screened at random
             search.evaluate(fam.decode(prob, rng.random((share, fam.dimension(prob))), "screen"))
+        else:
+            plans.append(p)
+        left -= share if p is None else p.uses
+    evolution.run(search, plans)
     if search.left > 0:  # DE stopped early (converged population): screen the best family
         search.evaluate(ranked[0].decode(prob, rng.random((search.left, ranked[0].dimension(prob))), "screen"))
 
@@ -276,12 +297,11 @@ def _explore(search, families, rng):
 def _verify_best(search, families, n_verify):
     """4. the best screened runs re-simulated and checked (with no screened run, the first start)."""
     prob = search.prob
-    verified = []
     valid = sorted([r for r in search.runs if r.valid], key=lambda r: -r.ratio)
-    for r in verification_picks(valid, n_verify):
-        params = dict(r.params, screened_index=r.index, screened_ratio=r.ratio)
-        verified.append(verify_run(prob, r, len(search.runs) + len(verified), params))
-        search.bar.update(VERIFY_COST)
+    picks = verification_picks(valid, n_verify)
+    params = [dict(r.params, screened_index=r.index, screened_ratio=r.ratio) for r in picks]
+    verified = verify_all(prob, picks, len(search.runs), params)
+    search.bar.update(VERIFY_COST * len(verified))
     if not search.runs:  # budget too small to screen: verify the first start (else the centre of a family's box)
         fam, x = next(iter(_starts(prob, families)), (families[0], np.full(families[0].dimension(prob), 0.5)))
         start = batch_run(prob, prepare(prob, fam.decode(prob, x[None], "start")), 0, 0)
