@@ -472,6 +472,7 @@ CASES = [
     ("GridSearch", lambda: mp.GridSearch(grid_points=1), ValueError, "grid_points:"),
     ("NelderMead", lambda: mp.NelderMead(maxfev=0), ValueError, "maxfev:"),
     ("LMISynthesis", lambda: mp.LMISynthesis(refine_tol=-1), ValueError, "refine_tol:"),
+    ("IteratedLMI", lambda: mp.IteratedLMI(max_steps=0), ValueError, "max_steps:"),
     (
         "TuningObjective",
         lambda: mp.tune(UAV, BOX, objective=mp.TuningObjective(), maxiter=1, popsize=1),

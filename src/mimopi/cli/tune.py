@@ -71,14 +71,14 @@ def register(sub):
 def run(args):
     import numpy as np
 
-    from .._tuning._driver import METHODS, STRATEGIES, tune
+    from .._tuning._driver import METHODS, STRATEGIES, default_level, tune
     from .._tuning._objectives import OBJECTIVES
     from .._tuning._structures import STRUCTURES
     from .certify import check_level
 
     check_choice(args.method, "--method", METHODS)
-    if args.level is not None:
-        check_level(args.level, args.convention)
+    # The headline level: --level, else the one the method optimises (its convention is checked either way).
+    check_level(args.level if args.level is not None else default_level(args.method, {}), args.convention)
     check_choice(args.start, "--start", ("search", "lmi"))
     check_choice(args.objective, "--objective", OBJECTIVES)
     check_choice(args.structure, "--structure", tuple(STRUCTURES))
