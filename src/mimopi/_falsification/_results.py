@@ -129,9 +129,11 @@ class FalsificationResult:
     Attributes
     ----------
     violated : bool
-        A verified valid run broke the dissipation inequality (``worst_ratio > 1``).
+        A verified valid run broke the certificate (``worst_ratio > 1``).
     worst_ratio : float or None
-        Largest running ratio ``lhs / rhs`` over the verified valid runs (None if none was valid).
+        Largest running ratio ``lhs / rhs`` over the verified valid runs (None if none was valid); for a
+        plant-scope certificate the larger of that and the box ratio (the largest fraction of the way from
+        the expansion point to a face of its input or state box, or to a rate limit).
     worst : FalsificationRun or None
         That run, with its :class:`~mimopi.Trajectory` and :class:`~mimopi.DissipationCheck`.
     n_evaluated, n_valid, n_excluded : int
@@ -153,6 +155,8 @@ class FalsificationResult:
         Linearised references: H-infinity norm and peak frequency of the loop at
         ``A_K(0)``, ``(hinf / gamma)^2``, and the linearised finite-horizon worst ratio.
     notes : tuple of str
+    breach : str
+        How the worst run breaks a plant-scope certificate's boxes ("" when it does not).
 
     Examples
     --------
@@ -189,6 +193,7 @@ class FalsificationResult:
     settings: dict = field(default_factory=dict)
     predictions: dict = field(default_factory=dict)
     notes: tuple = ()
+    breach: str = ""
 
     def __post_init__(self):
         if not (
@@ -198,6 +203,20 @@ class FalsificationResult:
             raise InputError("result: the run counts do not match the history")
         if self.violated != (self.worst_ratio is not None and self.worst_ratio > 1.0):
             raise InputError("result: violated means a worst ratio above 1")
+
+    @property
+    def worst_parts(self):
+        """Plant scope: the largest dissipation ratio and box ratio over the verified valid runs (None otherwise)."""
+        runs = [r for r in self.history if r.phase == "verify" and r.valid and "box_ratio" in r.params]
+        if not runs:
+            return None
+        d = max(runs, key=lambda r: r.params["dissipation_ratio"])
+        b = max(runs, key=lambda r: r.params["box_ratio"])
+        return {
+            "dissipation_ratio": d.params["dissipation_ratio"],
+            "box_ratio": b.params["box_ratio"],
+            "box_ratio_of": b.params["box_ratio_of"],
+        }
 
     @property
     def ratios(self):
@@ -243,9 +262,11 @@ class FalsificationResult:
                 "settings",
                 "predictions",
                 "notes",
+                "breach",
             )
         }
         d["screen_worst_ratio"] = self.screen_worst_ratio
+        d["worst_parts"] = self.worst_parts
         d["worst"] = None if self.worst is None else self.worst.to_dict()
         if trajectory and self.worst is not None and self.worst.trajectory is not None:
             d["worst"]["trajectory"] = self.worst.trajectory.to_dict(arrays=True)
@@ -313,6 +334,12 @@ class FalsificationResult:
                 f"worst ratio    {self.worst_ratio:.6g} ({w.family}, s0'Ps0 = {w.level0:.3g} rho, "
                 f"int||dw/dt||^2 = {w.energy:.4g}, at t = {at})"
             )
+            parts = self.worst_parts
+            if parts:
+                lines.append(
+                    f"plant scope    worst dissipation ratio {parts['dissipation_ratio']:.6g}, worst box ratio "
+                    f"{parts['box_ratio']:.6g} ({parts['box_ratio_of']}) over the verified runs"
+                )
         p = self.predictions
         if p:
             lines.append(
@@ -328,7 +355,9 @@ class FalsificationResult:
         lines.append(
             "verdict        "
             + (
-                "VIOLATED: a run breaks the dissipation inequality"
+                f"VIOLATED: {self.breach}"
+                if self.breach
+                else "VIOLATED: a run breaks the dissipation inequality"
                 if self.violated
                 else "no violation found"
                 if self.worst is not None

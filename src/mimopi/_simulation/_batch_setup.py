@@ -192,7 +192,7 @@ def resolve_many(
         KP=gains[0].KP if shared else np.stack([g.KP for g in gains]),
         KI=gains[0].KI if shared else np.stack([g.KI for g in gains]),
         e0=e0,
-        u_int0=_per_run(plant, u_int0, N, "u_int0", _initial_integrator),
+        u_int0=_per_run(plant, base.u_int0 if u_int0 is PRESET else u_int0, N, "u_int0", _initial_integrator),
         u0=None if u0 is None else _per_run(plant, u0, N, "u0", lambda p, v: np.asarray(v, dtype=float)),
         e_bound=_e_bounds(e_bound, e0),
         signals=signals,

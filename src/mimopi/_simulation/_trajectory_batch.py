@@ -61,7 +61,7 @@ class TrajectoryBatch:
     (3, (3, 201, 2), [True, True, True])
     >>> tr = runs[1]
     >>> print(tr.metadata["method"], round(tr.final_error, 4))
-    RK45 0.1831
+    RK45 0.0996
     >>> runs.signals("u")["u"].shape
     (3, 201, 2)
     """
