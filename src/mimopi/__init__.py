@@ -79,6 +79,7 @@ from ._simulation import (
 from ._tuning import (
     DESearch,
     GridSearch,
+    IteratedLMI,
     LMISynthesis,
     MaxRobustRate,
     MinAttractorIndex,
@@ -162,6 +163,7 @@ __all__ = [
     "GridSearch",
     "NelderMead",
     "LMISynthesis",
+    "IteratedLMI",
     "TuningObjective",
     "MinGamma",
     "MaxRobustRate",
