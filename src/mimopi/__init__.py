@@ -80,6 +80,7 @@ from ._to_control import closed_loop_system
 from ._tuning import (
     DESearch,
     GridSearch,
+    IteratedLMI,
     LMISynthesis,
     MaxRobustRate,
     MinAttractorIndex,
@@ -164,6 +165,7 @@ __all__ = [
     "GridSearch",
     "NelderMead",
     "LMISynthesis",
+    "IteratedLMI",
     "TuningObjective",
     "MinGamma",
     "MaxRobustRate",
