@@ -55,7 +55,7 @@ def test_lmi_gamma_of_an_lti_loop_is_its_hinf_norm(seed, n, m, decades):
     cert = mp.certify(plant, K, level="lmi")
     assert cert.feasible and cert.vertices.shape[0] == 1
     norm = hinf_norm(mp.closed_loop_system(plant, K))
-    assert cert.gamma == pytest.approx(norm, rel=2e-5)
+    assert cert.gamma == pytest.approx(norm, rel=1e-7)
     assert cert.gamma >= norm * (1 - 1e-9)  # verified in numpy: never below the true gain
     (vertex,) = cert.closed_loop(plant)
     np.testing.assert_array_equal(vertex.A, mp.closed_loop_system(plant, K).A)
@@ -66,7 +66,7 @@ def test_badly_scaled_loop_across_six_decades():
     plant, K = random_loop(np.random.default_rng(7), 3, 2, scale_decades=3.0)
     cert = mp.certify(plant, K, level="lmi")
     assert cert.feasible
-    assert cert.gamma == pytest.approx(hinf_norm(mp.closed_loop_system(plant, K)), rel=1e-4)
+    assert cert.gamma == pytest.approx(hinf_norm(mp.closed_loop_system(plant, K)), rel=1e-7)
 
 
 @needs_control
@@ -95,7 +95,7 @@ def test_state_space_becomes_the_plant_with_e_equal_r_minus_y():
     K_y = mp.PIGains(KP=[[2.0]], KI=[[1.0]])
     cert = mp.certify(pi, K_y, mp.Box([-1, -1], [1, 1]), level="lmi")
     assert cert.K.KP.tolist() == [[2.0, 0.0]]
-    assert cert.gamma == pytest.approx(hinf_norm(mp.closed_loop_system(pi, K_y)), rel=2e-5)
+    assert cert.gamma == pytest.approx(hinf_norm(mp.closed_loop_system(pi, K_y)), rel=1e-7)
     minus = mp.PIGains(KP=-K.KP, KI=-K.KI)  # the same gains for e = y - r: not stabilising
     assert "not Hurwitz" in mp.certify(plant, minus, mp.Box([-1, -1], [1, 1]), level="lmi").reason
 

@@ -52,7 +52,7 @@ def test_lmi_gamma_of_output_feedback_is_the_hinf_norm_of_its_loop():
     np.testing.assert_allclose(cert.vertices[0], A_K, rtol=1e-14, atol=1e-15)
     G = np.vstack([np.eye(3), np.zeros((2, 3))])
     peak = hinf_lower_bound(A_K, G)
-    assert peak <= cert.gamma <= peak * (1 + 2e-5)
+    assert peak <= cert.gamma <= peak * (1 + 1e-7)
 
 
 def test_simulation_applies_kp_to_the_measured_outputs():
@@ -105,5 +105,5 @@ def test_weights_on_the_integrated_part_and_on_the_disturbance_are_exact():
     # independent: the H-infinity norm from W_w w_dot to [e_dot; W_z C e] of the unweighted loop
     G = np.vstack([np.eye(3), np.zeros((2, 3))]) @ np.linalg.inv(W_w)
     peak = hinf_lower_bound(T @ A_base @ np.linalg.inv(T), T @ G)
-    assert peak <= gamma_w <= peak * (1 + 2e-5)
+    assert peak <= gamma_w <= peak * (1 + 1e-7)
     assert abs(gamma_w - mp.certify(base, K, REGION, level="lmi").gamma) > 0.1  # the weights matter
