@@ -42,6 +42,10 @@ from ._falsification import (
 )
 from ._gains import PIGains
 from ._indices import Field, attractor_index, dissipativity_width, pointwise_index, robust_rate
+
+# polytopes that keep the coupling of the Jacobian entries (issue 13): parameters declared, symbolic or found
+from ._bounds import AutoPolytope, ParameterisedPolytope, ParameterPolytope
+from ._jacobian_parameters import JacobianParameters
 from ._levels import BatchColumns, BatchKernel, CertificateLevel, LMILevel, LyapunovLevel, PaperLevel
 from ._limits import Limits
 from ._linalg import get_kernels, set_kernels, spectral_abscissa, transient_constant
@@ -135,6 +139,11 @@ __all__ = [
     "Polytope",
     "BatchKernel",
     "BatchColumns",
+    # polytopes that keep the coupling of the Jacobian entries (issue 13)
+    "AutoPolytope",
+    "ParameterPolytope",
+    "ParameterisedPolytope",
+    "JacobianParameters",
     # many gains, tuning
     "certify_many",
     "BatchCertifier",

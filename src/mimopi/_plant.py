@@ -11,6 +11,7 @@ import warnings
 import numpy as np
 
 from ._gains import PIGains
+from ._jacobian_parameters import JacobianParameters
 from ._limits import Limits
 from ._region import Box
 from ._validation import as_float_array, as_vector, points_2d
@@ -70,6 +71,9 @@ class Plant:
         ``e1, e2, ...`` and ``u1, u2, ...``.
     state_units, input_units : sequence of str, optional
         Their units; default empty.
+    parameters : JacobianParameters, optional
+        Parameters the Jacobians are affine in (``J = J_0 + sum_k theta_k E_k``), checked at the probe
+        points; the parameterised polytope of the sound levels then uses them.
 
     Raises
     ------
@@ -117,6 +121,7 @@ class Plant:
         input_names=None,
         state_units=None,
         input_units=None,
+        parameters=None,
         _jacobian_method=None,
     ):
         if not callable(f):
@@ -201,6 +206,11 @@ class Plant:
         self.f_at_origin = f0[0]
 
         self.jacobian_methods = self._choose_jacobian_methods(_jacobian_method)
+        if parameters is not None:
+            if not isinstance(parameters, JacobianParameters):
+                raise InputTypeError(f"parameters: expected a mimopi.JacobianParameters, got {type(parameters).__name__}")
+            parameters.check(self, *self._probe_points())
+        self.parameters = parameters
 
     # ------------------------------------------------------------------ calls
     @property
@@ -533,6 +543,7 @@ class Plant:
             **kwargs,
         )
         plant.expressions = exprs
+        plant.symbols = (e_symbols, u_symbols)
         return plant
 
     def with_u_ref(self, u_ref):

@@ -1,7 +1,9 @@
 """Jacobian bounds over a region and the polytopes of closed-loop matrices they span.
 
 ``_ranges/``: how the entry ranges are bounded (one class per method);
-``_polytope``: how a polytope is built from them; ``_jacobian``: the driver
+``_polytope`` and ``_parameter_polytope``: how a polytope is built from them (the box of the
+entry ranges, or the corners of boxes of a few parameters found by ``_parameterisation``
+with affine arithmetic, ``_forms``); ``_jacobian``: the driver
 :func:`jacobian_bounds` and its result :class:`JacobianBounds`.
 """
 
@@ -14,6 +16,7 @@ from ._options import (
     BoundOptions,
     check_bound_options,
 )
+from ._parameter_polytope import AutoPolytope, ParameterisedPolytope, ParameterPolytope, PreparedParameters
 from ._polytope import BoxPolytope, CellBoxes, Polytope, PolytopeGroup, PolytopeMethod, PreparedPolytope
 from ._ranges import AutoBounds, BoundMethod, EntryRanges, GridBounds, IntervalBounds, SampledBounds, as_bound_method
 
@@ -29,6 +32,10 @@ __all__ = [
     "BoundOptions",
     "check_bound_options",
     "BoxPolytope",
+    "AutoPolytope",
+    "ParameterPolytope",
+    "ParameterisedPolytope",
+    "PreparedParameters",
     "CellBoxes",
     "Polytope",
     "PolytopeGroup",

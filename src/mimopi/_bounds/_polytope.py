@@ -42,6 +42,8 @@ class Polytope:
     sampled : bool
         The vertices are the grid samples themselves (the paper's sampled
         supremum, ``bounds="grid"``), not a hull of anything.
+    assumptions : tuple of str
+        What the polytope relies on beyond the entries' ranges (e.g. how its parameters were bounded).
 
     Examples
     --------
@@ -59,6 +61,7 @@ class Polytope:
     n_cells: int = 1
     residual_matrix: np.ndarray | None = None
     sampled: bool = False
+    assumptions: tuple = ()
 
     @classmethod
     def of_samples(cls, A):
@@ -85,6 +88,17 @@ class Polytope:
     def exact(self):
         """Every ``A_K(e, u)`` considered is a vertex, formed as the level forms it: nothing varies between them."""
         return self.sampled or (not self.vertex_entries and not self.absorbed)
+
+    def norm_note(self):
+        """What is bounded in norm instead of as vertex coordinates, for a certificate's reason ("" when nothing is).
+
+        Returns
+        -------
+        str
+            ``"; bounded in norm: <what> (norm <size>), ..."``, entries below the negligible threshold left out.
+        """
+        parts = [f"{label} ({why}, norm {w:.3g})" for label, w, why in self.absorbed if why != "negligible"]
+        return "; bounded in norm instead of as vertex coordinates: " + ", ".join(parts) if parts else ""
 
     def to_dict(self):
         """JSON-ready summary (vertex count, cells, which entries are vertices and which are absorbed, residual).
@@ -144,13 +158,15 @@ class PolytopeMethod:
     'vertex cap max_vertices=1'
     """
 
-    def prepare(self, bounds):  # pragma: no cover - interface
+    def prepare(self, bounds, plant=None):  # pragma: no cover - interface
         """The part of the construction that does not depend on the gains.
 
         Parameters
         ----------
         bounds : JacobianBounds
             Per-cell ranges of the entries of ``J_e`` and ``J_u`` over the region (and input box).
+        plant : Plant, optional
+            The plant the bounds are of (a method that bounds more than the entries' ranges runs its code).
 
         Returns
         -------
@@ -160,8 +176,8 @@ class PolytopeMethod:
         """
         raise NotImplementedError
 
-    def build(self, bounds, K):
-        """The :class:`Polytope` of one gain: ``prepare(bounds).polytope(K)``.
+    def build(self, bounds, K, plant=None):
+        """The :class:`Polytope` of one gain: ``prepare(bounds, plant).polytope(K)``.
 
         Parameters
         ----------
@@ -169,13 +185,15 @@ class PolytopeMethod:
             Per-cell ranges of the Jacobian entries.
         K : array_like (m, q)
             Stacked gains ``[K_P, K_I]``.
+        plant : Plant, optional
+            Passed to :meth:`prepare`.
 
         Returns
         -------
         Polytope
             Contains every ``A_K(e, u) = D_1 + D_2 K`` with ``(e, u)`` in the bounds' box.
         """
-        return self.prepare(bounds).polytope(np.asarray(K, dtype=float))
+        return self.prepare(bounds, plant).polytope(np.asarray(K, dtype=float))
 
 
 class PreparedPolytope:
@@ -233,13 +251,15 @@ class BoxPolytope(PolytopeMethod):
         object.__setattr__(self, "max_vertices", as_positive_int(self.max_vertices, "max_vertices"))
         object.__setattr__(self, "negligible", as_positive_float(self.negligible, "negligible", strict=False))
 
-    def prepare(self, bounds):
+    def prepare(self, bounds, plant=None):
         """Per cell the entries' ranges, midpoints and radii, and the vertex coordinates allowed per cell.
 
         Parameters
         ----------
         bounds : JacobianBounds
             Per-cell ranges of the Jacobian entries.
+        plant : Plant, optional
+            Not used (the entries' ranges are all a box needs).
 
         Returns
         -------

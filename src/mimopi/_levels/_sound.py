@@ -11,7 +11,7 @@ from .._bounds import (
     DEFAULT_INTERVAL_BUDGET,
     DEFAULT_MAX_VERTICES,
     DEFAULT_U_SAMPLES,
-    BoxPolytope,
+    AutoPolytope,
     JacobianBounds,
     Polytope,
     PolytopeMethod,
@@ -84,7 +84,7 @@ class _SoundLevel(CertificateLevel):
         # Validated here (one-line errors before any work); the bounds cache keys on them.
         self.bound_options = check_bound_options(partition, u_samples, safety, interval_budget)
         if polytope is None:
-            polytope = BoxPolytope(self.max_vertices)
+            polytope = AutoPolytope(self.max_vertices)
         elif not isinstance(polytope, PolytopeMethod):
             raise InputTypeError(
                 f"polytope: expected a PolytopeMethod (e.g. mimopi.BoxPolytope), got {type(polytope).__name__}"
@@ -129,7 +129,7 @@ class _SoundLevel(CertificateLevel):
         A0 = closed_loop_at_origin(plant, gains.K)
         # The origin (e = 0, u = u_ref) is always a sample: sup alpha >= alpha(A_K(0)).
         A_grid = np.concatenate([compose(Je, Ju, plant.integral_outputs, gains.K), A0[None]], axis=0)
-        poly = Polytope.of_samples(A_grid) if not jb.sound else self.polytope.build(jb, gains.K)
+        poly = Polytope.of_samples(A_grid) if not jb.sound else self.polytope.build(jb, gains.K, plant)
         return SoundSetup(
             bounds=jb,
             polytope=poly,
@@ -148,7 +148,7 @@ class _SoundLevel(CertificateLevel):
         vals = jb.samples["values"]
         first, _ = distinct(vals)
         Je, Ju = _sample_jacobians(jb, plant, first)
-        prepared = self.polytope.prepare(jb) if jb.sound else None
+        prepared = self.polytope.prepare(jb, plant) if jb.sound else None
         return kernel_class(
             origin=OriginJacobians.of(plant),
             G=disturbance_matrix(plant),
@@ -194,6 +194,7 @@ class _SoundLevel(CertificateLevel):
                 + ("; the box lies inside the magnitude limits, so no magnitude limit is active" if inside else "")
             )
         out.extend(jb.assumptions)
+        out.extend(setup.polytope.assumptions)
         if validity is None:
             out.append("the trajectory stays in the region")
         else:

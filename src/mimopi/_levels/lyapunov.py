@@ -39,8 +39,8 @@ class LyapunovLevel(_SoundLevel):
         then the vertices. A precomputed :class:`~mimopi.JacobianBounds` for the
         same region is reused as is.
     max_vertices : int
-        Cap on the vertices of the default polytope (:class:`~mimopi.BoxPolytope`);
-        entries beyond it are bounded in norm.
+        Cap on the vertices of the default polytope (:class:`~mimopi.AutoPolytope`);
+        what lies beyond it is bounded in norm (the reason says so).
     include_rates : bool
         Shrink the validity region so the plant's rate limits cannot be active.
     partition : int or sequence of int
@@ -52,7 +52,8 @@ class LyapunovLevel(_SoundLevel):
     interval_budget : int
         Sub-boxes of the interval evaluation.
     polytope : PolytopeMethod, optional
-        How the polytope is built from the bounds; default ``BoxPolytope(max_vertices)``.
+        How the polytope is built from the bounds; default ``AutoPolytope(max_vertices)`` (the
+        parameterised polytope where entries share parameters, else the box of entry ranges).
 
     See Also
     --------

@@ -1,0 +1,439 @@
+"""Polytopes that keep the coupling of the Jacobian entries: vertices in the space of a few parameters.
+
+:class:`ParameterPolytope` builds ``A_K`` at the ``2^r`` corners of each cell's box of parameters
+(``J = J_0 + sum_k theta_k E_k + R``, :mod:`mimopi._bounds._parameterisation`), keeps the corners
+that are vertices of their convex hull, and bounds the residual ``R`` in norm; :class:`AutoPolytope`
+(the sound levels' default) takes it where it is the tighter description and :class:`BoxPolytope`
+elsewhere. docs/levels.md explains the choice.
+"""
+
+from __future__ import annotations
+
+import itertools
+import weakref
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._affine import NUMPY_ULPS
+from .._closedloop import compose
+from .._interval import IntervalError
+from .._validation import as_positive_float, as_positive_int, check_choice
+from ..exceptions import InputError
+from ._options import DEFAULT_MAX_VERTICES
+from .._jacobian_parameters import ParameterBasis
+from ._grid import split_points
+from ._parameterisation import DEFAULT_AFFINE_BUDGET, DEFAULT_MAX_PARAMETERS, automatic_basis, parameter_ranges
+from ._polytope import BoxPolytope, Polytope, PolytopeGroup, PolytopeMethod, PreparedPolytope, _residual_matrix
+
+_EPS = 2.0**-52
+
+#: Where the parameters come from: the plant's declaration, a sympy plant's expressions, or the sampled span.
+PARAMETER_SOURCES = ("auto", "declared", "symbolic", "span")
+
+#: How the parameterised polytope's ranges are bounded (an assumption of every certificate that uses it).
+AFFINE_ASSUMPTION = (
+    "the parameters' ranges and the residual bound come from outward-rounded affine arithmetic on the plant's code "
+    f"(numpy's elementary functions assumed accurate to {NUMPY_ULPS} ulp)"
+)
+
+#: AutoPolytope takes the parameters only when what they leave out is at most this fraction of the variation.
+THIN_RESIDUAL = 0.05
+
+
+@dataclass(frozen=True, eq=False)
+class ParameterisedPolytope(Polytope):
+    """A :class:`Polytope` whose vertices are corners of boxes of parameters; ``parameters`` says which.
+
+    ``parameters`` (dict): ``source`` ("declared", "symbolic" or "span"), ``r``, the ``labels``, the
+    ``residual`` norm (what the parameters leave out, bounded in norm), ``why`` (how r was chosen),
+    the vertex counts before and after pruning, and the parameters moved into the residual by the
+    vertex cap.
+    """
+
+    parameters: dict = field(default_factory=dict)
+
+    def to_dict(self):
+        out = super().to_dict()
+        out["parameters"] = dict(self.parameters)
+        return out
+
+
+@dataclass(frozen=True)
+class ParameterPolytope(PolytopeMethod):
+    """Vertices at the corners of per-cell boxes of a few parameters that keep the coupling of the entries.
+
+    ``J(e, u) = J_0 + sum_k theta_k(e, u) E_k + R(e, u)`` with ``r <= max_parameters`` parameters.
+    Each cell's box of ``theta`` and bound of ``|R|`` come from affine arithmetic through the plant's
+    code on ``budget`` sub-boxes (sound: every ``theta(e, u)`` of the cell lies in its box); ``A_K`` is
+    affine in ``theta``, so every ``A_K(e, u)`` lies in the hull of ``A_K`` at the corners plus a
+    matrix bounded entry-wise by ``|R|`` through ``D_1 + D_2 K``. Corners inside the hull of the
+    others are dropped (they add nothing to the LMI). When the vertices still exceed
+    ``max_vertices``, the parameters of least effect are fixed at their midpoints and their range
+    joins the residual (the certificate's reason says so).
+
+    Parameters
+    ----------
+    parameters : {"auto", "declared", "symbolic", "span"}
+        ``"declared"``: the plant's ``parameters`` (:class:`~mimopi.JacobianParameters`);
+        ``"symbolic"``: a sympy plant's distinct nonlinear sub-expressions; ``"span"``: the span of
+        the sampled Jacobian variations (SVD), with r of the entries as coordinates; ``"auto"``:
+        the first of these that applies (symbolic only when it needs at most ``max_parameters``).
+    max_parameters : int
+        At most this many parameters (``2^r`` vertices per cell).
+    budget : int
+        Sub-boxes of the affine evaluation (the same grid for every partition).
+    max_vertices : int
+        Cap on the vertices over all cells.
+
+    Examples
+    --------
+    >>> import mimopi as mp
+    >>> tank = mp.examples.quadruple_tank()
+    >>> c = mp.certify(tank, None, None, level="lmi", polytope=mp.ParameterPolytope())
+    >>> c.feasible, c.details["polytope"]["n_vertices"], c.details["polytope"]["parameters"]["r"]
+    (True, 16, 4)
+    """
+
+    parameters: str = "auto"
+    max_parameters: int = DEFAULT_MAX_PARAMETERS
+    budget: int = DEFAULT_AFFINE_BUDGET
+    max_vertices: int = DEFAULT_MAX_VERTICES
+
+    def __post_init__(self):
+        check_choice(self.parameters, "parameters", PARAMETER_SOURCES)
+        object.__setattr__(self, "max_parameters", as_positive_int(self.max_parameters, "max_parameters"))
+        object.__setattr__(self, "budget", as_positive_int(self.budget, "budget"))
+        object.__setattr__(self, "max_vertices", as_positive_int(self.max_vertices, "max_vertices"))
+
+    def prepare(self, bounds, plant=None):
+        """The vertices in parameter space for ``bounds`` (cached per plant and bounds).
+
+        Parameters
+        ----------
+        bounds : JacobianBounds
+            The region, its cells and the bounding grid's samples.
+        plant : Plant
+            The plant (its Jacobian code, or its declared or symbolic parameters, is what is bounded).
+
+        Returns
+        -------
+        PreparedParameters
+
+        Raises
+        ------
+        InputError
+            No plant was given, or its code does not run on affine forms (the message says why).
+        """
+        if plant is None:
+            raise InputError("plant: ParameterPolytope needs the plant (its Jacobian code) to bound the parameters")
+        try:
+            return _cached(plant, bounds, self, lambda: self._prepare(bounds, plant))
+        except IntervalError as exc:
+            raise InputError(f"polytope: the parameters of plant '{plant.name}' cannot be bounded: {exc}") from None
+
+    def _prepare(self, bounds, plant):
+        basis = self.basis(bounds, plant)
+        ranges = parameter_ranges(plant, bounds, basis, self.budget)
+        return PreparedParameters.of(ranges, bounds, self.max_vertices)
+
+    def basis(self, bounds, plant):
+        """The :class:`ParameterBasis` this method uses for ``plant`` on ``bounds``.
+
+        Parameters
+        ----------
+        bounds : JacobianBounds
+            Its grid samples fix the span of the variations (``parameters="span"``).
+        plant : Plant
+            The plant.
+
+        Returns
+        -------
+        ParameterBasis
+        """
+        from ._symbolic import symbolic_basis
+
+        n, m = bounds.n, bounds.m
+        declared = getattr(plant, "parameters", None)
+        if self.parameters == "declared" or (self.parameters == "auto" and declared is not None):
+            if declared is None:
+                raise InputError(f"parameters: plant '{plant.name}' declares no parameters (Plant(..., parameters=...))")
+            return declared.basis(plant, *split_points(plant, bounds.region, bounds.samples["X"]))
+        if self.parameters in ("symbolic", "auto") and getattr(plant, "expressions", None) is not None:
+            sym = symbolic_basis(plant, bounds)
+            if sym is not None and (self.parameters == "symbolic" or sym.r <= self.max_parameters):
+                return sym
+            if self.parameters == "symbolic":
+                raise InputError(f"parameters: plant '{plant.name}' has no symbolic parameterisation")
+        elif self.parameters == "symbolic":
+            raise InputError(f"parameters: plant '{plant.name}' is not a sympy plant (Plant.from_sympy)")
+        Je0, Ju0 = plant.jacobians(np.zeros((1, n)))
+        J0 = np.concatenate([Je0.reshape(-1), Ju0.reshape(-1)])
+        return automatic_basis(bounds.samples["values"], J0, n, m, self.max_parameters)
+
+
+@dataclass(frozen=True)
+class AutoPolytope(PolytopeMethod):
+    """The sound levels' default: :class:`ParameterPolytope` where it keeps a coupling, else :class:`BoxPolytope`.
+
+    The parameters are used when at least two entries vary, fewer parameters than varying entries
+    describe them (``r < k``: entries share a physical quantity), and what they leave out is thin
+    (the residual is at most :data:`THIN_RESIDUAL` of the entries' variation) -- then the box of the
+    k entry ranges is a k-dimensional box around an r-dimensional set and the parameterised
+    polytope is the smaller description, with ``2^r`` instead of ``2^k`` vertices per cell. Where
+    one entry varies (the UAV without an input box) the box is exact and is kept; where the entries
+    vary independently (``r = k``) the parameters are the entries themselves. The choice and its
+    reason are in ``details["polytope"]``.
+
+    Parameters
+    ----------
+    max_vertices : int
+        Cap on the vertices (both polytopes).
+    negligible : float
+        :class:`BoxPolytope`'s relative effect below which an entry is not a vertex coordinate.
+    max_parameters, budget
+        As in :class:`ParameterPolytope`.
+
+    Examples
+    --------
+    >>> import mimopi as mp
+    >>> from mimopi.examples import K_STAR, REGIONS, uav_guidance
+    >>> mp.certify(uav_guidance(), K_STAR, REGIONS["Omega1"], level="lmi").details["polytope"]["n_vertices"]
+    2
+    >>> c = mp.certify(mp.examples.quadruple_tank(), None, None, level="lmi")
+    >>> c.details["polytope"]["parameters"]["source"], c.details["polytope"]["n_vertices"]
+    ('span', 16)
+    """
+
+    max_vertices: int = DEFAULT_MAX_VERTICES
+    negligible: float = 1e-12
+    max_parameters: int = DEFAULT_MAX_PARAMETERS
+    budget: int = DEFAULT_AFFINE_BUDGET
+
+    def __post_init__(self):
+        object.__setattr__(self, "max_vertices", as_positive_int(self.max_vertices, "max_vertices"))
+        object.__setattr__(self, "negligible", as_positive_float(self.negligible, "negligible", strict=False))
+        object.__setattr__(self, "max_parameters", as_positive_int(self.max_parameters, "max_parameters"))
+        object.__setattr__(self, "budget", as_positive_int(self.budget, "budget"))
+
+    def prepare(self, bounds, plant=None):
+        """:class:`ParameterPolytope`'s prepared polytope where the rule above picks it, else :class:`BoxPolytope`'s.
+
+        Parameters
+        ----------
+        bounds : JacobianBounds
+            Per-cell ranges of the Jacobian entries.
+        plant : Plant, optional
+            Needed for the parameters; without it the box is used.
+
+        Returns
+        -------
+        PreparedPolytope
+        """
+        box = BoxPolytope(self.max_vertices, self.negligible)
+        k = int((bounds.cell_hi > bounds.cell_lo).any(axis=0).sum())
+        if plant is None or k <= 1:
+            return box.prepare(bounds)
+        method = ParameterPolytope("auto", self.max_parameters, self.budget, self.max_vertices)
+        try:
+            prepared = method.prepare(bounds, plant)
+        except InputError:
+            return box.prepare(bounds)  # the code does not run on affine forms: the entries' own ranges
+        radii = 0.5 * (bounds.cell_hi - bounds.cell_lo)
+        variation = float(np.linalg.norm(radii.max(axis=0)))
+        thin = prepared.residual_norm <= THIN_RESIDUAL * variation
+        if prepared.r < k and thin:
+            why = (
+                f"{k} entries vary but {prepared.r} parameters describe them (residual {prepared.residual_norm:.3g}, "
+                f"{prepared.residual_norm / variation:.2%} of the variation): the parameterised polytope"
+            )
+            return prepared.with_choice(why)
+        return box.prepare(bounds)
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedParameters(PreparedPolytope):
+    """:class:`ParameterPolytope` prepared for one :class:`JacobianBounds`: the vertex Jacobians and the residual.
+
+    ``Je`` (nv, n, n) and ``Ju`` (nv, n, m) are the Jacobians at the kept corners, ``rho`` (E,) the
+    entry-wise bound of everything between them and the plant's Jacobians (the residual, the
+    parameters moved into it, the rounding of forming the corners); ``C`` the integral outputs.
+    """
+
+    Je: np.ndarray
+    Ju: np.ndarray
+    rho: np.ndarray
+    C: np.ndarray
+    n: int
+    m: int
+    n_cells: int
+    info: dict
+    assumptions: tuple = ()
+
+    @property
+    def n_vertices(self):
+        return int(self.Je.shape[0])
+
+    @property
+    def exact(self):
+        return False
+
+    @property
+    def r(self):
+        return int(self.info["r"])
+
+    @property
+    def residual_norm(self):
+        """Frobenius norm of the entry-wise residual bound, in the entries' units."""
+        return float(np.linalg.norm(self.rho))
+
+    def with_choice(self, why):
+        """The same prepared polytope, with the reason it was chosen recorded in its ``parameters``."""
+        info = {**self.info, "chosen": why}
+        return PreparedParameters(self.Je, self.Ju, self.rho, self.C, self.n, self.m, self.n_cells, info, self.assumptions)
+
+    @classmethod
+    def of(cls, ranges, bounds, max_vertices):
+        """The vertices of :class:`ParameterRanges` (corners kept on the hull, parameters capped), and the residual."""
+        basis = ranges.basis
+        lo, hi = ranges.theta_lo, ranges.theta_hi
+        rho = ranges.residual.max(axis=0) if ranges.residual.size else np.zeros(basis.J0.size)
+        active = list(range(basis.r))
+        moved = []
+        while True:
+            pts = _hull_vertices(_corners(lo[:, active], hi[:, active]))
+            if pts.shape[0] <= max_vertices or not active:
+                break
+            # The parameter of least effect (largest radius over the cells times its direction) joins the residual.
+            effect = [(0.5 * (hi[:, k] - lo[:, k])).max() * np.abs(basis.directions[k]).max() for k in active]
+            i = int(np.argmin(effect))
+            moved.append((basis.labels[active.pop(i)], float(effect[i])))
+        theta = np.tile(0.5 * (lo.min(axis=0) + hi.max(axis=0)), (pts.shape[0], 1))
+        theta[:, active] = pts
+        for k in set(range(basis.r)) - set(active):
+            half = 0.5 * (hi[:, k].max() - lo[:, k].min())
+            rho = rho + np.nextafter(half, np.inf) * np.abs(basis.directions[k])
+        J = basis.J0[None] + theta @ basis.directions
+        # Rounding of forming the corners: (r + 2) eps of |J0| + |theta| |E| per entry.
+        rounding = (basis.r + 4) * _EPS * (np.abs(basis.J0)[None] + np.abs(theta) @ np.abs(basis.directions))
+        rho = np.nextafter(rho + rounding.max(axis=0, initial=0.0), np.inf)
+        n, m = bounds.n, bounds.m
+        nn = n * n
+        info = {
+            "source": basis.source,
+            "r": basis.r,
+            "labels": list(basis.labels),
+            "n_cells": int(lo.shape[0]),
+            "corners": int(lo.shape[0] * 2 ** len(active)),
+            "kept_on_hull": int(pts.shape[0]),
+            "moved_to_residual": [{"parameter": lb, "effect": e} for lb, e in moved],
+            "residual": float(np.linalg.norm(rho)),
+            "sub_boxes": int(ranges.n_boxes),
+            **basis.details,
+        }
+        return cls(
+            Je=J[:, :nn].reshape(-1, n, n),
+            Ju=J[:, nn:].reshape(-1, n, m),
+            rho=rho,
+            C=np.array(bounds.integral_outputs, dtype=float),
+            n=n,
+            m=m,
+            n_cells=int(lo.shape[0]),
+            info=info,
+            assumptions=basis.assumptions + (AFFINE_ASSUMPTION,),
+        )
+
+    def groups(self, K):
+        """One :class:`PolytopeGroup` for all gains ``K`` (NK, m, q): the vertex coordinates do not depend on K."""
+        K = np.asarray(K, dtype=float)
+        V = compose(self.Je, self.Ju, self.C, K)
+        E = _residual_matrix(K, np.ones(self.rho.size, dtype=bool), self.rho, self.Je, self.Ju, self.C.shape[0])
+        E = np.nextafter(E, np.inf)
+        return [PolytopeGroup(np.arange(K.shape[0]), V, _spectral_bound(E), E)]
+
+    def polytope(self, K):
+        """The :class:`ParameterisedPolytope` of one gain ``K`` (m, q)."""
+        g = self.groups(np.asarray(K, dtype=float)[None])[0]
+        residual = float(g.residual[0])
+        absorbed = ()
+        if self.info["moved_to_residual"] or float(self.rho.max(initial=0.0)) > 0:
+            what = f"what the {self.r} parameters leave out"
+            if self.info["moved_to_residual"]:
+                names = ", ".join(x["parameter"] for x in self.info["moved_to_residual"])
+                what += f", and {names} (vertex cap)"
+            absorbed = (("residual", residual, what),)
+        return ParameterisedPolytope(
+            vertices=g.vertices[0],
+            residual=residual,
+            vertex_entries=tuple(self.info["labels"]),
+            absorbed=absorbed,
+            n_cells=self.n_cells,
+            residual_matrix=g.residual_matrix[0],
+            assumptions=self.assumptions,
+            parameters=dict(self.info),
+        )
+
+
+def _spectral_bound(E):
+    """Upper bounds of ``||E_i||_2`` for a stack of nonnegative matrices (the SVD's error allowed for)."""
+    q = E.shape[-1]
+    s = np.linalg.norm(E, 2, axis=(-2, -1))
+    fro = np.linalg.norm(E, axis=(-2, -1))
+    return np.nextafter(np.minimum(s + 8 * q * _EPS * fro, fro * (1 + 4 * q * q * _EPS)), np.inf)
+
+
+def _corners(lo, hi):
+    """All corners of the boxes ``[lo[c], hi[c]]`` (n_cells, r), without repeats (a zero-width axis has one)."""
+    if lo.shape[1] == 0:
+        return np.zeros((1, 0))
+    pts = [np.array(list(itertools.product(*[sorted({a, b}) for a, b in zip(lo[c], hi[c])]))) for c in range(lo.shape[0])]
+    return np.unique(np.concatenate(pts, axis=0), axis=0)
+
+
+def _hull_vertices(pts):
+    """The points of ``pts`` (N, r) that are vertices of their convex hull (all of them if qhull cannot decide)."""
+    N, r = pts.shape
+    if N <= 2 or r == 0:
+        return pts
+    span = pts.max(axis=0) - pts.min(axis=0)
+    dims = np.nonzero(span > 0)[0]
+    if dims.size == 0:
+        return pts[:1]
+    if dims.size == 1:
+        j = dims[0]
+        return pts[[int(np.argmin(pts[:, j])), int(np.argmax(pts[:, j]))]]
+    from scipy.spatial import ConvexHull, QhullError
+
+    # Scaled to unit spans so that qhull's tolerances mean the same along every parameter.
+    scaled = (pts[:, dims] - pts[:, dims].min(axis=0)) / span[dims]
+    try:
+        hull = ConvexHull(scaled)
+    except QhullError:
+        return pts
+    return pts[np.sort(hull.vertices)]
+
+
+_CACHE = weakref.WeakKeyDictionary()
+
+
+def _cached(plant, bounds, method, compute):
+    """``compute()`` remembered per plant and bounds object (both weakly) and per method."""
+    try:
+        per_plant = _CACHE.setdefault(plant, weakref.WeakKeyDictionary())
+        per_bounds = per_plant.setdefault(bounds, {})
+    except TypeError:  # not weak-referenceable: no cache
+        return compute()
+    if method not in per_bounds:
+        per_bounds[method] = compute()
+    return per_bounds[method]
+
+
+__all__ = [
+    "PARAMETER_SOURCES",
+    "THIN_RESIDUAL",
+    "ParameterisedPolytope",
+    "ParameterPolytope",
+    "AutoPolytope",
+    "PreparedParameters",
+    "ParameterBasis",
+]
