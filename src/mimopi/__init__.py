@@ -12,13 +12,17 @@ from . import disturbances, examples, exceptions, plots
 from ._batch import BatchCertifier, CertificateBatch, certify_many
 
 # levels area: the interchangeable parts of the sound levels (range methods, polytopes) and of batches (kernels)
+# polytopes that keep the coupling of the Jacobian entries (issue 13): parameters declared, symbolic or found
 from ._bounds import (
     AutoBounds,
+    AutoPolytope,
     BoundMethod,
     BoxPolytope,
     GridBounds,
     IntervalBounds,
     JacobianBounds,
+    ParameterisedPolytope,
+    ParameterPolytope,
     Polytope,
     PolytopeMethod,
     SampledBounds,
@@ -42,9 +46,6 @@ from ._falsification import (
 )
 from ._gains import PIGains
 from ._indices import Field, attractor_index, dissipativity_width, pointwise_index, robust_rate
-
-# polytopes that keep the coupling of the Jacobian entries (issue 13): parameters declared, symbolic or found
-from ._bounds import AutoPolytope, ParameterisedPolytope, ParameterPolytope
 from ._jacobian_parameters import JacobianParameters
 from ._levels import BatchColumns, BatchKernel, CertificateLevel, LMILevel, LyapunovLevel, PaperLevel
 from ._limits import Limits

@@ -194,11 +194,12 @@ class Affine:
         Independent error radii, ``>= 0``.
     """
 
-    __slots__ = ("c", "terms", "r")
+    __slots__ = ("c", "terms", "r", "known")
     __array_priority__ = 1000
 
-    def __init__(self, c, terms, r):
-        self.c, self.terms, self.r = c, terms, r
+    def __init__(self, c, terms, r, known=None):
+        # ``known``: an enclosure (lo, hi) found otherwise (the plain range of the last nonlinear step), or None.
+        self.c, self.terms, self.r, self.known = c, terms, r, known
 
     @classmethod
     def of_range(cls, lo, hi):
@@ -219,9 +220,15 @@ class Affine:
         return _total([np.abs(v) for v in self.terms.values()] + [self.r])
 
     def range(self):
-        """``(lo, hi)`` (arrays of B): every value of the quantity on box b lies in ``[lo[b], hi[b]]``."""
+        """``(lo, hi)`` (arrays of B): every value of the quantity on box b lies in ``[lo[b], hi[b]]``.
+
+        The form's own range, intersected with the plain range of the last nonlinear step where that is known.
+        """
         rad = self.radius
-        return _down(self.c - rad), _up(self.c + rad)
+        lo, hi = _down(self.c - rad), _up(self.c + rad)
+        if self.known is not None:
+            lo, hi = np.maximum(lo, self.known[0]), np.minimum(hi, self.known[1])
+        return lo, hi
 
     def _range(self):
         return _Range(*self.range())
@@ -242,13 +249,21 @@ class Affine:
         return self
 
     def __neg__(self):
-        return Affine(-self.c, {s: -v for s, v in self.terms.items()}, self.r)
+        known = None if self.known is None else (-self.known[1], -self.known[0])
+        return Affine(-self.c, {s: -v for s, v in self.terms.items()}, self.r, known)
+
+    def _known_map(self, op):
+        """The known enclosure through an outward-rounded operation on :class:`_Range` (None stays None)."""
+        if self.known is None:
+            return None
+        out = op(_Range(*self.known))
+        return out.lo, out.hi
 
     def _combine(self, other, sign):
         b = _real(other)
         if b is not None:
             c = self.c + sign * b
-            return Affine(c, dict(self.terms), _total([self.r, _err(c)]))
+            return Affine(c, dict(self.terms), _total([self.r, _err(c)]), self._known_map(lambda X: X + sign * b))
         if not isinstance(other, Affine):
             return NotImplemented
         c = self.c + sign * other.c
@@ -283,7 +298,7 @@ class Affine:
             z = a * v
             terms[s] = z
             errs.append(_err(z))
-        return Affine(c, terms, _total(errs))
+        return Affine(c, terms, _total(errs), self._known_map(lambda X: X * a))
 
     def __mul__(self, other):
         if other is self:
@@ -317,6 +332,7 @@ class Affine:
             inv = 1.0 / a
             out = self._scale(inv)
             out.r = _total([out.r, (np.abs(self.c) + self.radius) * _err(inv)])
+            out.known = self._known_map(lambda X: _widen(X * inv, inv))  # 1/a is rounded
             return out
         if not isinstance(other, Affine):
             return NotImplemented
@@ -434,9 +450,7 @@ class Affine:
         return _taylor(self, lambda X: X.monotone(np.arctan), d1, lambda X: -2.0 * (X * d1(X).square()))
 
     def sinh(self):
-        return _taylor(
-            self, lambda X: X.monotone(np.sinh), lambda X: X.even(np.cosh), lambda X: X.monotone(np.sinh)
-        )
+        return _taylor(self, lambda X: X.monotone(np.sinh), lambda X: X.even(np.cosh), lambda X: X.monotone(np.sinh))
 
     def cosh(self):
         return _taylor(self, lambda X: X.even(np.cosh), lambda X: X.monotone(np.sinh), lambda X: X.even(np.cosh))
@@ -485,8 +499,8 @@ def _taylor(x, f, d1, d2):
     new symbol of its own.
     """
     R = x.radius
-    X = _Range(_down(x.c - R), _up(x.c + R))
-    FX = f(X)
+    X = _Range(_down(x.c - R), _up(x.c + R))  # holds the centre too: the remainder's xi lies between c and x
+    FX = f(_Range(*x.range()))  # the tighter known enclosure, for the plain range
     C = _Range.point(x.c)
     fc, g, h = f(C), d1(C), d2(X)
     alpha = 0.5 * g.lo + 0.5 * g.hi
@@ -517,7 +531,7 @@ def _taylor(x, f, d1, d2):
         terms = {s: np.where(keep, v, 0.0) for s, v in terms.items()}
         terms[new] = np.where(use_plain, _up(plain + _err(c2)), half)
         r = np.where(use_plain, 0.0, r)
-    return Affine(c2, terms, r)
+    return Affine(c2, terms, r, known=(FX.lo, FX.hi))
 
 
 def affine_boxes(lo, hi):

@@ -171,7 +171,9 @@ class JacobianParameters:
             if th.shape == (N,) and self.r == 1:
                 th = th[:, None]
             elif not (N == 1 and th.shape == (self.r,)):
-                raise PlantCodeError(f"plant '{plant.name}': parameters.theta returned shape {th.shape}, expected {(N, self.r)}")
+                raise PlantCodeError(
+                    f"plant '{plant.name}': parameters.theta returned shape {th.shape}, expected {(N, self.r)}"
+                )
             th = th.reshape(N, self.r)
         if not np.isfinite(th).all():
             raise PlantCodeError(f"plant '{plant.name}': parameters.theta returned NaN or inf")
@@ -223,7 +225,9 @@ class JacobianParameters:
         if worst > IDENTITY_RTOL * scale:
             i, k = np.unravel_index(int(np.argmax(diff)), diff.shape)
             nn = plant.n * plant.n
-            label = f"J_e[{k // plant.n},{k % plant.n}]" if k < nn else f"J_u[{(k - nn) // plant.m},{(k - nn) % plant.m}]"
+            label = (
+                f"J_e[{k // plant.n},{k % plant.n}]" if k < nn else f"J_u[{(k - nn) // plant.m},{(k - nn) % plant.m}]"
+            )
             raise InputError(
                 f"parameters: J_0 + sum theta_k E_k differs from the plant's {label} by {worst:.3g} at "
                 f"e={np.round(e[i], 6).tolist()}, u={np.round(u[i], 6).tolist()}: the Jacobians are not affine in "

@@ -208,7 +208,9 @@ class Plant:
         self.jacobian_methods = self._choose_jacobian_methods(_jacobian_method)
         if parameters is not None:
             if not isinstance(parameters, JacobianParameters):
-                raise InputTypeError(f"parameters: expected a mimopi.JacobianParameters, got {type(parameters).__name__}")
+                raise InputTypeError(
+                    f"parameters: expected a mimopi.JacobianParameters, got {type(parameters).__name__}"
+                )
             parameters.check(self, *self._probe_points())
         self.parameters = parameters
 

@@ -20,7 +20,7 @@ _EPS = 2.0**-52
 _TINY = 2.0**-1074
 
 
-def _gamma(k):
+def dot_rounding(k):
     """A factor bounding the relative rounding of a length-k dot product of floats (Higham's gamma_k, generous)."""
     return (k + 4) * _EPS
 
@@ -41,7 +41,7 @@ class Forms:
     def map(self, M):
         """The forms of ``M @ x`` (M of shape (K2, K)), the rounding of the products in ``indep``."""
         M = np.asarray(M, dtype=float)
-        g, absM = _gamma(M.shape[1]), np.abs(M)
+        g, absM = dot_rounding(M.shape[1]), np.abs(M)
         center = self.center @ M.T
         coefs = np.einsum("bks,jk->bjs", self.coefs, M)
         coef_err = np.einsum("bks,jk->bj", np.abs(self.coefs), absM)
@@ -63,7 +63,7 @@ class Forms:
     def radius(self):
         """Bounds of ``|x - center|`` (B, K)."""
         S = self.coefs.shape[-1]
-        return _round_up((np.abs(self.coefs).sum(axis=-1) + self.indep) * (1 + _gamma(S)), 1)
+        return _round_up((np.abs(self.coefs).sum(axis=-1) + self.indep) * (1 + dot_rounding(S)), 1)
 
     def bounds(self):
         """``(lo, hi)`` (B, K): every value of quantity k on sub-box b lies in ``[lo[b, k], hi[b, k]]``."""
@@ -91,11 +91,12 @@ class EntryForms:
     def n_boxes(self):
         return int(self.boxes.shape[0])
 
-    def in_cells(self, cell_boxes):
-        """Per cell, the sub-boxes that meet it (closed boxes): ``(n_cells, B)`` bool."""
-        lo, hi = self.boxes[None, :, :, 0], self.boxes[None, :, :, 1]
-        clo, chi = cell_boxes[:, None, :, 0], cell_boxes[:, None, :, 1]
-        return np.all((lo <= chi) & (clo <= hi), axis=-1)
+
+def sub_boxes_in_cells(boxes, cell_boxes):
+    """Per cell, the sub-boxes ``boxes`` (B, d, 2) that meet it (closed boxes): ``(n_cells, B)`` bool."""
+    lo, hi = boxes[None, :, :, 0], boxes[None, :, :, 1]
+    clo, chi = cell_boxes[:, None, :, 0], cell_boxes[:, None, :, 1]
+    return np.all((lo <= chi) & (clo <= hi), axis=-1)
 
 
 def sub_boxes(box_lo, box_hi, budget):
@@ -129,27 +130,33 @@ def entry_forms(plant, region, box_lo, box_hi, budget):
                 "affine forms"
             )
     L, H, per_axis = sub_boxes(np.asarray(box_lo, float), np.asarray(box_hi, float), budget)
-    X = affine_boxes(L, H)
-    e, u = split_points(plant, region, X)
-    n, m, B = plant.n, plant.m, L.shape[0]
+    e, u = split_points(plant, region, affine_boxes(L, H))
+    n, m = plant.n, plant.m
     parts = []
-    for key, fn, shape in (("e", plant._jac_e_user, (n, n)), ("u", plant._jac_u_user, (n, m))):
-        try:
-            with np.errstate(all="ignore"):
-                J = np.asarray(fn(e, u))
-        except IntervalError:
-            raise
-        except Exception as exc:  # any failure means: this code does not run on affine forms
-            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            raise IntervalError(f"jac_{key} does not run on affine forms ({type(exc).__name__}: {msg})") from None
-        if J.shape != (1,) + shape:
-            if J.shape != shape:
-                raise IntervalError(f"jac_{key} returned shape {J.shape} on affine forms")
-            J = J[None]
-        parts.extend(J.reshape(-1).tolist())
-    forms = _dense(parts, B)
-    boxes = np.stack([L, H], axis=-1)
-    return EntryForms(boxes=boxes, forms=forms, per_axis=per_axis)
+    for name, fn, shape in (("jac_e", plant._jac_e_user, (n, n)), ("jac_u", plant._jac_u_user, (n, m))):
+        parts.extend(run_on_affine(fn, name, e, u, shape))
+    return EntryForms(boxes=np.stack([L, H], axis=-1), forms=_dense(parts, L.shape[0]), per_axis=per_axis)
+
+
+def run_on_affine(fn, name, e, u, shape):
+    """The values of the plant code ``fn(e, u)`` at one point of affine forms, flat (a list of ``prod(shape)``).
+
+    Raises
+    ------
+    IntervalError
+        ``fn`` fails on affine forms (a branch on a value, an unsupported function) or returns another shape.
+    """
+    try:
+        with np.errstate(all="ignore"):
+            out = np.asarray(fn(e, u))
+    except IntervalError:
+        raise
+    except Exception as exc:  # any failure means: this code does not run on affine forms
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise IntervalError(f"{name} does not run on affine forms ({type(exc).__name__}: {msg})") from None
+    if out.size != int(np.prod(shape)) or out.shape not in ((1,) + tuple(shape), tuple(shape)):
+        raise IntervalError(f"{name} returned shape {out.shape} on affine forms, expected {(1,) + tuple(shape)}")
+    return out.reshape(-1).tolist()
 
 
 def _dense(entries, B):
@@ -183,4 +190,4 @@ def _dense(entries, B):
     return Forms(center, coefs, np.zeros((B, K)))
 
 
-__all__ = ["Forms", "EntryForms", "entry_forms", "sub_boxes"]
+__all__ = ["Forms", "EntryForms", "dot_rounding", "entry_forms", "run_on_affine", "sub_boxes", "sub_boxes_in_cells"]

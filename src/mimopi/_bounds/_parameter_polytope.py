@@ -18,11 +18,11 @@ import numpy as np
 from .._affine import NUMPY_ULPS
 from .._closedloop import compose
 from .._interval import IntervalError
+from .._jacobian_parameters import ParameterBasis
 from .._validation import as_positive_float, as_positive_int, check_choice
 from ..exceptions import InputError
-from ._options import DEFAULT_MAX_VERTICES
-from .._jacobian_parameters import ParameterBasis
 from ._grid import split_points
+from ._options import DEFAULT_MAX_VERTICES
 from ._parameterisation import DEFAULT_AFFINE_BUDGET, DEFAULT_MAX_PARAMETERS, automatic_basis, parameter_ranges
 from ._polytope import BoxPolytope, Polytope, PolytopeGroup, PolytopeMethod, PreparedPolytope, _residual_matrix
 
@@ -157,7 +157,9 @@ class ParameterPolytope(PolytopeMethod):
         declared = getattr(plant, "parameters", None)
         if self.parameters == "declared" or (self.parameters == "auto" and declared is not None):
             if declared is None:
-                raise InputError(f"parameters: plant '{plant.name}' declares no parameters (Plant(..., parameters=...))")
+                raise InputError(
+                    f"parameters: plant '{plant.name}' declares no parameters (Plant(..., parameters=...))"
+                )
             return declared.basis(plant, *split_points(plant, bounds.region, bounds.samples["X"]))
         if self.parameters in ("symbolic", "auto") and getattr(plant, "expressions", None) is not None:
             sym = symbolic_basis(plant, bounds)
@@ -290,7 +292,9 @@ class PreparedParameters(PreparedPolytope):
     def with_choice(self, why):
         """The same prepared polytope, with the reason it was chosen recorded in its ``parameters``."""
         info = {**self.info, "chosen": why}
-        return PreparedParameters(self.Je, self.Ju, self.rho, self.C, self.n, self.m, self.n_cells, info, self.assumptions)
+        return PreparedParameters(
+            self.Je, self.Ju, self.rho, self.C, self.n, self.m, self.n_cells, info, self.assumptions
+        )
 
     @classmethod
     def of(cls, ranges, bounds, max_vertices):
@@ -386,7 +390,9 @@ def _corners(lo, hi):
     """All corners of the boxes ``[lo[c], hi[c]]`` (n_cells, r), without repeats (a zero-width axis has one)."""
     if lo.shape[1] == 0:
         return np.zeros((1, 0))
-    pts = [np.array(list(itertools.product(*[sorted({a, b}) for a, b in zip(lo[c], hi[c])]))) for c in range(lo.shape[0])]
+    pts = [
+        np.array(list(itertools.product(*[sorted({a, b}) for a, b in zip(lo[c], hi[c])]))) for c in range(lo.shape[0])
+    ]
     return np.unique(np.concatenate(pts, axis=0), axis=0)
 
 

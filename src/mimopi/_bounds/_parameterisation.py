@@ -13,10 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from .._affine import affine_boxes, affine_parts
-from .._interval import IntervalError
+from .._affine import Affine, affine_boxes, affine_parts
 from .._jacobian_parameters import ParameterBasis
-from ._forms import EntryForms, Forms, entry_forms, sub_boxes
+from ._forms import Forms, dot_rounding, entry_forms, run_on_affine, sub_boxes, sub_boxes_in_cells
 from ._grid import entry_labels, split_points
 
 #: Parameters at most, by default: 2^6 = 64 vertices per cell.
@@ -27,6 +26,8 @@ DEFAULT_AFFINE_BUDGET = 4096
 
 #: Singular values below this fraction of the largest are treated as zero (the numerical rank of the variations).
 RANK_TOL = 1e-9
+
+_EPS = 2.0**-52
 
 
 def automatic_basis(values, J0, n, m, max_parameters=DEFAULT_MAX_PARAMETERS):
@@ -107,7 +108,7 @@ def parameter_ranges(plant, bounds, basis, budget=DEFAULT_AFFINE_BUDGET):
         x = forms.forms.shifted(basis.J0)
         theta = x.map(basis.functional)
         R = x.minus(theta.map(basis.directions.T))
-        sub, n_boxes = forms.in_cells(boxes), forms.n_boxes
+        sub, n_boxes = sub_boxes_in_cells(forms.boxes, boxes), forms.n_boxes
         r_lo, r_hi = R.bounds()
         res_sub = np.maximum(np.abs(r_lo), np.abs(r_hi))
     else:
@@ -122,32 +123,38 @@ def parameter_ranges(plant, bounds, basis, budget=DEFAULT_AFFINE_BUDGET):
         s = sub[c]
         out_lo[c], out_hi[c] = t_lo[s].min(axis=0), t_hi[s].max(axis=0)
         residual[c] = res_sub[s].max(axis=0)
+    if basis.functional is not None:
+        # Both enclose theta on the cell, so their intersection does: the affine route keeps the entries'
+        # correlation, the entries' own ranges are tighter where the affine form of a steep function is wide.
+        i_lo, i_hi = _functional_of_ranges(basis.functional, bounds.cell_lo - basis.J0, bounds.cell_hi - basis.J0)
+        out_lo, out_hi = np.maximum(out_lo, i_lo), np.minimum(out_hi, i_hi)
     return ParameterRanges(basis, out_lo, out_hi, residual, n_boxes)
+
+
+def _functional_of_ranges(F, lo, hi):
+    """Outward-rounded ``[F x]`` for ``x`` in the boxes ``[lo[c], hi[c]]`` (n_cells, E): (n_cells, r) twice."""
+    lo, hi = np.nextafter(lo, -np.inf), np.nextafter(hi, np.inf)  # the shift by J_0 was rounded
+    mid, rad = 0.5 * lo + 0.5 * hi, 0.5 * hi - 0.5 * lo
+    rad = np.nextafter(np.maximum(rad, np.maximum(hi - mid, mid - lo)), np.inf)
+    center, spread = mid @ F.T, rad @ np.abs(F).T
+    err = dot_rounding(F.shape[1]) * (np.abs(mid) @ np.abs(F).T + spread)
+    pad = np.nextafter(spread + err, np.inf) * (1 + 4 * _EPS)
+    return np.nextafter(center - pad, -np.inf), np.nextafter(center + pad, np.inf)
 
 
 def _theta_forms(plant, bounds, basis, lo, hi, budget):
     """The forms of a declared or symbolic ``theta(e, u)`` on the sub-boxes, and which sub-boxes meet each cell."""
-    L, H, per_axis = sub_boxes(lo, hi, budget)
-    X = affine_boxes(L, H)
-    e, u = split_points(plant, bounds.region, X)
-    try:
-        with np.errstate(all="ignore"):
-            th = np.asarray(basis.theta(e, u))
-    except IntervalError:
-        raise
-    except Exception as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise IntervalError(f"theta does not run on affine forms ({type(exc).__name__}: {msg})") from None
-    th = th.reshape(-1)
-    if th.size != basis.r:
-        raise IntervalError(f"theta returned {th.size} values on one point, expected {basis.r}")
+    L, H, _ = sub_boxes(lo, hi, budget)
+    e, u = split_points(plant, bounds.region, affine_boxes(L, H))
+    th = run_on_affine(basis.theta, "parameters.theta", e, u, (basis.r,))
     B = L.shape[0]
-    parts = [affine_parts(x, B) for x in th.tolist()]
-    center = np.stack([p[0] for p in parts], axis=1)
-    indep = np.stack([p[2] + sum((np.abs(v) for v in p[1].values()), np.zeros(B)) for p in parts], axis=1)
-    forms = Forms(center, np.zeros((B, basis.r, 0)), indep * (1 + 64 * 2.0**-52))
-    boxes = EntryForms(np.stack([L, H], axis=-1), forms, per_axis)
-    return forms, boxes.in_cells(bounds.cell_boxes), B
+    # The parameters' correlations are not needed (no residual is formed from them): each is its own range.
+    ranges = [x.range() if isinstance(x, Affine) else (affine_parts(x, B)[0],) * 2 for x in th]
+    lo, hi = np.stack([r[0] for r in ranges], axis=1), np.stack([r[1] for r in ranges], axis=1)
+    center = 0.5 * lo + 0.5 * hi
+    radius = np.nextafter(np.maximum(hi - center, center - lo), np.inf)
+    forms = Forms(center, np.zeros((B, basis.r, 0)), radius)
+    return forms, sub_boxes_in_cells(np.stack([L, H], axis=-1), bounds.cell_boxes), B
 
 
 __all__ = [

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._gains import PIGains
+from .._jacobian_parameters import JacobianParameters
 from .._limits import Limits
 from .._plant import Plant
 from .._region import Box
@@ -58,7 +59,11 @@ def quadruple_tank(pump_limit=10.0, rate_limit=1.0, half_widths=(2.0, 2.0, 0.4, 
 
     One outflow derivative ``d(sqrt(2 g h3))/dh3`` appears in ``J_e[0,2]`` and
     ``J_e[2,2]`` with opposite signs (likewise for tank 4): the Jacobian is
-    affine in four physical parameters ``sqrt(g / (2 h_i))``, while six entries vary.
+    affine in four physical parameters ``theta_i = sqrt(g / (2 h_i))``, while six
+    entries vary. The plant declares them (``parameters``): the sound levels'
+    polytope then has the ``2^4`` corners of the box of the ``theta_i`` as
+    vertices, which is exact, instead of the ``2^6`` corners of the box of the
+    six entries.
 
     Parameters
     ----------
@@ -107,31 +112,35 @@ def quadruple_tank(pump_limit=10.0, rate_limit=1.0, half_widths=(2.0, 2.0, 0.4, 
 
     def dh(h, u):
         s = np.sqrt(2.0 * g * h)
-        return np.stack(
-            [
-                -out[0] * s[:, 0] + (a[2] / A[0]) * s[:, 2],
-                -out[1] * s[:, 1] + (a[3] / A[1]) * s[:, 3],
-                -out[2] * s[:, 2],
-                -out[3] * s[:, 3],
-            ],
-            axis=-1,
-        ) + u @ B.T
+        return (
+            np.stack(
+                [
+                    -out[0] * s[:, 0] + (a[2] / A[0]) * s[:, 2],
+                    -out[1] * s[:, 1] + (a[3] / A[1]) * s[:, 3],
+                    -out[2] * s[:, 2],
+                    -out[3] * s[:, 3],
+                ],
+                axis=-1,
+            )
+            + u @ B.T
+        )
 
     def f(e, u):
         return -dh(h_set - e, u)
 
     # d sqrt(2 g h) / dh = sqrt(g / (2 h)); e = h_set - h, so J_e = d(dh/dt)/dh and J_u = -B.
+    def outflow_derivatives(e, u):
+        return np.sqrt(g / (2.0 * (h_set - e)))
+
+    # J_e = sum_i theta_i E_i with theta_i = d sqrt(2 g h_i)/dh_i: tank i's outflow leaves tank i and (i = 3, 4)
+    # enters the tank below it.
+    E = np.zeros((4, 4, 4))
+    for i in range(4):
+        E[i, i, i] = -out[i]
+    E[2, 0, 2], E[3, 1, 3] = a[2] / A[0], a[3] / A[1]
+
     def jac_e(e, u):
-        h = h_set - e
-        d = np.sqrt(g / (2.0 * h))
-        J = np.zeros((e.shape[0], 4, 4), dtype=np.result_type(e, u))
-        J[:, 0, 0] = -out[0] * d[:, 0]
-        J[:, 0, 2] = (a[2] / A[0]) * d[:, 2]
-        J[:, 1, 1] = -out[1] * d[:, 1]
-        J[:, 1, 3] = (a[3] / A[1]) * d[:, 3]
-        J[:, 2, 2] = -out[2] * d[:, 2]
-        J[:, 3, 3] = -out[3] * d[:, 3]
-        return J
+        return np.einsum("nk,kij->nij", outflow_derivatives(e, u), E)
 
     def jac_u(e, u):
         J = np.zeros((e.shape[0], 4, 2), dtype=np.result_type(e, u))
@@ -159,6 +168,7 @@ def quadruple_tank(pump_limit=10.0, rate_limit=1.0, half_widths=(2.0, 2.0, 0.4, 
         input_names=("v1", "v2"),
         state_units=("cm",) * 4,
         input_units=("V", "V"),
+        parameters=JacobianParameters(outflow_derivatives, E, names=[f"d sqrt(2 g h{i})/dh{i}" for i in range(1, 5)]),
     )
     plant.params = {**TANK_PARAMETERS, **OPERATING_POINT_MINUS, "h_set": h_set, "pi": JOHANSSON_PI}
     return plant
