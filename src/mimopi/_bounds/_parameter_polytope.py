@@ -37,6 +37,9 @@ AFFINE_ASSUMPTION = (
     f"(numpy's elementary functions assumed accurate to {NUMPY_ULPS} ulp)"
 )
 
+#: An entry whose range is narrower than this fraction of the widest one does not count as varying.
+VARYING_RTOL = 1e-9
+
 #: AutoPolytope takes the parameters only when what they leave out is at most this fraction of the variation.
 THIN_RESIDUAL = 0.05
 
@@ -233,7 +236,8 @@ class AutoPolytope(PolytopeMethod):
         PreparedPolytope
         """
         box = BoxPolytope(self.max_vertices, self.negligible)
-        k = int((bounds.cell_hi > bounds.cell_lo).any(axis=0).sum())
+        widths = (bounds.cell_hi - bounds.cell_lo).max(axis=0)
+        k = int((widths > VARYING_RTOL * widths.max(initial=0.0)).sum())  # outward rounding widens constants
         if plant is None or k <= 1:
             return box.prepare(bounds)
         method = ParameterPolytope("auto", self.max_parameters, self.budget, self.max_vertices)
@@ -332,6 +336,8 @@ class PreparedParameters(PreparedPolytope):
             "kept_on_hull": int(pts.shape[0]),
             "moved_to_residual": [{"parameter": lb, "effect": e} for lb, e in moved],
             "residual": float(np.linalg.norm(rho)),
+            "exact": bool(basis.exact),
+            "max_vertices": int(max_vertices),
             "sub_boxes": int(ranges.n_boxes),
             **basis.details,
         }
@@ -359,23 +365,42 @@ class PreparedParameters(PreparedPolytope):
         """The :class:`ParameterisedPolytope` of one gain ``K`` (m, q)."""
         g = self.groups(np.asarray(K, dtype=float)[None])[0]
         residual = float(g.residual[0])
-        absorbed = ()
-        if self.info["moved_to_residual"] or float(self.rho.max(initial=0.0)) > 0:
-            what = f"what the {self.r} parameters leave out"
-            if self.info["moved_to_residual"]:
-                names = ", ".join(x["parameter"] for x in self.info["moved_to_residual"])
-                what += f", and {names} (vertex cap)"
-            absorbed = (("residual", residual, what),)
+        moved = self.info["moved_to_residual"]
+        if moved:
+            names = ", ".join(x["parameter"] for x in moved)
+            why = f"the parameters {names}, by the vertex cap max_vertices={self.info['max_vertices']}"
+            if not self.info["exact"]:
+                why += f", and what the other {self.r - len(moved)} parameters leave out"
+        elif self.info["exact"]:
+            why = "negligible"  # the rounding of forming the corners only
+        else:
+            why = f"what the {self.r} parameters leave out"
         return ParameterisedPolytope(
             vertices=g.vertices[0],
             residual=residual,
             vertex_entries=tuple(self.info["labels"]),
-            absorbed=absorbed,
+            absorbed=(("residual", residual, why),),
             n_cells=self.n_cells,
             residual_matrix=g.residual_matrix[0],
-            assumptions=self.assumptions,
+            assumptions=(self.description(residual),) + self.assumptions,
             parameters=dict(self.info),
         )
+
+    def description(self, residual):
+        """One line: which parameterisation the vertices come from, why, and the norm of what is left out."""
+        info = self.info
+        source = {
+            "declared": "declared by the plant",
+            "symbolic": "the distinct nonlinear sub-expressions of the sympy plant's Jacobian",
+            "span": f"the span of the sampled Jacobian variations (numerical rank {info.get('rank')})",
+        }[info["source"]]
+        text = (
+            f"the polytope of A_K has as vertices the corners of the boxes of {info['r']} parameters theta_k with "
+            f"J = J_0 + sum_k theta_k E_k + R ({source}): {', '.join(info['labels'])}; {info['kept_on_hull']} of "
+            f"{info['corners']} corners over {info['n_cells']} cell(s) are vertices, and R is bounded in norm by "
+            f"{residual:.3g}"
+        )
+        return text + (f" ({info['chosen']})" if info.get("chosen") else "")
 
 
 def _spectral_bound(E):

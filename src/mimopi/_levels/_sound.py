@@ -244,7 +244,7 @@ class _SoundLevel(CertificateLevel):
             gamma=gamma if feasible else None,
             P=P if feasible else None,
             eps=eps if feasible else None,
-            reason=reason,
+            reason=reason + poly.norm_note(),
             assumptions=self._assumptions(plant, setup, validity),
             validity=validity,
             details=details,

@@ -1,0 +1,258 @@
+"""Parameterised polytopes (J = J_0 + sum theta_k E_k + R): affine arithmetic, the bases, the benchmarks' numbers.
+
+The lower bounds the certificates are checked against are independent of the polytope: the H-infinity norm
+of the loop linearised at the origin (tests/_hinf.py) and the best quadratic storage over the closed-loop
+matrices A_K(e, u) of the region's corners and random points (an LMI over real matrices of the plant: no
+quadratic storage valid on the whole region can do better).
+"""
+
+import itertools
+
+import numpy as np
+import pytest
+from _hinf import hinf_lower_bound
+
+import mimopi as mp
+from mimopi._affine import affine_boxes
+from mimopi._bounds._parameterisation import parameter_ranges
+from mimopi._closedloop import closed_loop_at_origin, compose, disturbance_matrix
+from mimopi._gains import as_gains
+from mimopi._interval import IntervalError
+from mimopi._sdp import min_gain_storage
+from mimopi.exceptions import InputError, InputTypeError
+
+
+def sampled_lmi_gamma(plant, K, region, n_random=40, seed=0):
+    """gamma of the best quadratic storage over A_K at the region's corners, random points and the origin."""
+    lo, hi = np.asarray(region.lo, float), np.asarray(region.hi, float)
+    corners = np.array(list(itertools.product(*zip(lo, hi))))
+    rand = lo + (hi - lo) * np.random.default_rng(seed).random((n_random, plant.n))
+    e = np.concatenate([corners, rand, np.zeros((1, plant.n))])
+    Je, Ju = plant.jacobians(e, np.tile(plant.u_ref, (e.shape[0], 1)))
+    res = min_gain_storage(compose(Je, Ju, plant.integral_outputs, K), disturbance_matrix(plant), 0.0)
+    assert res.ok
+    return res.gamma
+
+
+def tank_box(scale):
+    hw = np.array([2.0, 2.0, 0.4, 0.4]) * scale
+    return mp.Box(-hw, hw, samples=5)
+
+
+# ------------------------------------------------------------------ affine arithmetic
+@pytest.mark.parametrize(
+    "fn",
+    [
+        lambda x, y: np.sqrt(2.0 + x) * np.exp(0.5 * y) - x * y,
+        lambda x, y: np.sin(3 * x) * np.cos(y) + 1.0 / (2.5 + y),
+        lambda x, y: np.tanh(x - y) ** 2 + np.arctan(x * y) - np.log(3.0 + x) / 7.0,
+        lambda x, y: (x + y) ** 3 / (1.5 - np.cos(x)) + np.tan(0.4 * y),
+    ],
+)
+def test_affine_ranges_contain_every_value(fn):
+    rng = np.random.default_rng(1)
+    lo = rng.uniform(-1.0, 0.5, (40, 2))
+    hi = lo + rng.uniform(0.0, 0.5, (40, 2))
+    X = affine_boxes(lo, hi)
+    a_lo, a_hi = fn(X[0, 0], X[0, 1]).range()
+    t = rng.random((40, 500, 2))
+    pts = lo[:, None] + (hi - lo)[:, None] * t
+    vals = fn(pts[..., 0], pts[..., 1])
+    assert np.all(vals >= a_lo[:, None]) and np.all(vals <= a_hi[:, None])
+    # Tight, not just sound: on these small boxes the enclosure is within 3x the sampled spread (+ rounding).
+    spread = vals.max(axis=1) - vals.min(axis=1)
+    assert np.all(a_hi - a_lo <= 3.0 * spread + 1e-9)
+
+
+def test_affine_forms_keep_correlation():
+    X = affine_boxes(np.array([[1.0, -1.0]]), np.array([[2.0, 1.0]]))
+    x, y = X[0, 0], X[0, 1]
+    lo, hi = ((x + y) - y - x).range()
+    assert -1e-14 < lo[0] <= 0.0 <= hi[0] < 1e-14
+    s = np.sqrt(x)
+    lo, hi = (3.0 * s - 2.0 * s - s).range()  # an outflow derivative entering two entries with opposite signs
+    assert hi[0] - lo[0] < 1e-13
+    with pytest.raises(IntervalError):
+        bool(x > 1.5)
+
+
+# ------------------------------------------------------------------ the quadruple tank
+def test_quadruple_tank_model_and_published_operating_point():
+    tank = mp.examples.quadruple_tank()
+    h = tank.params["h_set"]
+    # Johansson (2000), Table II measures (12.4, 12.7, 1.8, 1.4) cm at P-; the model's own equilibrium:
+    np.testing.assert_allclose(h, [12.26, 12.78, 1.63, 1.41], atol=0.006)
+    np.testing.assert_allclose(tank.f(np.zeros((1, 4)), tank.u_ref[None]), 0.0, atol=1e-12)
+    # The declared parameters reproduce the Jacobian (checked when the plant is built, and here at random points).
+    e = np.random.default_rng(0).uniform(-1, 1, (50, 4)) * [2, 2, 0.4, 0.4]
+    assert tank.parameters.check(tank, e, np.tile(tank.u_ref, (50, 1))) < 1e-14
+
+
+def test_quadruple_tank_parameterised_vs_box_vs_sampled_lower_bound():
+    tank = mp.examples.quadruple_tank()
+    K, box = tank.reference_gains.K, tank_box(1.0)
+    par = mp.certify(tank, K, box, level="lmi")  # the default picks the declared parameters
+    assert par.details["polytope"]["parameters"]["source"] == "declared"
+    assert par.details["polytope"]["n_vertices"] == 16
+    entry = mp.certify(tank, K, box, level="lmi", polytope=mp.BoxPolytope())
+    assert entry.details["polytope"]["n_vertices"] == 64
+    lower = sampled_lmi_gamma(tank, K, box)
+    hinf = hinf_lower_bound(closed_loop_at_origin(tank, K), disturbance_matrix(tank))
+    assert hinf == pytest.approx(18.36, abs=0.01)
+    assert lower == pytest.approx(18.457, abs=0.002)
+    assert hinf <= lower * (1 + 1e-6)
+    # Sound, and as tight as the storage allows: within 0.1 % of the sampled lower bound.
+    assert lower * (1 - 1e-6) <= par.gamma <= 1.001 * lower
+    # The per-entry box loses the coupling of the outflow derivatives: 1.79x the parameterised gamma.
+    assert entry.gamma == pytest.approx(33.02, rel=0.01)
+    assert entry.gamma / par.gamma > 1.7
+    assert any("declared by the plant" in a for a in par.assumptions)
+
+
+def test_quadruple_tank_span_finds_the_physical_parameters_on_a_large_box():
+    tank = mp.examples.quadruple_tank()
+    K, box = tank.reference_gains.K, tank_box(3.5)  # h4 down to 0.01 cm: the largest box below empty tanks
+    span = mp.certify(tank, K, box, level="lmi", polytope=mp.ParameterPolytope("span"))
+    info = span.details["polytope"]["parameters"]
+    assert (info["source"], info["rank"], info["r"]) == ("span", 4, 4)
+    lower = sampled_lmi_gamma(tank, K, box)
+    assert lower == pytest.approx(21.863, abs=0.002)
+    assert lower * (1 - 1e-6) <= span.gamma <= 1.001 * lower
+    declared = mp.certify(tank, K, box, level="lmi")
+    assert declared.gamma == pytest.approx(span.gamma, rel=1e-4)
+    # The per-entry box cannot certify there (nor from 2.5x the default box on).
+    entry = mp.certify(tank, K, tank_box(2.5), level="lmi", polytope=mp.BoxPolytope())
+    assert not entry.feasible and "not Hurwitz" in entry.reason
+
+
+def test_partition_refinement_never_widens_the_parameter_boxes():
+    tank = mp.examples.quadruple_tank()
+    K, box = tank.reference_gains.K, tank_box(3.0)
+    method = mp.ParameterPolytope("span")
+    gammas, ranges = {}, {}
+    for p in (1, 2, 4):
+        level = mp.LMILevel(partition=p, polytope=method)
+        if p < 4:
+            gammas[p] = level.certify(tank, K, box).gamma
+        jb = level._prepare(tank, as_gains(K, tank), box).bounds
+        rg = parameter_ranges(tank, jb, method.basis(jb, tank), method.budget)
+        ranges[p] = (rg.theta_lo, rg.theta_hi, jb.cell_boxes)
+    assert gammas[2] <= gammas[1] * (1 + 1e-7)
+    # Each cell of a refinement lies in a cell of the coarser partition, and its parameter box in that cell's box:
+    # the finer polytope lies in the coarser one, so with one storage over all cells gamma cannot grow.
+    for fine, coarse in ((2, 1), (4, 2)):
+        lo_f, hi_f, cells_f = ranges[fine]
+        lo_c, hi_c, cells_c = ranges[coarse]
+        for c in range(cells_f.shape[0]):
+            inside = np.all((cells_c[:, :, 0] <= cells_f[c, :, 0]) & (cells_f[c, :, 1] <= cells_c[:, :, 1]), axis=1)
+            parent = int(np.nonzero(inside)[0][0])
+            assert np.all(lo_f[c] >= lo_c[parent]) and np.all(hi_f[c] <= hi_c[parent])
+
+
+def test_vertex_cap_is_named_in_the_reason():
+    tank = mp.examples.quadruple_tank()
+    c = mp.certify(tank, None, None, level="lmi", polytope=mp.BoxPolytope(max_vertices=8))
+    assert "vertex cap max_vertices=8" in c.reason and "bounded in norm" in c.reason
+    c = mp.certify(tank, None, None, level="lmi", polytope=mp.ParameterPolytope("span", max_vertices=4))
+    moved = c.details["polytope"]["parameters"]["moved_to_residual"]
+    assert len(moved) == 2 and c.details["polytope"]["n_vertices"] <= 4
+    assert "by the vertex cap max_vertices=4" in c.reason
+    # Nothing is capped: the reason has no norm note (the exact declared parameters leave only rounding out).
+    assert "bounded in norm" not in mp.certify(tank, None, None, level="lmi").reason
+
+
+# ------------------------------------------------------------------ the two-link arm
+def test_two_link_arm_parameterised_within_15_percent_of_sampled_lower_bound():
+    arm = mp.examples.two_link_arm()
+    K = arm.reference_gains.K
+    box = mp.Box(-np.array([0.01, 0.01, 0.02, 0.02]), np.array([0.01, 0.01, 0.02, 0.02]), samples=5)
+    c = mp.certify(arm, K, box, level="lmi", polytope=mp.ParameterPolytope("span"))
+    info = c.details["polytope"]["parameters"]
+    assert c.feasible and info["r"] == 6 and c.details["polytope"]["n_vertices"] <= 64
+    lower = sampled_lmi_gamma(arm, K, box)
+    hinf = hinf_lower_bound(closed_loop_at_origin(arm, K), disturbance_matrix(arm))
+    assert hinf <= lower * (1 + 1e-6) <= c.gamma * (1 + 1e-6)
+    assert c.gamma <= 1.15 * lower
+
+
+# ------------------------------------------------------------------ declarations and fallbacks
+def cubic_plant(parameters=None):
+    return mp.Plant(
+        lambda e, u: -e - e**3 + u,
+        1,
+        1,
+        [[1.0]],
+        jac_e=lambda e, u: (-1 - 3 * e**2)[:, :, None],
+        jac_u=lambda e, u: np.ones((e.shape[0], 1, 1)),
+        parameters=parameters,
+    )
+
+
+def test_declared_parameters_are_checked_and_validated():
+    ok = mp.JacobianParameters(lambda e, u: e**2, E_e=[[[-3.0]]], names=["e^2"])
+    assert cubic_plant(ok).parameters.r == 1
+    with pytest.raises(InputError, match="parameters: .*not affine in the declared parameters"):
+        cubic_plant(mp.JacobianParameters(lambda e, u: e**2, E_e=[[[-2.0]]]))
+    with pytest.raises(InputTypeError, match="theta"):
+        mp.JacobianParameters(3.0, E_e=[[[-3.0]]])
+    with pytest.raises(InputError, match="names"):
+        mp.JacobianParameters(lambda e, u: e**2, E_e=[[[-3.0]]], names=["a", "b"])
+    with pytest.raises(InputError, match="E_e"):
+        cubic_plant(mp.JacobianParameters(lambda e, u: e**2, E_e=np.zeros((1, 2, 2))))
+    with pytest.raises(InputTypeError, match="parameters"):
+        cubic_plant(parameters="e^2")
+
+
+def test_code_that_does_not_run_on_affine_forms():
+    def jac_e(e, u):
+        return np.where(e > 0, -1 - 3 * e**2, -1 - 3 * e**2)[:, :, None]  # a branch on a value
+
+    plant = mp.Plant(
+        lambda e, u: -e - e**3 + u, 1, 1, [[1.0]], jac_e=jac_e, jac_u=lambda e, u: np.ones((e.shape[0], 1, 1))
+    )
+    box = mp.Box([-0.5], [0.5], samples=5)
+    with pytest.raises(InputError, match="polytope: the parameters of plant .* cannot be bounded"):
+        mp.certify(plant, np.array([[-1.0, -1.0]]), box, level="lmi", polytope=mp.ParameterPolytope())
+    # The default falls back to the box of the entries' ranges.
+    assert mp.certify(plant, np.array([[-1.0, -1.0]]), box, level="lmi").feasible
+
+
+def coupled_plant(seed):
+    """``f = A e + B u + w sat(c^T e)`` with ``sat = tanh``: every entry of J_e in a column of ``c`` moves together."""
+    rng = np.random.default_rng(seed)
+    A = -np.diag(rng.uniform(1.0, 2.0, 3)) + 0.3 * rng.standard_normal((3, 3))
+    w, c = rng.standard_normal(3), rng.standard_normal(3)
+    B = np.eye(3)[:, :2] + 0.1 * rng.standard_normal((3, 2))
+
+    def f(e, u):
+        return e @ A.T + u @ B.T + np.tanh(e @ c)[:, None] * w
+
+    def jac_e(e, u):
+        d = 1.0 - np.tanh(e @ c) ** 2
+        return A[None] + d[:, None, None] * np.outer(w, c)[None]
+
+    return mp.Plant(
+        f,
+        3,
+        2,
+        np.eye(3),
+        jac_e=jac_e,
+        jac_u=lambda e, u: np.tile(B, (e.shape[0], 1, 1)),
+        integral_outputs=np.eye(3)[:2],
+        name=f"coupled-{seed}",
+    )
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_no_sound_gamma_below_the_linearised_hinf_norm(seed):
+    plant = coupled_plant(seed)
+    K = np.hstack([-0.5 * np.eye(2, 3), -0.2 * np.eye(2)])
+    box = mp.Box(-0.6 * np.ones(3), 0.6 * np.ones(3), samples=5)
+    hinf = hinf_lower_bound(closed_loop_at_origin(plant, K), disturbance_matrix(plant))
+    c = mp.certify(plant, K, box, level="lmi")
+    poly = c.details["polytope"]
+    # Nine entries vary with one quantity: the default takes one parameter (2 vertices) instead of 2^9.
+    assert poly["parameters"]["r"] == 1 and poly["n_vertices"] == 2
+    assert c.feasible
+    lower = sampled_lmi_gamma(plant, K, box)
+    assert hinf * (1 - 1e-6) <= lower <= c.gamma * (1 + 1e-6)
