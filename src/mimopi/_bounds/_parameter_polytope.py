@@ -46,12 +46,42 @@ THIN_RESIDUAL = 0.05
 
 @dataclass(frozen=True, eq=False)
 class ParameterisedPolytope(Polytope):
-    """A :class:`Polytope` whose vertices are corners of boxes of parameters; ``parameters`` says which.
+    """A :class:`~mimopi.Polytope` whose vertices are corners of boxes of a few parameters.
 
-    ``parameters`` (dict): ``source`` ("declared", "symbolic" or "span"), ``r``, the ``labels``, the
-    ``residual`` norm (what the parameters leave out, bounded in norm), ``why`` (how r was chosen),
-    the vertex counts before and after pruning, and the parameters moved into the residual by the
-    vertex cap.
+    Every ``A_K(e, u)`` equals a convex combination of ``vertices`` (``A_K`` at the corners of the
+    cells' boxes of ``theta``, for ``J = J_0 + sum_k theta_k E_k + R``) plus a matrix ``dA`` bounded
+    by ``residual`` in spectral norm and by ``residual_matrix`` entry by entry (the residual ``R``,
+    parameters moved into it by the vertex cap, rounding).
+
+    Attributes
+    ----------
+    vertices : ndarray (nv, q, q)
+    residual : float
+        Spectral-norm bound of ``dA``.
+    vertex_entries : tuple of str
+        The parameters' labels.
+    absorbed : tuple of (str, float, str)
+        ``("residual", norm bound, why)``: why is "negligible" when only rounding is left out.
+    n_cells : int
+        Cells of the partition.
+    residual_matrix : ndarray (q, q)
+        Entry-wise bound of ``dA``.
+    sampled : bool
+        Always False.
+    assumptions : tuple of str
+        Which parameterisation, and how its ranges were bounded.
+    parameters : dict
+        ``source`` ("declared", "symbolic" or "span"), ``r``, ``labels``, ``exact``, the vertex
+        counts (``corners``, ``kept_on_hull``), ``moved_to_residual`` (by the vertex cap), the
+        ``residual`` norm in the entries' units, and for "span" the rank and singular values.
+
+    Examples
+    --------
+    >>> import mimopi as mp
+    >>> tank = mp.examples.quadruple_tank()
+    >>> poly = mp.ParameterPolytope().build(mp.jacobian_bounds(tank, tank.default_region), tank.reference_gains.K, tank)
+    >>> poly.n_vertices, poly.parameters["source"], poly.parameters["r"]
+    (16, 'declared', 4)
     """
 
     parameters: dict = field(default_factory=dict)
@@ -207,7 +237,7 @@ class AutoPolytope(PolytopeMethod):
     2
     >>> c = mp.certify(mp.examples.quadruple_tank(), None, None, level="lmi")
     >>> c.details["polytope"]["parameters"]["source"], c.details["polytope"]["n_vertices"]
-    ('span', 16)
+    ('declared', 16)
     """
 
     max_vertices: int = DEFAULT_MAX_VERTICES
