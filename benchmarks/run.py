@@ -346,6 +346,28 @@ def certify_lmi(quick=False):
     return out
 
 
+@benchmark
+def certify_parameterised(quick=False):
+    """The four-tank (n = 4, r = 4 physical parameters) at level lmi: 2^r vertices vs the per-entry box's 2^6."""
+    import mimopi as mp
+
+    plant = mp.examples.quadruple_tank()
+    K, region = plant.reference_gains.K, plant.default_region
+    fast = mp.certify(plant, K, region, level="lmi")
+    naive = mp.certify(plant, K, region, level="lmi", polytope=mp.BoxPolytope())
+    assert fast.details["polytope"]["n_vertices"] == 16 and fast.gamma <= naive.gamma
+    return {
+        "fast_s": best_of(lambda: mp.certify(plant, K, region, level="lmi"), repeat=1 if quick else 3, min_time=0.0),
+        "naive_s": best_of(
+            lambda: mp.certify(plant, K, region, level="lmi", polytope=mp.BoxPolytope()), repeat=1, min_time=0.0
+        ),
+        "vertices": fast.details["polytope"]["n_vertices"],
+        "box_vertices": naive.details["polytope"]["n_vertices"],
+        "gamma": fast.gamma,
+        "box_gamma": naive.gamma,
+    }
+
+
 def _naive_field_per_point(plant, K, pts):
     """Seconds per point of the per-point loop (eigvals + norm per point, as in field_vs_loop)."""
     A0, _, M = _naive_origin(plant, K)

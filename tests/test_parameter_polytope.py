@@ -7,6 +7,7 @@ quadratic storage valid on the whole region can do better).
 """
 
 import itertools
+import json
 
 import numpy as np
 import pytest
@@ -256,3 +257,17 @@ def test_no_sound_gamma_below_the_linearised_hinf_norm(seed):
     assert c.feasible
     lower = sampled_lmi_gamma(plant, K, box)
     assert hinf * (1 - 1e-6) <= lower <= c.gamma * (1 + 1e-6)
+
+
+def test_quadruple_tank_from_the_command_line_and_in_batches(capsys):
+    from _cli import run
+
+    code, out, err = run(capsys, "certify", "--plant", "quadruple-tank", "--level", "lmi", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["feasible"] and len(d["vertices"]) == 16
+    tank = mp.examples.quadruple_tank()
+    K = np.stack([tank.reference_gains.K, 0.8 * tank.reference_gains.K])
+    batch = mp.certify_many(tank, K, tank.default_region, level="lmi")
+    np.testing.assert_allclose(batch.gamma[0], d["gamma"], rtol=1e-6)
+    np.testing.assert_allclose(batch.gamma[1], mp.certify(tank, K[1], None, level="lmi").gamma, rtol=1e-6)
