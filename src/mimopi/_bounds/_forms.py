@@ -93,10 +93,16 @@ class EntryForms:
 
 
 def sub_boxes_in_cells(boxes, cell_boxes):
-    """Per cell, the sub-boxes ``boxes`` (B, d, 2) that meet it (closed boxes): ``(n_cells, B)`` bool."""
+    """Per cell, the sub-boxes ``boxes`` (B, d, 2) that overlap it: ``(n_cells, B)`` bool.
+
+    Along an axis of positive width the overlap must have positive length: the sub-boxes tile the box,
+    so every point of a cell (its faces too) lies in a sub-box that overlaps the cell's interior, and a
+    sub-box that only touches a face is not needed (cells aligned with the sub-box grid then tile exactly).
+    """
     lo, hi = boxes[None, :, :, 0], boxes[None, :, :, 1]
     clo, chi = cell_boxes[:, None, :, 0], cell_boxes[:, None, :, 1]
-    return np.all((lo <= chi) & (clo <= hi), axis=-1)
+    flat = chi <= clo
+    return np.all(np.where(flat, (lo <= chi) & (clo <= hi), (lo < chi) & (clo < hi)), axis=-1)
 
 
 def sub_boxes(box_lo, box_hi, budget):

@@ -37,6 +37,9 @@ AFFINE_ASSUMPTION = (
     f"(numpy's elementary functions assumed accurate to {NUMPY_ULPS} ulp)"
 )
 
+#: A corner is left out of the vertices only if it lies this far inside every facet of their hull (unit spans).
+HULL_MARGIN = 1e-9
+
 #: An entry whose range is narrower than this fraction of the widest one does not count as varying.
 VARYING_RTOL = 1e-9
 
@@ -463,6 +466,9 @@ def _hull_vertices(pts):
     if dims.size == 1:
         j = dims[0]
         return pts[[int(np.argmin(pts[:, j])), int(np.argmax(pts[:, j]))]]
+    box = _corners(pts.min(axis=0)[None], pts.max(axis=0)[None])
+    if _rows_in(box, pts):  # the hull is the bounding box (e.g. the cells tile a box): exact, no tolerances
+        return box
     from scipy.spatial import ConvexHull, QhullError
 
     # Scaled to unit spans so that qhull's tolerances mean the same along every parameter.
@@ -471,7 +477,18 @@ def _hull_vertices(pts):
         hull = ConvexHull(scaled)
     except QhullError:
         return pts
-    return pts[np.sort(hull.vertices)]
+    # qhull decides with tolerances: a point is dropped only where it lies clearly inside every facet
+    # (by HULL_MARGIN of the unit spans, far above the rounding of the facets' equations); others are kept.
+    inside = (scaled @ hull.equations[:, :-1].T + hull.equations[:, -1]).max(axis=1) < -HULL_MARGIN
+    keep = np.zeros(N, dtype=bool)
+    keep[hull.vertices] = True
+    return pts[keep | ~inside]
+
+
+def _rows_in(a, b):
+    """Every row of ``a`` is a row of ``b`` (exactly)."""
+    rows = {tuple(x) for x in b.tolist()}
+    return all(tuple(x) in rows for x in a.tolist())
 
 
 _CACHE = weakref.WeakKeyDictionary()
