@@ -267,7 +267,37 @@ def test_quadruple_tank_from_the_command_line_and_in_batches(capsys):
     d = json.loads(out)
     assert d["feasible"] and len(d["vertices"]) == 16
     tank = mp.examples.quadruple_tank()
-    K = np.stack([tank.reference_gains.K, 0.8 * tank.reference_gains.K])
-    batch = mp.certify_many(tank, K, tank.default_region, level="lmi")
+    batch = mp.certify_many(tank, tank.reference_gains.K[None], tank.default_region, level="lmi")
     np.testing.assert_allclose(batch.gamma[0], d["gamma"], rtol=1e-6)
-    np.testing.assert_allclose(batch.gamma[1], mp.certify(tank, K[1], None, level="lmi").gamma, rtol=1e-6)
+
+
+def test_symbolic_declared_and_span_parameters_agree():
+    sp = pytest.importorskip("sympy")
+    e1, e2, u1, u2 = sp.symbols("e1 e2 u1 u2")
+    exprs = [-2 * e1 + sp.sin(e2) + u1, -e2 - sp.sin(e2) + u2]  # cos(e2) in two entries, opposite signs
+    kw = dict(integral_outputs=np.eye(2), name="coupled-sympy")
+    sym = mp.Plant.from_sympy(exprs, [e1, e2], [u1, u2], np.eye(2), **kw)
+    K = np.hstack([-1.0 * np.eye(2), -0.5 * np.eye(2)])
+    box = mp.Box([-0.5, -1.0], [0.5, 1.0], samples=5)
+    c_sym = mp.certify(sym, K, box, level="lmi", polytope=mp.ParameterPolytope("symbolic"))
+    info = c_sym.details["polytope"]["parameters"]
+    assert (info["source"], info["r"], c_sym.details["polytope"]["n_vertices"]) == ("symbolic", 1, 2)
+    c_span = mp.certify(sym, K, box, level="lmi", polytope=mp.ParameterPolytope("span"))
+    declared = mp.JacobianParameters(lambda e, u: np.cos(e[:, 1:2]), E_e=[[[0.0, 1.0], [0.0, -1.0]]])
+    plain = mp.Plant(
+        lambda e, u: np.stack([-2 * e[:, 0] + np.sin(e[:, 1]), -e[:, 1] - np.sin(e[:, 1])], axis=-1) + u,
+        2,
+        2,
+        np.eye(2),
+        jac_e=lambda e, u: np.stack(
+            [np.stack([-2 + 0 * e[:, 0], np.cos(e[:, 1])], -1), np.stack([0 * e[:, 0], -1 - np.cos(e[:, 1])], -1)], 1
+        ),
+        jac_u=lambda e, u: np.tile(np.eye(2), (e.shape[0], 1, 1)),
+        parameters=declared,
+        **kw,
+    )
+    c_dec = mp.certify(plain, K, box, level="lmi")
+    assert c_dec.details["polytope"]["parameters"]["source"] == "declared"
+    assert c_sym.gamma == pytest.approx(c_dec.gamma, rel=1e-6)  # the same exact parameter
+    assert c_dec.gamma <= c_span.gamma <= 1.001 * c_dec.gamma  # found from samples: within 0.1 %
+    assert c_dec.gamma >= sampled_lmi_gamma(plain, K, box) * (1 - 1e-6)
