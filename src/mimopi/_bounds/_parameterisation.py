@@ -123,7 +123,7 @@ def parameter_ranges(plant, bounds, basis, budget=DEFAULT_AFFINE_BUDGET):
         s = sub[c]
         out_lo[c], out_hi[c] = t_lo[s].min(axis=0), t_hi[s].max(axis=0)
         residual[c] = res_sub[s].max(axis=0)
-    if basis.functional is not None:
+    if basis.functional is not None and bounds.sound:
         # Both enclose theta on the cell, so their intersection does: the affine route keeps the entries'
         # correlation, the entries' own ranges are tighter where the affine form of a steep function is wide.
         i_lo, i_hi = _functional_of_ranges(basis.functional, bounds.cell_lo - basis.J0, bounds.cell_hi - basis.J0)

@@ -24,6 +24,27 @@ MODELS = ("auto", "plant", "frozen")
 DEFAULT_BUDGET = 200
 
 
+def _unshown_violation(prob, worst):
+    """A note when the linearised loop predicts a violation that no run showed (a contradiction to flag)."""
+    ratio = (prob.hinf_norm / prob.gamma) ** 2
+    if worst is not None and worst.ratio > 1.0 or not ratio > 1.0:
+        return []
+    period = 2.0 * np.pi / prob.hinf_frequency if prob.hinf_frequency > 0 else float("inf")
+    text = (
+        f"CONTRADICTION: the linearised loop predicts a violation, (||T||_inf/gamma)^2 = {ratio:.4g} > 1 at "
+        f"{prob.hinf_frequency:.4g} rad/s, that no run showed"
+    )
+    if prob.T < period:
+        text += (
+            f": the horizon {prob.T:.4g} s is shorter than that frequency's period {period:.4g} s (give t_end >= it)"
+        )
+    return [text]
+
+
+#: Cost of one verification in screened runs (for the progress bar only).
+VERIFY_COST = 40
+
+
 def falsify(
     plant,
     K,
@@ -71,7 +92,10 @@ def falsify(
     seed : int
         Seed of every random choice: the result is deterministic given it.
     t_end : float, optional
-        Horizon (s); default ``10 / |alpha(A_K(0))|`` clipped to [5, 200].
+        Horizon (s); default ``max(10 / |alpha(A_K(0))|, 2 pi / w_peak)`` clipped to [5, 2000]
+        (``w_peak`` the frequency of the linearised loop's H-infinity peak). When that loop predicts a
+        violation, ``(||T||_inf / gamma)^2 > 1``, that no run shows, a note says so (with the period
+        the horizon misses, if it does).
     max_level : float
         Largest searched ``(s0^T P s0 + gamma^2 int ||dw/dt||^2) / rho``; 1 keeps the search in the
         validity region (a correct certificate then keeps every run in its region).
@@ -156,7 +180,9 @@ def falsify(
     prob = Problem(plant, gains, cert, model, lim, t_end, n_out, max_level, integrator, screen_rtol)
     rng = np.random.default_rng(seed)
     n_verify = 1 if budget < 5 else min(verify, max(1, budget // 5))
-    bar = progress_bar(total=budget, desc="falsify", enable=progress)
+    # The bar counts work in screened-run units: a verification (a tight re-simulation) costs about
+    # VERIFY_COST screened runs (UAV, budget 100: 96 screened runs took 9.8 s, 4 verifications 18 s).
+    bar = progress_bar(total=budget - n_verify + n_verify * VERIFY_COST, desc="falsify", enable=progress)
     search = Search(prob, budget, n_verify, bar)
     try:
         _explore(search, search_order(fams), rng)
@@ -200,6 +226,12 @@ def _checked_certificate(plant, gains, cert):
         raise InputError(f"certificate: it is for plant '{cert.plant}', not '{plant.name}'")
     if np.shape(cert.P) != (plant.q, plant.q):
         raise InputError(f"certificate: P has shape {np.shape(cert.P)}, expected ({plant.q}, {plant.q})")
+    if cert._loaded:  # read from a file: checked against the plant before a search is spent on it
+        from .._verify_certificate import verify_certificate
+
+        verdict = verify_certificate(cert, plant)
+        if not verdict.ok:
+            raise InputError(f"certificate: {verdict.reason} for plant '{plant.name}'")
     return cert
 
 
@@ -249,12 +281,12 @@ def _verify_best(search, families, n_verify):
     for r in verification_picks(valid, n_verify):
         params = dict(r.params, screened_index=r.index, screened_ratio=r.ratio)
         verified.append(verify_run(prob, r, len(search.runs) + len(verified), params))
-        search.bar.update(1)
+        search.bar.update(VERIFY_COST)
     if not search.runs:  # budget too small to screen: verify the first start (else the centre of a family's box)
         fam, x = next(iter(_starts(prob, families)), (families[0], np.full(families[0].dimension(prob), 0.5)))
         start = batch_run(prob, prepare(prob, fam.decode(prob, x[None], "start")), 0, 0)
         verified.append(verify_run(prob, start, 0, start.params))
-        search.bar.update(1)
+        search.bar.update(VERIFY_COST)
     return verified
 
 
@@ -273,6 +305,7 @@ def _result(prob, search, verified, seed, budget, settings, seconds):
     scr_worst = max([r.ratio for r in search.runs if r.valid], default=None)
     if worst is not None and scr_worst is not None and scr_worst > 1.0 and not worst.ratio > 1.0:
         notes.append(f"a screened run reached ratio {scr_worst:.6g} but its verification did not confirm it")
+    notes.extend(_unshown_violation(prob, worst))
     predictions = {
         "hinf_norm": prob.hinf_norm,
         "hinf_frequency": prob.hinf_frequency,
