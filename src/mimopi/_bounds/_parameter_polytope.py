@@ -455,7 +455,11 @@ def _corners(lo, hi):
 
 
 def _hull_vertices(pts):
-    """The points of ``pts`` (N, r) that are vertices of their convex hull (all of them if qhull cannot decide)."""
+    """Points whose convex hull contains every point of ``pts`` (N, r): the hull's vertices, as few as decidable.
+
+    The bounding box's corners where the points nearly fill it; else the points qhull finds on the hull and
+    those it cannot place clearly inside (all of them if qhull fails).
+    """
     N, r = pts.shape
     if N <= 2 or r == 0:
         return pts
@@ -467,7 +471,10 @@ def _hull_vertices(pts):
         j = dims[0]
         return pts[[int(np.argmin(pts[:, j])), int(np.argmax(pts[:, j]))]]
     box = _corners(pts.min(axis=0)[None], pts.max(axis=0)[None])
-    if _rows_in(box, pts):  # the hull is the bounding box (e.g. the cells tile a box): exact, no tolerances
+    # The bounding box contains every point: its corners are always a sound set of vertices, and the right one
+    # when each of them is (up to HULL_MARGIN of the spans) a corner of some cell (the cells tile a box).
+    near = np.abs(box[:, None, :] - pts[None, :, :]) <= HULL_MARGIN * np.maximum(span, _EPS)
+    if np.all(np.any(np.all(near, axis=-1), axis=1)):
         return box
     from scipy.spatial import ConvexHull, QhullError
 
@@ -483,12 +490,6 @@ def _hull_vertices(pts):
     keep = np.zeros(N, dtype=bool)
     keep[hull.vertices] = True
     return pts[keep | ~inside]
-
-
-def _rows_in(a, b):
-    """Every row of ``a`` is a row of ``b`` (exactly)."""
-    rows = {tuple(x) for x in b.tolist()}
-    return all(tuple(x) in rows for x in a.tolist())
 
 
 _CACHE = weakref.WeakKeyDictionary()
