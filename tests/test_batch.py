@@ -380,7 +380,7 @@ def test_builtin_progress_bar():
 class _Inflated(mimopi.PolytopeMethod):
     """The box polytope with residuals ten times larger: a second (looser, still sound) kind in one class."""
 
-    def prepare(self, bounds):
+    def prepare(self, bounds, plant=None):
         return _InflatedPrepared(mimopi.BoxPolytope().prepare(bounds))
 
 
