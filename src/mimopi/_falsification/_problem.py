@@ -7,6 +7,9 @@ import math
 
 import numpy as np
 
+from .._executor import Workers
+from .._region import Box
+from .._simulation import BatchRK
 from ..exceptions import InputError
 from ._linear import hinf_peak, linear_worst_case, simpson_weights
 from ._model import operating_box, simulation_model
@@ -35,6 +38,8 @@ class Problem:
         self.limits = limits
         self.max_level = max_level
         self.integrator, self.screen_rtol = integrator, screen_rtol
+        self.screen_integrator = BatchRK("RK45", rtol=screen_rtol, atol=1e-12)
+        self.workers = Workers(None)  # where the screening runs (falsify sets its workers for the search)
         self._certificate(plant, gains, cert)
         self._linearisation(t_end, n_out)
         # The model's null space of C (free error directions not in s).
@@ -111,6 +116,12 @@ class Problem:
                 if self.u_freeze is None
                 else (np.maximum(self.u_freeze[0], lo_l), np.minimum(self.u_freeze[1], hi_l))
             )
+        self.freeze_box = Box(*self.e_freeze, samples=2, u_box=self.u_freeze, name="freeze box")
+
+    def __getstate__(self):  # what a worker receives: the problem without the workers it is sent to
+        state = dict(self.__dict__)
+        state["workers"] = Workers(None)
+        return state
 
     # ------------------------------------------------------------ unit box maps
     def op_from_unit(self, X):
