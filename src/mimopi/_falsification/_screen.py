@@ -7,7 +7,7 @@ from functools import partial
 
 import numpy as np
 
-from ._score import running_ratio
+from ._score import box_ratio, breach_text, running_ratio
 
 
 @dataclass(frozen=True, eq=False)
@@ -15,7 +15,8 @@ class Screened:
     """The screening outcome of one run: its ratio, or why it is excluded.
 
     ``s0`` is the run's actual initial velocity-form state (the target when the run is excluded) and
-    ``energy`` its ``int ||dw/dt||^2``.
+    ``energy`` its ``int ||dw/dt||^2``; ``parts`` (plant scope) the dissipation ratio and the box ratio whose
+    larger is ``ratio``.
     """
 
     valid: bool
@@ -24,6 +25,7 @@ class Screened:
     s0: np.ndarray
     energy: float
     reason: str
+    parts: dict | None = None
 
     @classmethod
     def excluded(cls, s0, energy, reason):
@@ -47,11 +49,12 @@ def screen(prob, batch):
     """Simulate the batch with :func:`mimopi.simulate_many` (no actuator limits; a run stops once it leaves the
     freeze box), in chunks on the search's workers; a :class:`Screened` per run.
 
-    A run whose initial state could not be set up (``batch.unreachable``) is excluded with its reason.
+    A run excluded before it is simulated (``batch.excluded``: its initial state could not be set up, or the
+    certificate does not speak about it) is reported with its reason.
     """
-    if any(batch.unreachable):
-        out = [Screened.excluded(batch.s0_target[i], float("nan"), r) for i, r in enumerate(batch.unreachable)]
-        good = [i for i, r in enumerate(batch.unreachable) if not r]
+    if any(batch.excluded):
+        out = [Screened.excluded(batch.s0_target[i], float("nan"), r) for i, r in enumerate(batch.excluded)]
+        good = [i for i, r in enumerate(batch.excluded) if not r]
         if good:
             for i, res in zip(good, screen(prob, batch.pick(good))):
                 out[i] = res
@@ -62,8 +65,10 @@ def screen(prob, batch):
         for a in range(0, batch.N, size)
     ]
     judged = [j for part in prob.workers.map(_screen_chunk, chunks) for j in part]
-    cols = {k: np.concatenate([j[k] for j in judged]) for k in judged[0]}
+    cols = {k: np.concatenate([j[k] for j in judged]) for k in ("ratio", "ratio_time", "s0", "energy")}
     reasons = [r for j in judged for r in j["reason"]]
+    parts = [p for j in judged for p in j.get("parts", [None] * len(j["reason"]))]
+    texts = [x for j in judged for x in j.get("text", [""] * len(j["reason"]))]
     out = []
     for i in range(batch.N):
         if reasons[i]:
@@ -77,7 +82,8 @@ def screen(prob, batch):
                     None if np.isnan(rt) else float(rt),
                     cols["s0"][i],
                     float(cols["energy"][i]),
-                    "",
+                    texts[i],
+                    parts[i],
                 )
             )
     return out
@@ -114,6 +120,8 @@ def _judge(prob, runs):
     lhs, wsq = ints["s_sq"], ints["omega_dot_sq"]
     last = np.array([runs.n_rows(i) - 1 for i in range(N)])
     energy = wsq[np.arange(N), last]
+    if prob.w_box is not None:
+        return _judge_plant_scope(prob, runs, e, u, s, lhs, wsq, energy)
     reason = _exclusions(prob, runs, e, u)
     lim = prob.limits
     if lim is not None and lim.has_rate:
@@ -129,6 +137,58 @@ def _judge(prob, runs):
             r, k = running_ratio(t, lhs[i], prob.gamma**2 * wsq[i] + float(s0 @ prob.P @ s0))
             ratio[i], ratio_time[i] = r, np.nan if k is None else t[k]
     return {"ratio": ratio, "ratio_time": ratio_time, "s0": s[:, 0], "energy": energy, "reason": reason}
+
+
+def _judge_plant_scope(prob, runs, e, u, s, lhs, wsq, energy):
+    """A plant-scope certificate speaks about every run that starts as it assumes (the others are excluded
+    before they are simulated, :func:`screen`): the score is the worse of the dissipation ratio and the box
+    ratio (how far toward its input and state box and the rate limits the run goes; above 1 breaks it).
+
+    A run stopped at the freeze box has left the region, which holds the state box: its box ratio includes its
+    state where it stopped."""
+    t, N, n = prob.t, len(runs), prob.n
+    reason = [
+        "the run diverged or the plant could not be evaluated" if st.startswith(("failed", "diverged")) else ""
+        for st in runs.status
+    ]
+    reached = np.isfinite(e).all(axis=2) & np.isfinite(u).all(axis=2)  # (N, M)
+    ref = prob.box_ref
+    e_f = np.where(reached[..., None], e, ref[:n])  # unreached rows sit at the expansion point: ratio 0
+    u_f = np.where(reached[..., None], u, ref[n:])
+    ud = np.nan_to_num(s @ prob.Kst.T, nan=0.0)
+    boxed, kb, what = box_ratio(prob, t, e_f, u_f, ud)
+    ratio, ratio_time = np.full(N, np.nan), np.full(N, np.nan)
+    parts, text = [None] * N, [""] * N
+    for i in range(N):
+        if reason[i]:
+            continue
+        k = runs.n_rows(i)
+        s0 = s[i, 0]
+        r, kr = running_ratio(t[:k], lhs[i, :k], prob.gamma**2 * wsq[i, :k] + float(s0 @ prob.P @ s0))
+        b, tb, w = float(boxed[i]), float(t[kb[i]]), what[i]
+        if np.isfinite(runs.t_stop[i]):
+            b_stop, w_stop = _box_ratio_at_stop(prob, runs.trajectory(i))
+            if b_stop > b:
+                b, tb, w = b_stop, float(runs.t_stop[i]), w_stop
+        parts[i] = {"dissipation_ratio": r, "box_ratio": b, "box_ratio_of": w}
+        ratio[i], ratio_time[i] = (b, tb) if b > r else (r, np.nan if kr is None else t[kr])
+        text[i] = breach_text(np.array([tb]), b, 0, w)
+    return {
+        "ratio": ratio,
+        "ratio_time": ratio_time,
+        "s0": s[:, 0],
+        "energy": energy,
+        "reason": reason,
+        "parts": parts,
+        "text": text,
+    }
+
+
+def _box_ratio_at_stop(prob, tr):
+    """The box ratio of a stopped run's last state (where it left the freeze box), and what reaches it."""
+    e, u = tr.e[-1:][None], tr.u[-1:][None]
+    b, _, w = box_ratio(prob, tr.t[-1:], e, u, np.zeros_like(u))
+    return float(b[0]), w[0]
 
 
 def _first_time(t, bad):
