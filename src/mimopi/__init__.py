@@ -84,6 +84,7 @@ from ._simulation import (
 from ._tuning import (
     DESearch,
     GridSearch,
+    IteratedLMI,
     LMISynthesis,
     MaxRobustRate,
     MinAttractorIndex,
@@ -172,6 +173,7 @@ __all__ = [
     "GridSearch",
     "NelderMead",
     "LMISynthesis",
+    "IteratedLMI",
     "TuningObjective",
     "MinGamma",
     "MaxRobustRate",
