@@ -79,6 +79,7 @@ from ._simulation import (
     simulate,
     simulate_many,
 )
+from ._to_control import closed_loop_system
 
 # tuning: the method and objective objects of tune()
 from ._tuning import (
@@ -121,6 +122,7 @@ __all__ = [
     "velocity_form",
     "closed_loop_matrix",
     "disturbance_matrix",
+    "closed_loop_system",
     "spectral_abscissa",
     "transient_constant",
     "pointwise_index",

@@ -60,6 +60,11 @@ class Plant:
         identity (the paper's structure). A plant with fewer inputs than states
         needs ``p <= m``: with ``C = I`` and ``m < n`` the closed loop has
         ``n - m`` eigenvalues at zero for every gain.
+    outputs : array_like, shape (r, n), optional
+        The measured outputs ``y = C_y e`` the proportional action acts on (output
+        feedback): ``u = K_P C_y e + K_I int(C e)`` with ``K_P`` of shape (m, r).
+        Default: every error is measured (``C_y = I``, ``K_P`` (m, n)). The loop and
+        every certificate then use the full-state gain ``K_P C_y``.
     limits : Limits, optional
         Actuator magnitude and rate limits.
     reference_gains : PIGains, optional
@@ -114,6 +119,7 @@ class Plant:
         *,
         u_trim=None,
         integral_outputs=None,
+        outputs=None,
         limits=None,
         reference_gains=None,
         default_region=None,
@@ -151,6 +157,20 @@ class Plant:
         C = C.copy()
         C.setflags(write=False)
         self.integral_outputs = C
+
+        if outputs is None:
+            self.outputs = None
+        else:
+            Cy = as_float_array(outputs, "outputs", ndim=2).copy()
+            if Cy.shape[1] != self.n or Cy.shape[0] < 1:
+                raise InputError(f"outputs: expected shape (r, {self.n}), got {Cy.shape}")
+            if Cy.shape[0] == self.n:  # KP (m, n) would be ambiguous: on e, or on y = C_y e?
+                raise InputError(
+                    f"outputs: a square C_y ({self.n} rows) is a change of the error coordinates, not a choice of "
+                    "measurements; write f in those coordinates, or omit outputs"
+                )
+            Cy.setflags(write=False)
+            self.outputs = Cy
 
         self.u_trim = None if u_trim is None else as_vector(u_trim, "u_trim", self.m)
         if u_ref is None:
@@ -219,6 +239,11 @@ class Plant:
     def p(self):
         """Number of integrated errors (rows of ``integral_outputs``)."""
         return self.integral_outputs.shape[0]
+
+    @property
+    def r(self):
+        """Number of measured outputs the proportional gain acts on (``n`` without ``outputs``)."""
+        return self.n if self.outputs is None else self.outputs.shape[0]
 
     @property
     def l(self):  # noqa: E743 - the paper's symbol for the disturbance size
@@ -566,6 +591,113 @@ class Plant:
         plant.symbols = (e_symbols, u_symbols)
         return plant
 
+    @classmethod
+    def from_control(
+        cls,
+        sys,
+        x_op=None,
+        u_op=None,
+        *,
+        params=None,
+        inputs=None,
+        disturbances=None,
+        Gamma=None,
+        integral_outputs=None,
+        outputs=None,
+        t=0.0,
+        **kwargs,
+    ):
+        """Build a plant from a python-control system at an operating point (needs ``mimopi[control]``).
+
+        The system ``dx/dt = updfcn(t, x, v, params)`` (a ``control.NonlinearIOSystem``, or a
+        ``control.StateSpace`` ``dx/dt = A x + B v``) is taken around ``(x_op, u_op)``, which must
+        be an equilibrium. The error is the set-point minus the state, ``e = x_op - x``
+        (``e = r - y``), so ``f(e, u) = -updfcn(t, x_op - e, u)`` and ``u = K_P e + K_I int(C e)``
+        is ordinary negative feedback; a disturbance entering the system as ``Gamma_x w``
+        enters the plant as ``Gamma = -Gamma_x``.
+
+        Parameters
+        ----------
+        sys : control.StateSpace or control.NonlinearIOSystem
+            A continuous-time system.
+        x_op : array_like, shape (nstates,), optional
+            The operating point (set-point) of the state; default zeros.
+        u_op : array_like, shape (m,), optional
+            The controlled inputs there (the plant's ``u_trim``); default zeros. Disturbance
+            inputs are zero at the operating point.
+        params : dict, optional
+            Parameter values for ``updfcn``, over ``sys.params`` (nonlinear systems only).
+        inputs : sequence of str or int, optional
+            The system inputs the controller drives (names or indices); default every input
+            not listed in ``disturbances``.
+        disturbances : sequence of str or int, optional
+            System inputs that are disturbances ``w``; their matrix ``d updfcn / dw`` must be
+            constant (checked). Default none.
+        Gamma : array_like, shape (nstates, l), optional
+            Instead of ``disturbances``: the matrix through which ``w`` enters ``dx/dt``.
+            Without either, ``w`` is added to the controlled inputs (``Gamma_x = d updfcn / du``
+            at the operating point: input disturbances).
+        integral_outputs : array_like (p, nstates) or "outputs", optional
+            What the integrator acts on, as in :class:`Plant`; ``"outputs"`` integrates the
+            system's outputs ``y_op - y = C e`` (a StateSpace with no feedthrough from the
+            controlled inputs). Default the identity.
+        outputs : array_like (r, nstates) or "outputs", optional
+            The measurements the proportional gain acts on, as in :class:`Plant`;
+            ``"outputs"``: the system's outputs (output feedback ``u = K_P (y_op - y) + ...``).
+            Default every state.
+        t : float
+            The time at which ``updfcn`` is evaluated (the plant is time-invariant).
+        **kwargs
+            Passed to :class:`Plant` (``limits``, ``reference_gains``, ``default_region``, ...);
+            ``name``, ``state_names`` and ``input_names`` default to the system's labels.
+
+        Returns
+        -------
+        Plant
+            With ``x_op`` as an attribute; analytic Jacobians (``A`` and ``-B``) for a StateSpace,
+            complex-step (or central differences) for a nonlinear system.
+
+        Raises
+        ------
+        InputError
+            ``(x_op, u_op)`` is not an equilibrium, a discrete-time system, an unknown input
+            name, disturbances that do not enter linearly.
+        ImportError
+            python-control is not installed.
+
+        See Also
+        --------
+        closed_loop_system : the closed loop back as a ``control.StateSpace``.
+
+        Examples
+        --------
+        >>> import control
+        >>> import mimopi as mp
+        >>> sys = control.ss([[0.0, 1.0], [-2.0, -0.5]], [[0.0, 0.0], [1.0, 0.3]], [[1.0, 0.0]], 0,
+        ...                  inputs=["u", "w"], states=["pos", "vel"], name="mass")
+        >>> plant = mp.Plant.from_control(sys, disturbances=["w"], integral_outputs="outputs")
+        >>> plant.n, plant.m, plant.l, plant.p, plant.state_names
+        (2, 1, 1, 1, ('pos', 'vel'))
+        >>> plant.Gamma.ravel().tolist()
+        [-0.0, -0.3]
+        """
+        from ._from_control import plant_from_control
+
+        return plant_from_control(
+            cls,
+            sys,
+            x_op,
+            u_op,
+            params=params,
+            inputs=inputs,
+            disturbances=disturbances,
+            Gamma=Gamma,
+            integral_outputs=integral_outputs,
+            outputs=outputs,
+            t=t,
+            **kwargs,
+        )
+
     def with_u_ref(self, u_ref):
         """A copy of this plant whose certificate Jacobian ``J_u`` is taken at ``u_ref``.
 
@@ -595,7 +727,7 @@ class Plant:
         Returns
         -------
         dict
-            ``name``, ``n``, ``m``, ``l``, ``p``, ``u_ref``, ``u_trim``,
+            ``name``, ``n``, ``m``, ``l``, ``p``, ``outputs``, ``u_ref``, ``u_trim``,
             ``jacobian_methods``, ``state_names``, ``input_names``.
         """
         return {
@@ -604,6 +736,7 @@ class Plant:
             "m": self.m,
             "l": self.l,
             "p": self.p,
+            "outputs": None if self.outputs is None else self.outputs.tolist(),
             "u_ref": self.u_ref.tolist(),
             "u_trim": None if self.u_trim is None else self.u_trim.tolist(),
             "jacobian_methods": dict(self.jacobian_methods),

@@ -78,7 +78,7 @@ def plot_field(
         dims = check_dims(dims, len(field.axes))
     plt = pyplot()
     if ax is None:
-        _, ax = plt.subplots(figsize=(7, 4.5))
+        _, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     if len(dims) == 1 or len(free) == 1:
         d = dims[0]
         idx = tuple(slice(None) if i == d else 0 for i in range(len(field.axes)))
@@ -98,7 +98,17 @@ def plot_field(
         if zero_line and crosses_zero(Z):
             ax.contour(X, Y, Z, levels=[0.0], colors="k", linewidths=1.4, linestyles="--")
         if origin:
-            ax.plot([0], [0], marker="*", color="gold", markeredgecolor="k", markersize=12, ls="none", label="origin")
+            ax.plot(
+                [0],
+                [0],
+                marker="*",
+                color="gold",
+                markeredgecolor="k",
+                markersize=12,
+                ls="none",
+                label="origin",
+                zorder=5,
+            )
         ax.set_xlabel(axis_label(names[dx], units[dx]))
         ax.set_ylabel(axis_label(names[dy], units[dy]))
         legend_with_zero_line(ax, Z, show=zero_line, loc="best", fontsize=8, framealpha=0.85)
