@@ -131,3 +131,11 @@ def test_bad_arguments_name_themselves(kwargs, name):
     kw = {"K": K_STAR, "t_end": 1.0, **kwargs}
     with pytest.raises(InputError, match=name):
         mp.simulate_many(UAV, **kw)
+
+
+def test_batches_that_would_not_fit_in_memory_are_refused_before_they_start():
+    # One run of 4e8 output samples (the simulate case of the reliability issue), and 20 000 runs kept whole.
+    with pytest.raises(InputError, match=r"^dt: .* GiB"):
+        mp.simulate_many(UAV, K_STAR, np.zeros((2, 2)), t_end=40.0, dt=1e-7)
+    with pytest.raises(InputError, match=r"^e0s: 20000 runs .* pass reduce="):
+        mp.simulate_many(UAV, K_STAR, np.zeros((20000, 2)), t_end=100.0, dt=0.01)

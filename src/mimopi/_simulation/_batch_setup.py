@@ -13,7 +13,7 @@ from ..exceptions import InputError, InputTypeError
 from ._batch_integrator import BatchIntegrator
 from ._options import DEFAULTS, PRESET, PRESETS, _reject_with_object, as_anti_windup, as_integrator
 from ._run_signals import SharedSignal, as_run_signals
-from ._setup import RunSetup, _gains, _initial_integrator, output_times
+from ._setup import RunSetup, _gains, _initial_integrator, check_output_size, output_times
 from .antiwindup import BackCalculation, NoAntiWindup
 
 #: The integrators simulate_many has by name (explicit methods: a batch advances every run together).
@@ -163,6 +163,8 @@ def resolve_many(
     signals = as_run_signals(disturbances, plant.l, plant)
     if signals.n_runs is not None and signals.n_runs != N:
         raise InputError(f"disturbances: {signals.n_runs} signals for {N} runs")
+    if t_eval is None:  # before the grid itself is allocated
+        check_output_size(t_end / dt, plant)
     times = output_times(t_eval, t_end, dt)
     spacing = min(dt, float(np.min(np.diff(times)))) if times.size > 1 else dt
     aw, tracking = _anti_windup(aw, gains, lim)

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from .._executor import check_executor, map_chunks, n_workers
 from .._validation import as_positive_int
+from ..exceptions import InputError
 from ._batch_loop import LoopProblem
 from ._batch_setup import resolve_many
 from ._loop import StateLayout
 from ._options import PRESET
+from ._setup import MAX_OUTPUT_BYTES
 from ._trajectory_batch import TrajectoryBatch
 
 #: Default bound (bytes) on one chunk's stored states.
@@ -182,6 +184,7 @@ def simulate_many(
     executor = check_executor(executor)
     N = setup.n_runs
     size = _chunk_size(setup, chunk_size, memory_budget, n_workers(executor, max_workers))
+    _check_memory(setup, size, keep_all=reduce is None)
     chunks = [slice(a, min(N, a + size)) for a in range(0, N, size)]
     from .._progress import progress_bar
 
@@ -198,14 +201,37 @@ def simulate_many(
     return results if reduce is not None else TrajectoryBatch.concatenate(results)
 
 
+def _bytes_per_run(setup):
+    """Bytes of one run's stored states and actuator modes at the output times."""
+    p = setup.template.plant
+    return setup.template.times.size * (8 * StateLayout.of(p.n, p.m, p.p).size + 2 * p.m)
+
+
+def _check_memory(setup, size, keep_all):
+    """Refuse a batch whose stored states would not fit in :data:`MAX_OUTPUT_BYTES` before anything is allocated:
+    a chunk of ``size`` runs (naming ``dt``), or all runs when the batch is kept whole (naming ``e0s``)."""
+    per_run = _bytes_per_run(setup)
+    limit = f"{MAX_OUTPUT_BYTES / 2**30:g} GiB"
+    if per_run * min(size, setup.n_runs) > MAX_OUTPUT_BYTES:
+        raise InputError(
+            f"dt: {setup.template.times.size:.3g} output times per run would need about "
+            f"{per_run * min(size, setup.n_runs) / 2**30:.3g} GiB per chunk of {min(size, setup.n_runs)} runs (at "
+            f"most {limit}); use a larger dt, give t_eval or a smaller chunk_size"
+        )
+    if keep_all and per_run * setup.n_runs > MAX_OUTPUT_BYTES:
+        raise InputError(
+            f"e0s: {setup.n_runs} runs of {setup.template.times.size} output times would need about "
+            f"{per_run * setup.n_runs / 2**30:.3g} GiB (at most {limit}); pass reduce= to keep a summary per chunk, "
+            f"fewer runs, or a larger dt"
+        )
+
+
 def _chunk_size(setup, chunk_size, memory_budget, workers):
     N = setup.n_runs
     if chunk_size is not None:
         return as_positive_int(chunk_size, "chunk_size")
     budget = as_positive_int(memory_budget, "memory_budget")
-    p = setup.template.plant
-    per_run = setup.template.times.size * (8 * StateLayout.of(p.n, p.m, p.p).size + 2 * p.m)  # states and modes
-    size = max(1, int(budget // per_run))
+    size = max(1, int(budget // _bytes_per_run(setup)))
     return max(1, min(size, -(-N // workers)))
 
 
