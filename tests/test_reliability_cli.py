@@ -112,6 +112,7 @@ CASES = [
     (["field", "--axes", "-1:1:1,0"], "--axes"),
     (["field", "--axes", "-1:1:x,0"], "--axes"),
     (["field", "--axes", "nan,0"], "--axes"),
+    (["field", "--axes", "0,0", "--plot", "{d}/f.png"], "--axes"),
     (["field", "--axes", "-1:1:5,inf"], "--axes"),
     (["field", "--axes", "-1:1:100000000,-1:1:100000000"], "--axes"),
     (["field", "--convention", "x"], "--convention"),

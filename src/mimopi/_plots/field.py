@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..exceptions import InputError
 from ._base import (
     axis_label,
     check_dims,
@@ -57,7 +58,7 @@ def plot_field(
     Raises
     ------
     InputError
-        ``dims`` is not one or two distinct axis indices of the field.
+        ``dims`` is not one or two distinct axis indices of the field, or the field is a single point.
 
     Examples
     --------
@@ -73,6 +74,8 @@ def plot_field(
     units = field.state_units or ("",) * len(field.axes)
     free = [i for i, a in enumerate(field.axes) if a.size > 1]
     if dims is None:
+        if not free:
+            raise InputError("field: every axis of the grid is a single point; there is nothing to draw")
         dims = tuple(sorted(sorted(free, key=lambda i: -field.axes[i].size)[:2]))
     else:
         dims = check_dims(dims, len(field.axes))

@@ -84,6 +84,8 @@ def run(args):
     gains = parse_gains(args, plant)
     axes = parse_axes(args.axes, plant) if args.axes else default_axes(plant)
     varying = [i for i, a in enumerate(axes) if a.size > 1]
+    if png and not varying:
+        raise InputError("--axes: --plot draws the field over a grid, but every coordinate is fixed; give lo:hi:num")
     waxis = args.width_axis if args.width_axis is not None else (varying[-1] if varying else 0)
     if not 0 <= waxis < plant.n:
         raise InputError(f"--width-axis: must be in 0..{plant.n - 1}, got {waxis}")
