@@ -786,9 +786,27 @@ class ChirpKernel:
             self.safe = np.where(self.flat, 1.0, width[:, None, :])
             self.rate = np.pi / self.safe
 
+    def take(self, rows):
+        """The kernel of the signals ``rows`` (an index array or a slice): the prepared arrays sliced, nothing
+        recomputed (a batched integration asks for changing subsets of its runs).
+
+        Parameters
+        ----------
+        rows : slice or array_like of int
+            Which signals.
+
+        Returns
+        -------
+        ChirpKernel
+        """
+        out = object.__new__(ChirpKernel)
+        for name, value in self.__dict__.items():
+            out.__dict__[name] = value[rows] if isinstance(value, np.ndarray) else value
+        return out
+
     def _sum(self, c_cos, c_sin):
         """``sum_k c_cos a_k cos(phi_k) + c_sin a_k sin(phi_k)`` per channel: (N, T, l)."""
-        return np.einsum("ntk,nkl->ntl", c_cos, self.a_cos) + np.einsum("ntk,nkl->ntl", c_sin, self.a_sin)
+        return c_cos @ self.a_cos + c_sin @ self.a_sin  # batched matmul: much faster than einsum here
 
     def __call__(self, t):
         """``(w, dw/dt)`` at the times ``t`` (float, (T,) or (N, T)); each (N, T, l)."""

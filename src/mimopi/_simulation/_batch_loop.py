@@ -129,10 +129,25 @@ class LoopProblem(BatchProblem):
 
     def _initial_states(self):
         s, N = self.setup, self.setup.n_runs
+        if s.u0 is None and not self.loop.base.rate_channels.any():
+            try:
+                return self._memoryless_initial_states()
+            except (InputError, PlantCodeError, IntegrationError):
+                pass  # run by run below: the failing run raises with its own message
         x0, modes = np.empty((N, self.nx)), np.empty((N, 2, self.m), dtype=int)
         for i in range(N):
             v = self.loop.view(np.array([i]))
             x0[i], modes[i] = v.initial_state(s.e0[i], s.u_int0[i], None if s.u0 is None else s.u0[i])
+        return x0, modes
+
+    def _memoryless_initial_states(self):
+        """:meth:`Loop.initial_state` of every run at once for an actuator without rate limits (no modes to settle):
+        ``y(0) = sat(u_cmd(0))``, every channel tracking."""
+        s, N, lay = self.setup, self.setup.n_runs, self.loop.base.layout
+        x0 = np.zeros((N, self.nx))
+        x0[:, lay.e], x0[:, lay.u_int] = s.e0, s.u_int0
+        modes = np.zeros((N, 2, self.m), dtype=int)
+        x0[:, lay.y] = self.loop.view(np.arange(N)).signals(np.zeros(N), x0, modes).r
         return x0, modes
 
     def _active_columns(self, rows):

@@ -30,6 +30,13 @@ class RunSignals:
         """(N, B) array: each run's breakpoints in (0, t_end), sorted, padded with inf."""
         raise NotImplementedError  # pragma: no cover - interface
 
+    def on_grid(self, rows, times):
+        """``(w, dw/dt)`` of the runs ``rows`` at the common ``times``, each (k, T, l)."""
+        k, T = len(rows), len(times)
+        sig = self.rows(np.repeat(rows, T))
+        t = np.tile(times, k)
+        return sig.value(t).reshape(k, T, -1), sig.derivative(t).reshape(k, T, -1)
+
 
 class SharedSignal(RunSignals):
     """One disturbance for every run (evaluated at each row's time)."""
@@ -51,8 +58,8 @@ class SharedSignal(RunSignals):
 class _ChirpRows:
     """Signals ``rows`` of a :class:`ChirpSumBatch`, each evaluated at its own time (w and dw/dt together)."""
 
-    def __init__(self, batch):
-        self.kernel = ChirpKernel(batch.params())
+    def __init__(self, kernel):
+        self.kernel = kernel
         self._key, self._value = None, None
 
     def _both(self, t):
@@ -75,13 +82,24 @@ class ChirpSignals(RunSignals):
     def __init__(self, batch):
         self.batch = batch
         self.n_runs = batch.N
-        self._key, self._rows = None, None
+        self._key, self._rows, self._kernel = None, None, None
+
+    @property
+    def kernel(self):
+        """The batch's :class:`~mimopi.disturbances.ChirpKernel`, prepared once (rows are slices of it)."""
+        if self._kernel is None:
+            self._kernel = ChirpKernel(self.batch.params())
+        return self._kernel
 
     def rows(self, rows):
         key = rows.tobytes()
         if self._key != key:  # the integrator asks for the same rows at every stage of a step
-            self._key, self._rows = key, _ChirpRows(self.batch.take(rows))
+            self._key, self._rows = key, _ChirpRows(self.kernel.take(rows))
         return self._rows
+
+    def on_grid(self, rows, times):
+        w, wd = self.kernel.take(rows)(times)  # every run on the shared times: no row repeated
+        return w, wd
 
     def run(self, i):
         return self.batch.chirp_sum(int(i))

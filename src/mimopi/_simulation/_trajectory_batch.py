@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from ..exceptions import InputError, InputTypeError
@@ -263,7 +265,10 @@ class TrajectoryBatch:
             ok = np.isfinite(X).all(axis=1)
             rr = np.repeat(blk, T)[ok]
             modes = self.modes[blk].reshape(-1, 2, self.modes.shape[-1])[ok].astype(int)
-            sig = self._loop.view(rr).signals(np.tile(self.t, blk.size)[ok], X[ok], modes)
+            w, w_dot = self.setup.signals.on_grid(blk, self.t)
+            view = copy.copy(self._loop.view(rr))
+            view.dist = _Sampled(w.reshape(-1, w.shape[-1])[ok], w_dot.reshape(-1, w.shape[-1])[ok])
+            sig = view.signals(np.tile(self.t, blk.size)[ok], X[ok], modes)
             for name in names:
                 v = getattr(sig, name)
                 fill = False if v.dtype == bool else np.nan
@@ -277,6 +282,19 @@ class TrajectoryBatch:
     def __repr__(self):
         done = int(self.completed.sum())
         return f"TrajectoryBatch(plant={self.setup.template.plant.name!r}, runs={len(self)}, completed={done}, T={self.t.size})"
+
+
+class _Sampled:
+    """A disturbance already evaluated at the rows' times (what :meth:`Loop.signals` reads from it)."""
+
+    def __init__(self, w, w_dot):
+        self.w, self.w_dot = w, w_dot
+
+    def value(self, t):
+        return self.w
+
+    def derivative(self, t):
+        return self.w_dot
 
 
 def _concatenate_setups(setups):
