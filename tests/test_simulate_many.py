@@ -139,3 +139,19 @@ def test_batches_that_would_not_fit_in_memory_are_refused_before_they_start():
         mp.simulate_many(UAV, K_STAR, np.zeros((2, 2)), t_end=40.0, dt=1e-7)
     with pytest.raises(InputError, match=r"^e0s: 20000 runs .* pass reduce="):
         mp.simulate_many(UAV, K_STAR, np.zeros((20000, 2)), t_end=100.0, dt=0.01)
+
+
+def test_stiff_plant_ends_each_run_early_and_names_an_implicit_method():
+    # The plant of simulate's stiffness test: RK45's step collapses to ~3e-8 s on the -1e8 mode. Each run is ended
+    # by the watch (status failed, the batch returns) long before the 2 million evaluations its pace projects.
+    p = mp.examples.linear_plant([[-1e8, 0.0], [0.0, -1.0]], np.eye(2))
+    K = mp.PIGains(-np.eye(2), -np.eye(2))
+    runs = mp.simulate_many(p, K, [[0.1, 0.1], [-0.05, 0.2]], 0.01, disturbances=None, limits=None)
+    assert not runs.completed.any()
+    for status in runs.status:
+        assert status.startswith("failed: RK45 is taking steps of about ")
+        assert (
+            "the plant looks stiff for an explicit method; use simulate with an implicit one (method='Radau'" in status
+        )
+        evaluations = int(status.split("(")[1].split(" evaluations")[0])
+        assert 1000 <= evaluations < 2000

@@ -74,7 +74,8 @@ def simulate_many(
         A batched integrator (:class:`BatchRK`, :class:`BatchRK4`) or the name of one: ``"RK45"``
         (default), ``"RK23"``, ``"DOP853"`` (embedded pairs with per-run error control, the methods of
         ``solve_ivp``), ``"RK4"`` (fixed step). Only explicit methods: stiff plants need :func:`simulate`
-        with an implicit method.
+        with an implicit method (an embedded pair ends a run whose step collapses on a stiff plant, with a
+        ``"failed: ..."`` status that says so).
     preset : {"paper"} or None
         As in :func:`simulate`.
     anti_windup : AntiWindup, "back-calculation" or None

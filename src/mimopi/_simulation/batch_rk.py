@@ -6,10 +6,15 @@ import numpy as np
 
 from .._validation import as_positive_float, check_choice
 from ._batch_integrator import BatchIntegrator, bracketed_roots
-from .solve_ivp import _TINY, START_WINDOW, as_max_step, error_control_tolerances
+from .solve_ivp import _TINY, START_WINDOW, as_max_step, error_control_tolerances, looks_stiff, stiffness_message
 
 # The step-size control of scipy.integrate's explicit Runge-Kutta methods (same constants, same formulas).
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
+
+#: Attempted steps between two looks of the stiffness watch, and the evaluations of a segment from which its pace is
+#: judged (fewer than simulate's 5000: a batch pays every attempt for all its runs; after 1000 evaluations a run that
+#: projects 2 million has covered less than 1/2000 of its segment).
+WATCH_EVERY, WATCH_MIN_CALLS = 16, 1000
 
 
 def _tableau(method):
@@ -126,12 +131,39 @@ class _Stepper:
         self.seg_t0 = self.t.copy()
         self.on_surface = np.zeros_like(self.g, dtype=bool)
         self.stop = np.zeros(N)
+        self.calls = np.zeros(N)  # evaluations in the current segment (the stiffness watch)
         self._start(rows)
+        attempts = 0
         while True:
             A = np.nonzero(~pb.done)[0]
             if not A.size:
                 break
             self._attempt(A)
+            attempts += 1
+            if attempts % WATCH_EVERY == 0:
+                self._watch(A[~pb.done[A]])
+
+    def _watch(self, rows):
+        """End the runs whose pace projects more evaluations for their segment than an explicit method should
+        need, with steps far below its length (their step has collapsed on a stiff plant), as :class:`SolveIVP`
+        stops such a run in :func:`mimopi.simulate`."""
+        calls = self.calls[rows]
+        done, span = self.t[rows] - self.seg_t0[rows], self.stop[rows] - self.seg_t0[rows]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            projected = np.where(done > 0, calls * span / done, np.inf)
+            step = 6 * done / calls  # as SolveIVP's watch estimates it
+        stiff = (calls >= WATCH_MIN_CALLS) & looks_stiff(projected, step, span)
+        if stiff.any():
+            info = {
+                int(i): (s, sp, int(c), d, p) for i, s, sp, c, d, p in zip(rows, step, span, calls, done, projected)
+            }
+            self.pb.fail(
+                rows[stiff],
+                lambda i: (
+                    f"{stiffness_message(self.m.name, *info[i])}; use simulate with an implicit one "
+                    "(method='Radau' or 'BDF')"
+                ),
+            )
 
     def _restart(self, rows):
         """New segments from the current (t, x) of ``rows`` (after an event or a stop)."""
@@ -145,6 +177,7 @@ class _Stepper:
         if not rows.size:
             return
         self.seg_t0[rows] = self.t[rows]
+        self.calls[rows] = 0
         # a surface the segment starts on is left with a positive value by construction (see SolveIVP)
         self.on_surface[rows] = self.g[rows] == 0.0
         self.stop[rows] = self.pb.stop_times(self.t[rows], rows)
@@ -188,6 +221,7 @@ class _Stepper:
         h_abs = np.where(rejected, h_abs, np.clip(h_abs, min_step, self.m.max_step))
         t_new = np.minimum(t + h_abs, self.stop[A])
         h = t_new - t
+        self.calls[A] += tab["n_stages"]
         x, f = self.x[A], self.f[A]
         K = np.empty((tab["n_extended"], A.size, x.shape[1]))
         K[0] = f

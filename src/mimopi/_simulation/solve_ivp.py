@@ -59,12 +59,25 @@ class _StiffnessWatch:
         done, span = self.t_far - seg.t0, seg.t1 - seg.t0
         projected = self.calls * span / done if done > 0 else float("inf")
         step = 6 * done / self.calls  # RK45 and DOP853 evaluate 6 and 12 times a step: the order of magnitude
-        if projected > MAX_RHS_CALLS and step < 1e-4 * span:
+        if looks_stiff(projected, step, span):
             raise IntegrationError(
-                f"simulate: {self.method} is taking steps of about {step:.2g} s for a {span:.3g} s horizon "
-                f"({self.calls} evaluations for {done:.3g} s, about {projected:.2g} needed): the plant looks stiff "
-                "for an explicit method; use an implicit one (method='Radau' or 'BDF', CLI --method Radau)"
+                f"simulate: {stiffness_message(self.method, step, span, self.calls, done, projected)}; use an "
+                "implicit one (method='Radau' or 'BDF', CLI --method Radau)"
             )
+
+
+def looks_stiff(projected, step, span):
+    """Whether an explicit integration's pace (``projected`` evaluations for the segment, steps of ``step`` s
+    on a ``span`` s segment) says its step has collapsed on a stiff plant (elementwise for arrays)."""
+    return (projected > MAX_RHS_CALLS) & (step < 1e-4 * span)
+
+
+def stiffness_message(method, step, span, calls, done, projected):
+    """What an explicit integration stopped by the stiffness watch says (the caller adds what to use instead)."""
+    return (
+        f"{method} is taking steps of about {step:.2g} s for a {span:.3g} s horizon ({calls} evaluations for "
+        f"{done:.3g} s, about {projected:.2g} needed): the plant looks stiff for an explicit method"
+    )
 
 
 class SolveIVP(Integrator):
