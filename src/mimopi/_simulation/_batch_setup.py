@@ -7,13 +7,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .._gains import PIGains, as_gains
-from .._limits import resolve_limits
-from .._validation import as_bool, as_float_array, as_positive_float, as_positive_int, check_choice
+from .._validation import as_float_array, as_positive_float, check_choice
 from ..exceptions import InputError, InputTypeError
 from ._batch_integrator import BatchIntegrator
-from ._options import DEFAULTS, PRESET, PRESETS, _reject_with_object, as_anti_windup, as_integrator
-from ._run_signals import SharedSignal, as_run_signals
-from ._setup import RunSetup, _gains, _initial_integrator, check_output_size, output_times
+from ._options import PRESET, _reject_with_object, as_integrator
+from ._run_signals import as_run_signals
+from ._setup import RunSetup, _gains, _initial_integrator, preset_defaults, resolve_common
 from .antiwindup import BackCalculation, NoAntiWindup
 
 #: The integrators simulate_many has by name (explicit methods: a batch advances every run together).
@@ -111,81 +110,51 @@ def as_batch_integrator(method, rtol, atol, step, max_step, base):
     return BatchRK(name, single.rtol, single.atol, single.max_step)
 
 
-def resolve_many(
-    plant,
-    K,
-    e0s,
-    t_end,
-    disturbances,
-    limits,
-    method,
-    preset,
-    anti_windup,
-    tracking_time,
-    u_int0,
-    u0,
-    dt,
-    t_eval,
-    rtol,
-    atol,
-    step,
-    max_step,
-    max_events,
-    e_bound,
-    stop_outside,
-    progress,
-    label,
-):
+def resolve_many(plant, K, e0s, t_end, disturbances, limits, method, preset, anti_windup, tracking_time, u_int0, u0,
+                 dt, t_eval, rtol, atol, step, max_step, max_events, e_bound, stop_outside, progress, label):  # fmt: skip
     """The :class:`BatchSetup` of simulate_many's arguments (explicit ones override the preset's)."""
-    from .._plant import Plant
-
-    if not isinstance(plant, Plant):
-        raise InputTypeError(f"plant: expected a mimopi.Plant, got {type(plant).__name__}")
-    if preset is not None:
-        check_choice(preset, "preset", tuple(PRESETS))
-    base = PRESETS[preset] if preset is not None else DEFAULTS
+    base = preset_defaults(plant, preset)
     e0 = _initial_errors(plant, e0s)
     N = e0.shape[0]
     gains = _gain_stack(plant, K, N)
-    t_end = base.t_end if t_end is None else t_end
-    if t_end is None:
-        raise InputError("t_end: give the simulation horizon (s)")
-    t_end = as_positive_float(t_end, "t_end")
-    integrator = as_batch_integrator(method, rtol, atol, step, max_step, base)
-    aw = as_anti_windup(base.anti_windup if anti_windup is PRESET else anti_windup, tracking_time)
-    dt = as_positive_float(dt, "dt")
-    max_events = as_positive_int(max_events, "max_events")
-    progress = as_bool(progress, "progress")
-    if label is not None and not isinstance(label, str):
-        raise InputTypeError(f"label: expected a string, got {type(label).__name__}")
-    limits = base.limits if limits is PRESET else limits
-    lim = resolve_limits(plant, limits)
+    common = resolve_common(
+        plant,
+        base,
+        t_end,
+        limits,
+        method,
+        anti_windup,
+        tracking_time,
+        dt,
+        max_events,
+        progress,
+        label,
+        lambda name, base: as_batch_integrator(name, rtol, atol, step, max_step, base),
+    )
     signals = as_run_signals(disturbances, plant.l, plant)
     if signals.n_runs is not None and signals.n_runs != N:
         raise InputError(f"disturbances: {signals.n_runs} signals for {N} runs")
-    if t_eval is None:  # before the grid itself is allocated
-        check_output_size(t_end / dt, plant)
-    times = output_times(t_eval, t_end, dt)
-    spacing = min(dt, float(np.min(np.diff(times)))) if times.size > 1 else dt
-    aw, tracking = _anti_windup(aw, gains, lim)
+    times, integrator = common.output_grid(plant, t_eval)
+    lim = common.limits
+    aw, tracking = _anti_windup(common.anti_windup, gains, lim)
     template = RunSetup(
         plant=plant,
         gains=gains[0],
         e0=e0[0],
-        t_end=t_end,
+        t_end=common.t_end,
         preset=preset,
-        limits_setting=limits,
+        limits_setting=common.limits_setting,
         limits=lim,
-        disturbance=signals.run(0) if isinstance(signals, SharedSignal) else signals.run(0),
-        integrator=integrator.for_output_spacing(spacing),
+        disturbance=signals.run(0),
+        integrator=integrator,
         anti_windup=aw,
         u_int0=np.zeros(plant.m),
         u0=None,
         times=times,
-        max_events=max_events,
+        max_events=common.max_events,
         e_bound=0.0,
-        progress=progress,
-        label=label,
+        progress=common.progress,
+        label=common.label,
     )
     shared = len(gains) == 1
     return BatchSetup(

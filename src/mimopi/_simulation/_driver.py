@@ -131,30 +131,8 @@ def simulate(
     >>> print(fixed.metadata["method"], fixed.metadata["limits_setting"])
     RK4 magnitude
     """
-    setup = resolve(
-        plant,
-        K,
-        e0,
-        t_end,
-        disturbance,
-        limits,
-        method,
-        preset,
-        anti_windup,
-        tracking_time,
-        u_int0,
-        u0,
-        dt,
-        t_eval,
-        rtol,
-        atol,
-        step,
-        max_step,
-        max_events,
-        e_bound,
-        progress,
-        label,
-    )
+    setup = resolve(plant, K, e0, t_end, disturbance, limits, method, preset, anti_windup, tracking_time, u_int0, u0,
+                    dt, t_eval, rtol, atol, step, max_step, max_events, e_bound, progress, label)  # fmt: skip
     loop = Loop(
         setup.plant,
         setup.gains,

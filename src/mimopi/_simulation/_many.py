@@ -153,31 +153,9 @@ def simulate_many(
     >>> mp.simulate_many(uav, e0s=e0s, t_end=1.0, reduce=lambda b: b.e[:, -1].max(), chunk_size=20)[:2]
     [..., ...]
     """
-    setup = resolve_many(
-        plant,
-        K,
-        e0s,
-        t_end,
-        disturbances,
-        limits,
-        method,
-        preset,
-        anti_windup,
-        tracking_time,
-        u_int0,
-        u0,
-        dt,
-        t_eval,
-        rtol,
-        atol,
-        step,
-        max_step,
-        max_events,
-        e_bound,
-        stop_outside,
-        progress,
-        label,
-    )
+    setup = resolve_many(plant, K, e0s, t_end, disturbances, limits, method, preset, anti_windup, tracking_time,
+                         u_int0, u0, dt, t_eval, rtol, atol, step, max_step, max_events, e_bound, stop_outside,
+                         progress, label)  # fmt: skip
     if reduce is not None and not callable(reduce):
         from ..exceptions import InputTypeError
 

@@ -39,53 +39,50 @@ class RunSetup:
     label: str | None
 
 
-def resolve(
-    plant,
-    K,
-    e0,
-    t_end,
-    disturbance,
-    limits,
-    method,
-    preset,
-    anti_windup,
-    tracking_time,
-    u_int0,
-    u0,
-    dt,
-    t_eval,
-    rtol,
-    atol,
-    step,
-    max_step,
-    max_events,
-    e_bound,
-    progress,
-    label,
-):
-    """The :class:`RunSetup` of simulate's arguments (explicit ones override the preset's)."""
+@dataclass(frozen=True, eq=False)
+class Common:
+    """What :func:`mimopi.simulate` and :func:`mimopi.simulate_many` resolve alike: the horizon, the integrator, the
+    anti-windup scheme (before it is set from the gains), the actuator limits and the run options."""
+
+    t_end: float
+    integrator: Integrator  # not yet set for the output spacing (:meth:`output_grid`)
+    anti_windup: AntiWindup
+    dt: float
+    max_events: int
+    progress: bool
+    label: str | None
+    limits_setting: object  # the ``limits`` argument (after the preset)
+    limits: object  # Limits or None
+
+    def output_grid(self, plant, t_eval):
+        """(output times, the integrator set for their spacing); a grid too large for memory is refused first."""
+        if t_eval is None:
+            check_output_size(self.t_end / self.dt, plant)
+        times = output_times(t_eval, self.t_end, self.dt)
+        spacing = min(self.dt, float(np.min(np.diff(times)))) if times.size > 1 else self.dt
+        return times, self.integrator.for_output_spacing(spacing)
+
+
+def preset_defaults(plant, preset):
+    """The defaults of ``preset`` (the plain defaults for None), after checking the plant and the preset's name."""
     from .._plant import Plant
 
     if not isinstance(plant, Plant):
         raise InputTypeError(f"plant: expected a mimopi.Plant, got {type(plant).__name__}")
     if preset is not None:
         check_choice(preset, "preset", tuple(PRESETS))
-    base = PRESETS[preset] if preset is not None else DEFAULTS
-    gains = _gains(plant, K)
-    e0 = _initial_error(plant, e0)
+    return PRESETS[preset] if preset is not None else DEFAULTS
+
+
+def resolve_common(plant, base, t_end, limits, method, anti_windup, tracking_time, dt, max_events, progress, label,
+                   integrator_of):  # fmt: skip
+    """The :class:`Common` settings (explicit arguments override the preset's ``base``); ``integrator_of(method,
+    base)`` resolves ``method`` (with the tolerances its caller was given)."""
     t_end = base.t_end if t_end is None else t_end
     if t_end is None:
         raise InputError("t_end: give the simulation horizon (s)")
     t_end = as_positive_float(t_end, "t_end")
-    integrator = as_integrator(
-        base.method if method is None else method,
-        rtol=rtol,
-        atol=atol,
-        step=step,
-        max_step=max_step,
-        default_rtol=base.rtol,
-        default_atol=base.atol,
-    )
+    integrator = integrator_of(method, base)
     anti_windup = as_anti_windup(base.anti_windup if anti_windup is PRESET else anti_windup, tracking_time)
     dt = as_positive_float(dt, "dt")
     max_events = as_positive_int(max_events, "max_events")
@@ -93,30 +90,53 @@ def resolve(
     if label is not None and not isinstance(label, str):
         raise InputTypeError(f"label: expected a string, got {type(label).__name__}")
     limits = base.limits if limits is PRESET else limits
-    lim = resolve_limits(plant, limits)
+    return Common(
+        t_end, integrator, anti_windup, dt, max_events, progress, label, limits, resolve_limits(plant, limits)
+    )
+
+
+def resolve(plant, K, e0, t_end, disturbance, limits, method, preset, anti_windup, tracking_time, u_int0, u0, dt,
+            t_eval, rtol, atol, step, max_step, max_events, e_bound, progress, label):  # fmt: skip
+    """The :class:`RunSetup` of simulate's arguments (explicit ones override the preset's)."""
+    base = preset_defaults(plant, preset)
+    gains = _gains(plant, K)
+    e0 = _initial_error(plant, e0)
+
+    def integrator_of(name, base):
+        return as_integrator(
+            base.method if name is None else name,
+            rtol=rtol,
+            atol=atol,
+            step=step,
+            max_step=max_step,
+            default_rtol=base.rtol,
+            default_atol=base.atol,
+        )
+
+    common = resolve_common(
+        plant, base, t_end, limits, method, anti_windup, tracking_time, dt, max_events, progress, label, integrator_of
+    )
     dist = as_disturbance(disturbance, plant.l, plant)
-    if t_eval is None:
-        check_output_size(t_end / dt, plant)
-    times = output_times(t_eval, t_end, dt)
-    spacing = min(dt, float(np.min(np.diff(times)))) if times.size > 1 else dt
+    times, integrator = common.output_grid(plant, t_eval)
+    lim = common.limits
     return RunSetup(
         plant=plant,
         gains=gains,
         e0=e0,
-        t_end=t_end,
+        t_end=common.t_end,
         preset=preset,
-        limits_setting=limits,
+        limits_setting=common.limits_setting,
         limits=lim,
         disturbance=dist,
-        integrator=integrator.for_output_spacing(spacing),
-        anti_windup=anti_windup.for_gains(gains) if lim is not None else NoAntiWindup(),
+        integrator=integrator,
+        anti_windup=common.anti_windup.for_gains(gains) if lim is not None else NoAntiWindup(),
         u_int0=_initial_integrator(plant, base.u_int0 if u_int0 is PRESET else u_int0),
         u0=u0,
         times=times,
-        max_events=max_events,
+        max_events=common.max_events,
         e_bound=_e_bound(e_bound, e0),
-        progress=progress,
-        label=label,
+        progress=common.progress,
+        label=common.label,
     )
 
 
