@@ -137,3 +137,35 @@ def test_as_disturbance(uav):
         as_disturbance("wind", 2, uav)
     with pytest.raises(TypeError, match="^disturbance:"):
         as_disturbance([1, 2], 2, uav)
+
+
+def test_chirp_kernel_harmonic_atoms_and_row_slices_match_the_direct_evaluation():
+    # A Fourier basis (omega_k = k pi / T, falsify's linear worst case) is evaluated from the powers of one phasor;
+    # a kernel's rows are slices of its prepared arrays. Both against chirp_sum_eval's direct sin and cos.
+    from mimopi.disturbances import ChirpKernel, ChirpSumBatch, chirp_sum_eval
+
+    rng = np.random.default_rng(3)
+    batch = ChirpSumBatch.zeros(6, 35, 2)
+    batch.amplitude[:] = rng.normal(size=batch.amplitude.shape)
+    batch.phase[:] = rng.uniform(0.0, 2.0 * np.pi, batch.phase.shape)
+    batch.frequency[:] = np.pi * np.arange(1, 36) / 30.3
+    kernel = ChirpKernel(batch.params())
+    assert kernel.harmonic
+    t = np.linspace(0.0, 30.3, 301)
+    theta = batch.frequency[:, None, :] * t[None, :, None]  # the direct sum, written out
+    w = np.einsum("ntk,nkl->ntl", np.sin(theta), batch.amplitude * np.cos(batch.phase)) + np.einsum(
+        "ntk,nkl->ntl", np.cos(theta), batch.amplitude * np.sin(batch.phase)
+    )
+    omega = batch.frequency[:, None, :]
+    w_dot = np.einsum("ntk,nkl->ntl", omega * np.cos(theta), batch.amplitude * np.cos(batch.phase)) - np.einsum(
+        "ntk,nkl->ntl", omega * np.sin(theta), batch.amplitude * np.sin(batch.phase)
+    )
+    got, got_dot = kernel(t)
+    assert (
+        np.abs(got - w).max() < 1e-12 * np.abs(w).max() and np.abs(got_dot - w_dot).max() < 1e-12 * np.abs(w_dot).max()
+    )
+    assert np.array_equal(chirp_sum_eval(t, batch.params())[0], got)
+    rows = np.array([4, 1])
+    each = rng.uniform(0.0, 30.0, (2, 1))
+    assert np.allclose(kernel.take(rows)(each)[0], ChirpKernel(batch.take(rows).params())(each)[0], rtol=0, atol=0)
+    assert not ChirpKernel(batch.take(slice(0, 2)).padded(36).params()).harmonic  # a zero-frequency pad breaks it

@@ -754,6 +754,10 @@ def chirp_sum_eval(t, params):
     return ChirpKernel(params)(t)
 
 
+#: Fewest atoms for which harmonic frequencies are evaluated from the powers of one phasor.
+_HARMONIC_MIN_ATOMS = 4
+
+
 class ChirpKernel:
     """:func:`chirp_sum_eval` with what does not depend on the time prepared once (a signal evaluated often).
 
@@ -785,6 +789,15 @@ class ChirpKernel:
             self.start, self.flat = params["start"][:, None, :], ~np.isfinite(width)[:, None, :]
             self.safe = np.where(self.flat, 1.0, width[:, None, :])
             self.rate = np.pi / self.safe
+        # harmonic atoms (omega_k = k omega_1, no sweep, no window: a Fourier basis, as falsify's linear worst case
+        # uses): sin and cos of k omega_1 t from the powers of exp(j omega_1 t), one transcendental pair per time
+        K = self.freq.shape[2]
+        self.harmonic = (
+            K >= _HARMONIC_MIN_ATOMS
+            and not self.swept
+            and not self.windowed
+            and bool(np.all(np.abs(self.freq - self.freq[:, :, :1] * np.arange(1, K + 1)) <= 1e-13 * self.freq))
+        )
 
     def take(self, rows):
         """The kernel of the signals ``rows`` (an index array or a slice): the prepared arrays sliced, nothing
@@ -813,8 +826,13 @@ class ChirpKernel:
         tt = np.atleast_1d(np.asarray(t, dtype=float))
         tt = tt[:, :, None] if tt.ndim == 2 else tt[None, :, None]  # (N or 1, T, 1)
         freq, sweep = self.freq, self.sweep
-        theta = freq * tt + 0.5 * sweep * tt * tt if self.swept else freq * tt  # (N, T, K)
-        st, ct = np.sin(theta), np.cos(theta)
+        if self.harmonic:  # to ~1e-14 of the direct sin and cos
+            z1 = np.exp(1j * (freq[:, :, :1] * tt))  # (N, T, 1)
+            z = np.cumprod(np.broadcast_to(z1, z1.shape[:2] + freq.shape[2:]), axis=2)
+            st, ct = z.imag, z.real
+        else:
+            theta = freq * tt + 0.5 * sweep * tt * tt if self.swept else freq * tt  # (N, T, K)
+            st, ct = np.sin(theta), np.cos(theta)
         inst = freq + sweep * tt if self.swept else freq
         if not self.windowed:  # the common case, kept cheap
             return self.offset + self._sum(st, ct), self._sum(inst * ct, -inst * st)
