@@ -1,9 +1,13 @@
 """mimopi benchmarks: each fast route against a naive route, in the same run.
 
-    python benchmarks/run.py [--out benchmarks/results.json] [--quick]
+    python benchmarks/run.py [--out benchmarks/results.json] [--quick] [--only a,b [--update]]
 
 Prints a table and writes JSON. Speed is reported as ratios (naive / fast)
 measured on this machine in this run; absolute times are for context only.
+A full run writes benchmarks/results.json; a partial one (--only, --quick)
+writes benchmarks/results-partial.json unless --out is given, or, with
+--update (full-mode rows only), merges the rows it ran into the tracked
+benchmarks/results.json (each merged row records when and at what load).
 """
 
 from __future__ import annotations
@@ -657,6 +661,24 @@ def markdown(results):
     return "\n".join(out)
 
 
+def _load():
+    """The 1-minute load average (None where the platform has none): how shared the machine was."""
+    try:
+        return round(os.getloadavg()[0], 2)
+    except (AttributeError, OSError):
+        return None
+
+
+def _merged(path, meta, results):
+    """The tracked results with the rows of this run merged in (the other rows and the file's meta kept; the
+    merged rows' names and this run's meta recorded under ``meta["updates"]``)."""
+    with open(path, encoding="utf-8") as fh:
+        tracked = json.load(fh)
+    tracked["results"].update(results)
+    tracked["meta"].setdefault("updates", []).append({**meta, "rows": sorted(results)})
+    return tracked
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument(
@@ -667,13 +689,20 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", help="comma-separated benchmark names")
     ap.add_argument("--markdown", help="also write the tables as Markdown to this file")
+    ap.add_argument(
+        "--update",
+        action="store_true",
+        help="merge the rows of this (full-mode) run into the tracked benchmarks/results.json, keeping its other rows",
+    )
     args = ap.parse_args(argv)
+    if args.update and (args.quick or args.out):
+        ap.error("--update: merges full-mode rows into the tracked results.json (not with --quick or --out)")
     only = set(args.only.split(",")) if args.only else None
     known = {fn.__name__ for fn in BENCHMARKS}
     if only and not only <= known:
         ap.error(f"--only: unknown benchmark(s) {', '.join(sorted(only - known))} (known: {', '.join(sorted(known))})")
     if args.out is None:
-        name = "results-partial.json" if (only or args.quick) else "results.json"
+        name = "results-partial.json" if (only or args.quick) and not args.update else "results.json"
         args.out = os.path.join(os.path.dirname(os.path.abspath(__file__)), name)
     results = {}
     for fn in BENCHMARKS:
@@ -684,6 +713,7 @@ def main(argv=None):
         if r.get("naive_s"):
             r["ratio"] = r["naive_s"] / r["fast_s"]
         r["doc"] = (fn.__doc__ or "").strip().splitlines()[0]
+        r["load_average_after"] = _load()
         results[fn.__name__] = r
     print(f"{'benchmark':<22} {'fast [s]':>10} {'naive [s]':>10} {'ratio':>8}  what")
     for name, r in results.items():
@@ -697,8 +727,11 @@ def main(argv=None):
         "cpus": os.cpu_count(),
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
-    with open(args.out, "w", encoding="utf-8") as fh:
-        json.dump({"meta": meta, "results": results}, fh, indent=2, default=float)
+    written = _merged(args.out, meta, results) if args.update else {"meta": meta, "results": results}
+    tmp = args.out + ".tmp"  # a crash while writing leaves the previous file whole
+    with open(tmp, "w", encoding="utf-8") as fh:
+        json.dump(written, fh, indent=2, default=float)
+    os.replace(tmp, args.out)
     print(f"wrote {args.out}", file=sys.stderr)
     for name, r in results.items():
         if r.get("target") and r.get("ratio"):

@@ -121,7 +121,8 @@ def test_initial_states_are_reached_exactly(uav, uav_certs, lin, lin_lmi, family
 # ------------------------------------------------------------------ the search against closed forms
 def test_linear_worst_case_matches_its_eigenvalue(lin, lin_lmi):
     """The finite-horizon worst case of the LTI loop: simulated ratio = generalised eigenvalue."""
-    res = mp.falsify(lin, K_LIN, lin_lmi, budget=6, seed=0, families=("linear-worst-case",), **FAST)
+    # a tight screen: the screened start is compared with the closed form (the default screen is 1e-6 relative)
+    res = mp.falsify(lin, K_LIN, lin_lmi, budget=6, seed=0, families=("linear-worst-case",), screen_rtol=1e-8, **FAST)
     lam = res.predictions["linear_worst_ratio"]
     start = res.history[0]
     assert start.family == "linear-worst-case" and start.phase == "start"

@@ -64,7 +64,7 @@ def falsify(
     rtol=None,
     atol=None,
     method="DOP853",
-    screen_rtol=1e-7,
+    screen_rtol=1e-6,
     n_out=1000,
     progress=False,
     executor=None,

@@ -39,6 +39,12 @@ def _tableau(method):
     return tab
 
 
+def _combine(weights, K):
+    """``sum_s weights[s] K[s]`` over the stages (one matrix product: much faster than einsum here)."""
+    k = len(weights)
+    return (np.asarray(weights) @ K[:k].reshape(k, -1)).reshape(K.shape[1:])
+
+
 def _rms(v):
     return np.sqrt(np.einsum("ij,ij->i", v, v) / v.shape[1])
 
@@ -227,9 +233,9 @@ class _Stepper:
         K[0] = f
         S = tab["n_stages"]
         for s in range(1, S):
-            dy = np.einsum("s,skn->kn", tab["A"][s, :s], K[:s]) * h[:, None]
+            dy = _combine(tab["A"][s, :s], K[:s]) * h[:, None]
             K[s] = pb.evaluate(t + tab["C"][s] * h, x + dy, A)[0]
-        y_new = x + h[:, None] * np.einsum("s,skn->kn", tab["B"], K[:S])
+        y_new = x + h[:, None] * _combine(tab["B"], K[:S])
         f_new, g_new = pb.evaluate(t_new, y_new, A, surfaces=True)
         K[S] = f_new
         alive = ~pb.done[A]
@@ -251,9 +257,9 @@ class _Stepper:
     def _error_norm(self, K, h, scale):
         tab = self.tab
         if "E" in tab:
-            return _rms(np.einsum("s,skn->kn", tab["E"], K) * h[:, None] / scale)
-        err5 = np.einsum("s,skn->kn", tab["E5"], K) / scale
-        err3 = np.einsum("s,skn->kn", tab["E3"], K) / scale
+            return _rms(_combine(tab["E"], K) * h[:, None] / scale)
+        err5 = _combine(tab["E5"], K) / scale
+        err3 = _combine(tab["E3"], K) / scale
         e5, e3 = np.einsum("ij,ij->i", err5, err5), np.einsum("ij,ij->i", err3, err3)
         denom = e5 + 0.01 * e3
         return np.where(
@@ -360,13 +366,13 @@ class _Dense:
             return
         K, h = st.K[:, sel], st.h[sel]
         if "P" in self.tab:
-            self.Q = np.einsum("skn,sp->knp", K[: self.tab["n_stages"] + 1], self.tab["P"])
+            self.Q = np.tensordot(K[: self.tab["n_stages"] + 1], self.tab["P"], axes=(0, 0))  # (k, n, p)
             return
         tab, S = self.tab, self.tab["n_stages"]
         t0, y0 = st.t[sel], st.y_old[sel]
         rows = st.rows[sel]
         for s, (a, c) in enumerate(zip(tab["A_extra"], tab["C_extra"]), start=S + 1):
-            dy = np.einsum("s,skn->kn", a[:s], K[:s]) * h[:, None]
+            dy = _combine(a[:s], K[:s]) * h[:, None]
             K[s] = stepper.pb.evaluate(t0 + c * h, y0 + dy, rows)[0]
         dy = st.y_new[sel] - y0
         f_old, f_new = K[0], st.f_new[sel]
@@ -386,7 +392,7 @@ class _Dense:
         if "P" in self.tab:
             Q = self.Q[j]
             powers = np.cumprod(np.repeat(x, Q.shape[2], axis=1), axis=1)
-            return y0 + h[:, None] * np.einsum("knp,kp->kn", Q, powers)
+            return y0 + h[:, None] * np.matmul(Q, powers[:, :, None])[:, :, 0]
         y = np.zeros_like(y0)
         for i, f in enumerate(self.F[::-1]):
             y += f[j]
