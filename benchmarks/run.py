@@ -436,9 +436,10 @@ def falsify_10k(quick=False):
     plant, K = uav.uav_guidance(), uav.K_STAR
     cert = mp.certify(plant, K, uav.REGIONS["Omega4"], level="lyapunov")
     budget = 300 if quick else 10000
-    t0 = time.perf_counter()
+    load_before = _load()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = mp.falsify(plant, K, cert, budget=budget, seed=0)
-    fast = time.perf_counter() - t0
+    fast, fast_cpu = time.perf_counter() - t0, time.process_time() - c0
     t0 = time.perf_counter()
     pooled = mp.falsify(plant, K, cert, budget=budget, seed=0, executor="process", max_workers=2)
     pool_s = time.perf_counter() - t0
@@ -458,7 +459,11 @@ def falsify_10k(quick=False):
         "n_valid": res.n_valid,
         "worst_ratio": res.worst_ratio,
         "violated": bool(res.violated),
+        "screen_rtol": res.settings["screen_rtol"],
         "process_pool_s": pool_s,
+        "fast_cpu_s": fast_cpu,  # this process's CPU time: what the search costs whatever the machine's load
+        "load_average_before": load_before,
+        "target_s": 60,
         "naive_ms_per_run": 1e3 * per_run,
         "fast_s": fast,
         "naive_s": per_run * budget,
