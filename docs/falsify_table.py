@@ -13,7 +13,6 @@ import sys
 import time
 
 import mimopi
-from mimopi._certify import with_gamma
 from mimopi.examples import K_STAR, REGIONS, uav_guidance
 from mimopi.plots import save
 
@@ -49,7 +48,7 @@ def main():
             "gamma": cert.gamma,
             "rho": None if cert.validity is None else cert.validity.rho,
         }
-        tests = [("certified", cert)] + ([("half", with_gamma(cert, cert.gamma / 2))] if model == "auto" else [])
+        tests = [("certified", cert)] + ([("half", cert.with_gamma(cert.gamma / 2))] if model == "auto" else [])
         for tag, c in tests:
             t0 = time.perf_counter()
             res = mimopi.falsify(uav, K_STAR, c, budget=args.budget, seed=args.seed, model=model)

@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 import mimopi
-from mimopi._certify import with_box_scale, with_gamma, with_w_box
+from mimopi._certify import with_box_scale, with_w_box
 from mimopi.examples import K_STAR, REGIONS, uav_guidance
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -100,7 +100,7 @@ def falsify_row(uav, reg, level, ub_name, ub, a, args):
     row.update(gamma=cert.gamma, rho=cert.validity.rho)
     tests = [
         ("certificate", cert, args.budget),
-        ("gamma halved", with_gamma(cert, cert.gamma / 2), args.teeth_budget),
+        ("gamma halved", cert.with_gamma(cert.gamma / 2), args.teeth_budget),
         ("boxes halved", with_box_scale(cert, 0.5), args.teeth_budget),
         ("w_box doubled", with_w_box(cert, 2.0), args.teeth_budget),
     ]

@@ -9,7 +9,6 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import mimopi as mp
-from mimopi._certify import with_gamma
 from mimopi._falsification import FAMILY_CLASSES
 from mimopi._falsification._candidates import prepare
 from mimopi._falsification._model import frozen_plant
@@ -165,7 +164,7 @@ def test_falsify_breaks_the_certificate_with_gamma_halved(uav, uav_certs, lin, l
         "uav-lmi-u-box": (uav, K_STAR, uav_certs["lmi-u-box"]),
         "uav-paper": (uav, K_STAR, uav_certs["paper"]),
     }[case]
-    half = with_gamma(cert, cert.gamma / 2)
+    half = cert.with_gamma(cert.gamma / 2)
     res = mp.falsify(plant, K, half, budget=12, seed=0, **FAST)
     assert res.violated and res.worst_ratio > 1.0
     w = res.worst
@@ -297,7 +296,7 @@ def test_tiny_budgets(lin, lin_lmi):
 
 
 def test_result_to_dict_summary_and_plot(lin, lin_lmi, tmp_path):
-    res = mp.falsify(lin, K_LIN, with_gamma(lin_lmi, lin_lmi.gamma / 2), budget=8, seed=0, **FAST)
+    res = mp.falsify(lin, K_LIN, lin_lmi.with_gamma(lin_lmi.gamma / 2), budget=8, seed=0, **FAST)
     d = json.loads(res.to_json())
     assert d["violated"] is True and d["worst_ratio"] == res.worst_ratio
     assert d["worst"]["check"]["holds"] is False and len(d["history"]) == res.n_evaluated

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 import mimopi as mp
-from mimopi._certify import with_gamma
 
 sys.path.insert(0, os.path.dirname(__file__))
 import _benchmark_plants as bench  # noqa: E402
@@ -65,7 +64,7 @@ def _slow_loop():
     p = mp.examples.linear_plant([[-0.001]], [[1.0]])
     K = mp.PIGains([[-0.004]], [[-0.0004]])  # A_K(0) eigenvalues -0.0025 +- 0.0198j: a 320 s period
     cert = mp.certify(p, K, mp.Box([-1.0], [1.0]), level="lmi")
-    return p, K, with_gamma(cert, 0.8 * cert.gamma)  # below the true gain: (||T||_inf/gamma)^2 = 1.56
+    return p, K, cert.with_gamma(0.8 * cert.gamma)  # below the true gain: (||T||_inf/gamma)^2 = 1.56
 
 
 def test_default_horizon_reaches_the_hinf_peak_period_and_finds_the_violation():

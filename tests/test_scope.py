@@ -11,7 +11,7 @@ import pytest
 from _cli import assert_usage_error, run
 
 import mimopi as mp
-from mimopi._certify import with_box_scale, with_gamma
+from mimopi._certify import with_box_scale
 from mimopi.disturbances import Step
 from mimopi.examples import K_STAR, REGIONS, linear_plant, lqr_gains
 from mimopi.exceptions import InputError
@@ -210,7 +210,7 @@ def test_falsify_plant_scope_and_its_teeth():
 
 
 def test_falsify_plant_scope_gamma_halved(uav, uav_cert):
-    c = with_gamma(uav_cert, uav_cert.gamma / 2)
+    c = uav_cert.with_gamma(uav_cert.gamma / 2)
     kw = dict(budget=2, t_end=15.0, n_out=150, verify=1, families=["linear-worst-case"], rtol=1e-8, atol=1e-10)
     res = mp.falsify(uav, K_STAR, c, **kw)
     assert res.violated and res.worst_ratio > 1.1 and not res.breach and res.n_excluded == 0
@@ -256,6 +256,23 @@ def test_w_box_of_the_wrong_length_and_scope_errors(uav):
         mp.certify(uav, K_STAR, REGIONS["Omega4"], convention="paper-code", scope="plant")
 
 
+def test_plant_scope_on_sampled_bounds_is_refused(lin):
+    plant, K = lin
+    with pytest.raises(InputError, match="^bounds: sampled Jacobian ranges are not a guarantee") as info:
+        mp.certify(plant, K, _lin_region(2.0), level="lmi", scope="plant", bounds="sampled")
+    assert "\n" not in str(info.value)
+
+
+def test_default_plant_scope_on_sampled_bounds_falls_back_to_the_model(lin):
+    plant, K = lin
+    cert = mp.certify(plant, K, _lin_region(2.0), level="lmi", bounds="sampled")  # w_box: plant scope by default
+    assert cert.feasible and cert.scope == "model" and cert.input_box is None
+    head = cert.header()
+    assert head[0].startswith("sampled, not a guarantee") and head[1].startswith("scope: model")
+    sound = mp.certify(plant, K, _lin_region(2.0), level="lmi")  # the same region with sound bounds
+    assert sound.scope == "plant" and not sound.caveat
+
+
 def test_box_keeps_w_box_through_its_copies():
     box = mp.Box([-1, -1], [1, 1], u_box=([0, 0], [1, 1]), w_box=([-0.1, -0.2], [0.1, 0.2]), name="b")
     for b in (box.with_samples(5), box.with_u_box(None), mp.Box.from_dict(box.to_dict())):
@@ -273,6 +290,17 @@ def test_box_keeps_w_box_through_its_copies():
         (["--scope", "plant"], "--scope: 'plant' needs --w-box"),
         (["--w-box=-0.02:0.02,-0.02:0.02"], "--w-box: a plant-scope certificate needs --u-box too"),
         (["--scope", "all"], "--scope: must be one of 'plant', 'model'"),
+        (
+            [
+                "--u-box=-0.2618:0.2618,0.8:1.2",
+                "--w-box=-0.02:0.02,-0.02:0.02",
+                "--scope",
+                "plant",
+                "--bounds",
+                "sampled",
+            ],
+            "--bounds: sampled ranges are not a guarantee",
+        ),
     ],
 )
 def test_cli_bad_w_box_and_scope(capsys, extra, message):

@@ -7,7 +7,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mimopi as mp
-from mimopi._certify import with_gamma
 from mimopi._simulation import PRESETS
 from mimopi.disturbances import BandLimitedNoise, Pulse, Sinusoid, Step
 from mimopi.examples import K_STAR, REGIONS, linear_plant
@@ -351,7 +350,7 @@ def test_dissipation_holds_for_the_linear_plant_and_fails_with_too_small_gamma(l
     gain = tr.metrics().empirical_gain
     assert 0 < gain < lin_cert.gamma
     if check.storage0 < 1e-20:  # s(0) = 0: the bound is gamma^2 int ||dw/dt||^2 alone
-        bad = mp.check_dissipation(tr, with_gamma(lin_cert, 0.9 * gain))
+        bad = mp.check_dissipation(tr, lin_cert.with_gamma(0.9 * gain))
         assert bad.applies and bad.holds is False and bad.margin < 0
         assert "fails" in bad.reason
 
@@ -389,7 +388,7 @@ def test_uav_run_inside_omega4_satisfies_the_paper_certificate(uav, cert_omega4)
     assert check.holds and check.relative_margin > 0.5
     gain = tr.metrics().empirical_gain
     assert gain < cert_omega4.gamma
-    bad = mp.check_dissipation(tr, with_gamma(cert_omega4, 0.9 * gain))
+    bad = mp.check_dissipation(tr, cert_omega4.with_gamma(0.9 * gain))
     assert bad.applies and bad.holds is False
 
 
@@ -397,7 +396,7 @@ def test_uav_pulse_inside_omega4(uav, cert_omega4):
     tr = mp.simulate(uav, e0=[0.0, 0.0], t_end=30.0, u_int0="trim", disturbance=Pulse([0.05, 0.03], 1.0, 3.0), **TIGHT)
     check = mp.check_dissipation(tr, cert_omega4)
     assert check.applies and check.holds
-    bad = mp.check_dissipation(tr, with_gamma(cert_omega4, 0.9 * tr.metrics().empirical_gain))
+    bad = mp.check_dissipation(tr, cert_omega4.with_gamma(0.9 * tr.metrics().empirical_gain))
     assert bad.applies and bad.holds is False
 
 

@@ -210,6 +210,16 @@ def test_validity_region_caps_rho_at_the_rate_limits():
     assert any("rate limit is active" in a for a in without.assumptions)
 
 
+def test_validity_summary_writes_the_rate_of_a_named_input():
+    from dataclasses import replace
+
+    v = certify(UAV, K_STAR, REGIONS["Omega1"], level="lmi").validity
+    rates = v.summary_lines()[-1]
+    assert rates.startswith("rates: |dphi/dt| <= ") and ", |dn_z/dt| <= " in rates  # identifiers: as written
+    named = replace(v, input_names=("pump 1", "n_z")).summary_lines()[-1]
+    assert named.startswith("rates: |d(pump 1)/dt| <= ") and ", |dn_z/dt| <= " in named
+
+
 def test_integral_outputs_leave_axes_uncovered():
     from mimopi.examples import rigid_body_attitude
 

@@ -12,7 +12,7 @@ inputs and errors are proven to stay in ``input_box`` and ``state_box``, no limi
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -446,6 +446,35 @@ class Certificate:
         if self.validity is not None and not self.validity.rho > 0:  # inf is an unbounded level set, not an error
             return "the validity region's level rho is not a positive number"
         return ""
+
+    def with_gamma(self, gamma):
+        """A copy of this certificate claiming another gamma: a false claim when ``gamma`` is smaller.
+
+        For testing the checks that should break it (:func:`mimopi.falsify`,
+        :func:`mimopi.check_dissipation`); the copy is not a certificate of anything. The validity
+        region's gamma (its energy budget) follows; its level ``rho`` does not depend on gamma.
+
+        Parameters
+        ----------
+        gamma : float
+            The gamma the copy claims.
+
+        Returns
+        -------
+        Certificate
+
+        Examples
+        --------
+        >>> import mimopi as mp
+        >>> plant = mp.examples.linear_plant([[-1.0]], [[1.0]], [[1.0]])
+        >>> cert = mp.certify(plant, mp.examples.lqr_gains(plant), mp.Box([-1.0], [1.0]), level="lmi")
+        >>> round(cert.with_gamma(cert.gamma / 2).gamma / cert.gamma, 3)
+        0.5
+        """
+        validity = self.validity
+        if validity is not None:
+            validity = replace(validity, gamma=float(gamma))
+        return replace(self, gamma=float(gamma), validity=validity)
 
     @classmethod
     def from_json(cls, path):

@@ -54,9 +54,13 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", sco
         the rate limits and the errors in the region (the validity level is
         lowered until they do; ``gamma`` is the level's), so no limit is active;
         if no level closes, the certificate is not issued and ``reason`` says
-        where it fails. "model" (the default otherwise, and always for
-        convention "paper-code"): the level's inequality under the listed
-        assumptions (u in the input box, or J_u frozen at ``u_ref``).
+        where it fails. A certificate about the plant must be a guarantee:
+        ``scope="plant"`` with sampled Jacobian bounds (``bounds="sampled"``,
+        ``"grid"``) is refused, and a region with a ``w_box`` then gives the
+        model-scope certificate with the sampled caveat. "model" (the default
+        otherwise, and always for convention "paper-code"): the level's
+        inequality under the listed assumptions (u in the input box, or J_u
+        frozen at ``u_ref``).
     **options
         Passed to the level (e.g. ``m_method``, ``bounds``, ``partition``).
 
@@ -69,7 +73,8 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", sco
     Raises
     ------
     InputError
-        A bad argument; ``scope="plant"`` without ``region.w_box`` or ``region.u_box``.
+        A bad argument; ``scope="plant"`` without ``region.w_box`` or ``region.u_box``, or with
+        bounds that are sampled, not a guarantee.
 
     See Also
     --------
@@ -101,12 +106,20 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", sco
     gains = as_gains(K, plant)
     region = resolve_region(plant, region)
     lvl = make_level(level, convention, **options)
-    scope = resolve_scope(scope, region, getattr(lvl, "convention", convention))
+    method = _closure_bounds(lvl)
+    explicit_scope = scope is not None
+    scope = resolve_scope(
+        scope, region, getattr(lvl, "convention", convention), method.sound and method.between_samples
+    )
     # Overflow inside an intermediate (huge gains) is judged by the level's own finiteness checks, in
     # its reason: no RuntimeWarning on top of it.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         cert = lvl.certify(plant, gains, region)
-    return scoped(cert, plant, gains, region, scope, _closure_bounds(lvl))
+    if scope == "plant" and cert.caveat:  # sound bounds that fell back to samples on some entry
+        if explicit_scope:
+            raise InputError(f"bounds: a plant-scope certificate must be a guarantee; {cert.caveat}")
+        scope = "model"
+    return scoped(cert, plant, gains, region, scope, method)
 
 
 def _closure_bounds(level):
@@ -115,17 +128,6 @@ def _closure_bounds(level):
     if isinstance(bounds, JacobianBounds):
         bounds = bounds.method
     return as_bound_method(bounds)
-
-
-def with_gamma(certificate, gamma):
-    """A copy of a feasible certificate with another gamma (for tests of the checks).
-
-    The validity region's gamma (its energy budget) follows; its level rho does not depend on gamma.
-    """
-    validity = certificate.validity
-    if validity is not None:
-        validity = replace(validity, gamma=float(gamma))
-    return replace(certificate, gamma=float(gamma), validity=validity)
 
 
 def with_w_box(certificate, factor):

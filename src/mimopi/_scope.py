@@ -13,24 +13,31 @@ from ._validity import validity_region
 from .exceptions import InputError
 
 
-def resolve_scope(scope, region, convention):
+def resolve_scope(scope, region, convention, sound=True):
     """The scope of a certificate on ``region``: "plant" by default when the region bounds the disturbance
-    amplitude (``w_box``), else "model"; the paper-code convention is always the paper's model.
+    amplitude (``w_box``) and the level's Jacobian bounds are a guarantee (``sound``), else "model"; the
+    paper-code convention is always the paper's model.
 
     Raises
     ------
     InputError
-        ``scope="plant"`` without ``region.w_box`` or ``region.u_box``, or with convention paper-code.
+        ``scope="plant"`` without ``region.w_box`` or ``region.u_box``, with convention paper-code, or with
+        sampled bounds (a certificate about the plant must be a guarantee).
     """
     explicit = scope is not None
     if not explicit:
-        scope = "plant" if region.w_box is not None and convention != "paper-code" else "model"
+        scope = "plant" if region.w_box is not None and convention != "paper-code" and sound else "model"
     check_choice(scope, "scope", SCOPES)
     if scope == "model":
         return scope
     if convention == "paper-code":
         raise InputError(
             "scope: convention 'paper-code' reproduces the paper's frozen-J_u model; it has no plant scope"
+        )
+    if not sound:
+        raise InputError(
+            "bounds: sampled Jacobian ranges are not a guarantee, and a plant-scope certificate must be one; "
+            "use sound bounds (bounds='auto' or 'interval') or scope='model'"
         )
     if region.w_box is None:
         raise InputError(

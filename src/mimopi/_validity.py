@@ -335,10 +335,16 @@ class ValidityRegion:
         if np.isfinite(self.rate_limit).any():
             inp = self.input_names or tuple(f"u{j + 1}" for j in range(len(self.rate_extent)))
             rates = ", ".join(
-                f"|d{nm}/dt| <= {x:.4g} (limit {lim:.4g})" for nm, x, lim in zip(inp, self.rate_extent, self.rate_limit)
+                f"|{_rate_of(nm)}| <= {x:.4g} (limit {lim:.4g})"
+                for nm, x, lim in zip(inp, self.rate_extent, self.rate_limit)
             )
             lines.append(f"rates: {rates}" + ("" if self.rates_covered else " - limits may be active"))
         return lines
+
+
+def _rate_of(name):
+    """``d<name>/dt`` for an identifier such as ``u1``, ``d(<name>)/dt`` for any other name (``pump 1``)."""
+    return f"d{name}/dt" if name.isidentifier() else f"d({name})/dt"
 
 
 def _quad_inv(L, c):

@@ -112,11 +112,17 @@ def check_scope(args, sound):
         if np.any(lo > hi):
             i = int(np.nonzero(lo > hi)[0][0])
             raise InputError(f"--w-box: interval {i} is inverted ({lo[i]:g} > {hi[i]:g})")
-    wants_plant = args.scope == "plant" or (args.scope is None and args.w_box is not None and sound)
+    sampled = getattr(args, "bounds", "auto") in ("sampled", "grid")  # not a guarantee: never about the plant
+    wants_plant = args.scope == "plant" or (args.scope is None and args.w_box is not None and sound and not sampled)
     if not wants_plant:
         return args.scope
     if not sound:
         raise InputError("--scope: convention paper-code is the paper's frozen-J_u model; it has no plant scope")
+    if sampled:
+        raise InputError(
+            f"--bounds: {args.bounds} ranges are not a guarantee, and a plant-scope certificate must be one; "
+            "use --bounds auto or interval, or --scope model"
+        )
     if args.w_box is None:
         raise InputError("--scope: 'plant' needs --w-box (a bound on the disturbance amplitude)")
     if args.u_box is None:

@@ -82,7 +82,7 @@ def register(sub):
 
 
 def run(args):
-    from .._certify import certify, with_gamma
+    from .._certify import certify
     from .._falsification import DEFAULT_BUDGET, MODELS, falsify
     from .certify import certificate_region, check_level, check_scope
 
@@ -116,7 +116,7 @@ def run(args):
         return 1 if args.strict else 0
     tested = cert
     if args.gamma_scale is not None:
-        tested = with_gamma(cert, cert.gamma * args.gamma_scale)
+        tested = cert.with_gamma(cert.gamma * args.gamma_scale)
     result = falsify(
         plant,
         gains,
