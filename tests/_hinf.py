@@ -36,3 +36,27 @@ def hinf_lower_bound(A, G, n_grid=3000):
             r = minimize_scalar(lambda x: -sigma(x), bounds=(a, b), method="bounded", options={"xatol": 1e-12 * b})
             best = max(best, -float(r.fun))
     return best
+
+
+def hinf_norm(A, B, C, rtol=1e-10):
+    """``||C (sI - A)^-1 B||_inf`` for a Hurwitz ``A`` by bisection on the Hamiltonian's imaginary eigenvalues.
+
+    ``gamma`` exceeds the norm iff ``[[A, B B^T / gamma^2], [-C^T C, -A^T]]`` has no eigenvalue on the imaginary
+    axis (Boyd, Balakrishnan and Kabamba 1989); the frequency sweep gives the starting lower bound.
+    """
+    A, B, C = (np.asarray(x, dtype=float) for x in (A, B, C))
+    lo = hinf_lower_bound(A, B @ np.eye(B.shape[1]), n_grid=400) if np.allclose(C, np.eye(A.shape[0])) else 0.0
+    lo = max(lo, float(np.linalg.svd(C @ np.linalg.solve(-A, B), compute_uv=False)[0]))  # the DC gain
+
+    def above(g):
+        H = np.block([[A, B @ B.T / g**2], [-C.T @ C, -A.T]])
+        ev = np.linalg.eigvals(H)
+        return not np.any(np.abs(ev.real) < 1e-9 * max(1.0, float(np.abs(ev).max())))
+
+    hi = 2.0 * lo
+    while not above(hi):
+        hi *= 2.0
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if above(mid) else (mid, hi)
+    return hi

@@ -102,6 +102,7 @@ from ._tuning import (
 from ._validity import ValidityRegion, validity_region
 from ._verify_certificate import CertificateVerification, verify_certificate  # reliability (issue 18)
 from ._version import __version__  # noqa: E402
+from ._weights import Weights
 from .exceptions import (
     ComputationError,
     InputError,
@@ -139,6 +140,7 @@ __all__ = [
     "LMILevel",
     "certify",
     "Certificate",
+    "Weights",
     "ValidityRegion",
     "validity_region",
     # plant scope: the input and state box a certificate implies

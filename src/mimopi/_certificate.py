@@ -21,6 +21,7 @@ from ._gains import PIGains
 from ._io import atomic_write_text, read_json, to_jsonable
 from ._region import Box
 from ._validity import ValidityRegion
+from ._weights import Weights
 from .exceptions import InputError, InputTypeError
 
 #: What a certificate can be about.
@@ -109,6 +110,10 @@ class Certificate:
         Scope "plant": every error component.
     closure : InputClosure or None
         Scope "plant": how the boxes were proven (the Krawczyk closure of the plant equation).
+    weights : Weights or None
+        The weights gamma is measured with (``certify(..., weights=...)``): gamma bounds the gain from
+        ``W_w dw/dt`` to ``W_s s`` and ``P``, the vertices and the validity region are those of the
+        weighted ``s~ = [de/dt; W_z C e]``; stated in the header. None: unweighted.
 
     See Also
     --------
@@ -157,6 +162,7 @@ class Certificate:
     state_box: tuple | None = None
     closure: InputClosure | None = None
     caveat: str = ""
+    weights: Weights | None = None
 
     # True for a certificate read from a file: verify_certificate checks it against the plant before use.
     _loaded = False
@@ -213,6 +219,7 @@ class Certificate:
         return {
             "caveat": self.caveat,
             "scope": self.scope,
+            "weights": None if self.weights is None else self.weights.to_dict(),
             "header": self.header(),
             "feasible": bool(self.feasible),
             "gamma": _finite_or_none(self.gamma),
@@ -392,6 +399,7 @@ class Certificate:
             state_box=_box_from(d, "state_box"),
             closure=_closure_from(d),
             caveat=text("caveat", ""),
+            weights=None if d.get("weights") is None else Weights.from_dict(d["weights"]),
         )
         problem = cert.storage_problems()
         if problem:
@@ -658,8 +666,13 @@ def _caveat_line(cert):
     return cert.caveat or None
 
 
+def _weights_line(cert):
+    """What gamma measures when the certificate is weighted (after the scope: it changes the number, not the claim)."""
+    return None if cert.weights is None else cert.weights.describe()
+
+
 #: The functions whose lines open a certificate's summary and JSON, in order (a function returns a line or None).
-HEADER_LINES = [_caveat_line, _scope_line]
+HEADER_LINES = [_caveat_line, _scope_line, _weights_line]
 
 
 def _fmt_box(box, names):

@@ -12,6 +12,7 @@ from ._levels import make_level
 from ._plant import Plant
 from ._region import Box
 from ._scope import resolve_scope, scoped
+from ._weights import as_weights, weighted_loop
 from .exceptions import InputError, InputTypeError
 
 
@@ -26,7 +27,7 @@ def resolve_region(plant, region, name="region"):
     return region.check_fits(plant, name)
 
 
-def certify(plant, K=None, region=None, level="paper", convention="theorem", scope=None, **options):
+def certify(plant, K=None, region=None, level="paper", convention="theorem", scope=None, weights=None, **options):
     """Certify that gains ``K`` make ``plant`` γ-dissipative on ``region``.
 
     Parameters
@@ -61,6 +62,12 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", sco
         otherwise, and always for convention "paper-code"): the level's
         inequality under the listed assumptions (u in the input box, or J_u
         frozen at ``u_ref``).
+    weights : Weights, optional
+        Weights on the performance output and on ``dw/dt``: gamma then bounds the
+        gain from ``W_w dw/dt`` to ``W_s s``, ``W_s = diag(I, W_z)`` (see
+        :class:`Weights`). They belong to the certificate, not to the plant: the
+        loop and its trajectories are the same, only what gamma measures changes.
+        The certificate states them first; identity weights are no weights.
     **options
         Passed to the level (e.g. ``m_method``, ``bounds``, ``partition``).
 
@@ -105,6 +112,11 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", sco
         K = plant.reference_gains
     gains = as_gains(K, plant)
     region = resolve_region(plant, region)
+    weights = as_weights(weights, plant)
+    if weights is not None:  # the same loop in the weighted coordinates; the certificate records the user's K, region
+        loop, loop_gains, loop_region = weighted_loop(weights, plant, gains, region)
+        cert = certify(loop, loop_gains, loop_region, level, convention, scope, **options)
+        return replace(cert, K=gains, region=region, weights=weights)
     lvl = make_level(level, convention, **options)
     method = _closure_bounds(lvl)
     explicit_scope = scope is not None

@@ -13,6 +13,7 @@ import numpy as np
 from ._closedloop import closed_loop_matrix, disturbance_matrix
 from ._from_control import require_control
 from ._plant import check_plant
+from ._weights import weighted_loop
 from .exceptions import InputError
 
 
@@ -112,4 +113,6 @@ def vertex_systems(certificate, plant):
             f"plant: the certificate is about plant '{certificate.plant}' with q = {certificate.vertices.shape[1]}, "
             f"got '{plant.name}' with q = {plant.q}"
         )
+    if certificate.weights is not None:  # the vertices are the weighted loop's (s~ = [de/dt; W_z C e], W_w dw/dt)
+        plant = weighted_loop(certificate.weights, plant, certificate.K.check_fits(plant), None)[0]
     return [state_space(plant, A, f"{plant.name} vertex {i}") for i, A in enumerate(certificate.vertices)]

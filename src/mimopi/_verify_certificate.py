@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -13,6 +13,7 @@ from ._closure import close_inputs
 from ._plant import check_plant
 from ._sdp import verify_storage
 from ._validity import validity_region
+from ._weights import weighted_loop
 from .exceptions import InputTypeError, MimopiError
 
 
@@ -102,6 +103,11 @@ def verify_certificate(certificate, plant):
         return CertificateVerification(False, f"does not verify: {problem}")
     if certificate.K is None or certificate.region is None:
         return CertificateVerification(False, "does not verify: the certificate records no gains or no region")
+    if certificate.weights is not None:  # checked as made: the same loop in the weighted coordinates
+        plant, K, region = weighted_loop(
+            certificate.weights, plant, certificate.K.check_fits(plant), certificate.region
+        )
+        certificate = replace(certificate, K=K, region=region, weights=None)
     try:
         fresh = certify(
             plant,

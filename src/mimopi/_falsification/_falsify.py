@@ -235,6 +235,8 @@ def _checked_certificate(plant, gains, cert):
         raise InputTypeError(f"certificate: expected a mimopi.Certificate, got {type(cert).__name__}")
     if not cert.feasible or cert.gamma is None or cert.P is None:
         raise InputError(f"certificate: not certified ({cert.reason}): nothing to falsify")
+    if cert.weights is not None:  # its gamma and P measure W_s s against W_w dw/dt; the runs score s against dw/dt
+        raise InputError("certificate: it is weighted (certify(..., weights=)); falsify tests unweighted ones")
     if cert.K is not None and cert.K != gains:
         raise InputError("certificate: it was computed for other gains than K")
     if cert.region is None:

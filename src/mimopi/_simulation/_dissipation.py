@@ -190,6 +190,10 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
         raise InputTypeError(f"certificate: expected a mimopi.Certificate, got {type(certificate).__name__}")
     rtol = as_positive_float(rtol, "rtol", strict=False)
     cert = certificate
+    if cert.weights is not None:  # its gamma and P measure W_s s against W_w dw/dt; a trajectory records s, dw/dt
+        raise InputError(
+            "certificate: it is weighted (certify(..., weights=)); check_dissipation checks unweighted ones"
+        )
     if cert.K is not None and tr.gains is not None and cert.K != tr.gains:
         raise InputError("certificate: it was computed for other gains than the trajectory's")
     plant_name = tr.metadata.get("plant")

@@ -1,0 +1,205 @@
+"""Weights on the performance output ``s = [de/dt; C e]`` and on ``dw/dt``: what a certificate's gamma measures.
+
+A certificate bounds the L2 gain from ``dw/dt`` to ``s``. With weights it bounds
+
+    int_0^T ||W_s s||^2 dt <= gamma^2 int_0^T ||W_w dw/dt||^2 dt + s~(0)^T P s~(0),
+
+``W_s = diag(I_n, W_z)``. Both weights are exact transformations of the same loop (nothing about the plant or the
+controller changes): ``W_z C e`` is integrated with the gain ``K_I W_z^-1`` (``K_I C e`` unchanged) and the
+disturbance enters as ``Gamma W_w^-1`` times ``w~ = W_w w`` (``Gamma w`` unchanged). A weight on the ``de/dt`` part
+of ``s`` is a change of the error coordinates ``e~ = W_e e`` (the region, ``f`` and ``K_P`` change with it), so it is
+refused, not transformed.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._gains import PIGains
+from ._validation import as_float_array
+from .exceptions import InputError, InputTypeError
+
+
+def _weight_matrix(value, name):
+    """A positive-definite weight: a vector of positive diagonal entries, or a symmetric positive-definite matrix."""
+    W = as_float_array(value, name)
+    if W.ndim == 1:
+        if W.size == 0 or not np.all(W > 0):
+            raise InputError(f"weights: {name} must have positive diagonal entries, got {W.tolist()}")
+        W = np.diag(W)
+    elif W.ndim != 2 or W.shape[0] != W.shape[1] or W.shape[0] == 0:
+        raise InputError(f"weights: {name} must be a vector (diagonal) or a square matrix, got shape {W.shape}")
+    if not np.allclose(W, W.T, rtol=0.0, atol=1e-12 * max(1.0, float(np.abs(W).max()))):
+        raise InputError(f"weights: {name} ({W.shape[0]}x{W.shape[0]}) must be symmetric")
+    if not float(np.linalg.eigvalsh(W).min()) > 0:
+        raise InputError(f"weights: {name} ({W.shape[0]}x{W.shape[0]}) must be positive definite")
+    W = W.copy()
+    W.setflags(write=False)
+    return W
+
+
+@dataclass(frozen=True, eq=False)
+class Weights:
+    """Weights on the performance output ``s = [de/dt; C e]`` and on the disturbance derivative ``dw/dt``.
+
+    A certificate made with weights (``certify(..., weights=...)``) bounds the weighted L2 gain
+
+    ``int ||W_s s||^2 <= gamma^2 int ||W_w dw/dt||^2 + s~(0)^T P s~(0)``, ``W_s = diag(I, W_z)``,
+
+    of the same loop: its storage ``P`` is that of ``s~ = [de/dt; W_z C e]``. Both weights are exact
+    transformations (the integrator acts on ``W_z C e`` with the gain ``K_I W_z^-1``, the disturbance
+    enters as ``Gamma W_w^-1`` times ``w~ = W_w w``), so the plant's trajectories are unchanged; a plant-scope
+    region's ``w_box`` is mapped to the box containing ``W_w w_box``.
+
+    Parameters
+    ----------
+    s : array_like, optional
+        The weight on ``s``: ``W_z`` on its integrated part ``C e``, shape (p,) (diagonal) or (p, p); or the
+        whole ``W_s``, shape (n + p,) or (n + p, n + p), whose ``de/dt`` block must be the identity (a weight
+        there is a change of the error coordinates ``e~ = W_e e``: write ``f`` in them). Default identity.
+    w : array_like, shape (l,) or (l, l), optional
+        The weight ``W_w`` on ``dw/dt``. Default identity.
+
+    Raises
+    ------
+    InputError
+        A weight that is not a positive vector or a symmetric positive-definite matrix; against a plant
+        (:meth:`check_fits`), a wrong shape or a weight on ``de/dt``.
+
+    Examples
+    --------
+    >>> import mimopi as mp
+    >>> W = mp.Weights(s=[2.0, 2.0], w=[[1.0, 0.0], [0.0, 4.0]])
+    >>> W.s.tolist(), W.w.diagonal().tolist()
+    ([[2.0, 0.0], [0.0, 2.0]], [1.0, 4.0])
+    """
+
+    s: np.ndarray | None = None
+    w: np.ndarray | None = None
+
+    def __post_init__(self):
+        for key in ("s", "w"):
+            value = getattr(self, key)
+            if value is not None:
+                object.__setattr__(self, key, _weight_matrix(value, key))
+
+    def check_fits(self, plant):
+        """The weights ``(W_z, W_w)`` for ``plant``, shapes (p, p) and (l, l); None where a weight is the identity.
+
+        Parameters
+        ----------
+        plant : Plant
+
+        Returns
+        -------
+        tuple of (ndarray or None)
+
+        Raises
+        ------
+        InputError
+            A shape that is neither (p, p) nor (n + p, n + p) for ``s`` nor (l, l) for ``w``, or a weight on
+            ``de/dt``.
+        """
+        n, p, l_ = plant.n, plant.p, plant.l
+        Wz = self.s
+        if Wz is not None and Wz.shape[0] == n + p and Wz.shape[0] != p:
+            off = np.abs(Wz[:n, n:]).max(initial=0.0)
+            if np.abs(Wz[:n, :n] - np.eye(n)).max() > 0 or off > 0:
+                raise InputError(
+                    f"weights: s weights de/dt (its first {n} rows and columns are not [I 0]): that is a change of "
+                    "the error coordinates e~ = W_e e; write f, the region and K_P in them, or weight only C e"
+                )
+            Wz = Wz[n:, n:]
+        if Wz is not None and Wz.shape[0] != p:
+            raise InputError(
+                f"weights: s has shape {self.s.shape}, plant '{plant.name}' needs ({p}, {p}) on C e or "
+                f"({n + p}, {n + p}) on s"
+            )
+        if self.w is not None and self.w.shape[0] != l_:
+            raise InputError(f"weights: w has shape {self.w.shape}, plant '{plant.name}' needs ({l_}, {l_})")
+        return tuple(None if W is None or np.array_equal(W, np.eye(W.shape[0])) else W for W in (Wz, self.w))
+
+    def to_dict(self):
+        """The weights as a JSON-ready dict (``s`` and ``w`` as nested lists or None).
+
+        Returns
+        -------
+        dict
+        """
+        return {k: None if getattr(self, k) is None else getattr(self, k).tolist() for k in ("s", "w")}
+
+    @classmethod
+    def from_dict(cls, d):
+        """Read :meth:`to_dict`'s output back.
+
+        Parameters
+        ----------
+        d : dict
+
+        Returns
+        -------
+        Weights
+        """
+        if not isinstance(d, dict):
+            raise InputError(f"weights: expected a dict with 's' and 'w', got {type(d).__name__}")
+        return cls(s=d.get("s"), w=d.get("w"))
+
+    def describe(self):
+        """One line: what gamma measures with these weights (the certificate's header line).
+
+        Returns
+        -------
+        str
+        """
+        s = "I" if self.s is None else _fmt(self.s)
+        w = "I" if self.w is None else _fmt(self.w)
+        return (
+            f"weights: gamma bounds the gain from W_w dw/dt to diag(I, W_z) s, W_z = {s} on C e, W_w = {w}; "
+            "P is the storage of s~ = [de/dt; W_z C e]"
+        )
+
+
+def _fmt(W):
+    if np.array_equal(W, np.diag(np.diag(W))):
+        return "diag(" + ", ".join(f"{x:.4g}" for x in np.diag(W)) + ")"
+    return "[" + "; ".join(" ".join(f"{x:.4g}" for x in row) for row in W) + "]"
+
+
+def as_weights(weights, plant):
+    """``weights`` (a Weights or None) checked against ``plant``, with ``s`` as ``W_z`` (p, p) and identity weights
+    dropped; None when both are the identity."""
+    if weights is None:
+        return None
+    if not isinstance(weights, Weights):
+        raise InputTypeError(f"weights: expected a mimopi.Weights, got {type(weights).__name__}")
+    Wz, Ww = weights.check_fits(plant)
+    return None if Wz is None and Ww is None else Weights(s=Wz, w=Ww)  # s as W_z (p, p): what a certificate records
+
+
+def weighted_loop(weights, plant, gains, region):
+    """The same loop in the weighted coordinates: ``(plant, gains, region)`` with ``C -> W_z C``,
+    ``K_I -> K_I W_z^-1``, ``Gamma -> Gamma W_w^-1`` and the region's ``w_box`` mapped to the box around
+    ``W_w w_box`` (exact for a diagonal ``W_w``, a sound enclosure otherwise)."""
+    Wz, Ww = weights.check_fits(plant)
+    loop = copy.copy(plant)
+    if Wz is not None:
+        C = Wz @ plant.integral_outputs
+        C.setflags(write=False)
+        loop.integral_outputs = C
+        gains = PIGains(gains.KP, np.linalg.solve(Wz.T, gains.KI.T).T)
+    if Ww is not None:
+        G = np.linalg.solve(Ww.T, plant.Gamma.T).T
+        G.setflags(write=False)
+        loop.Gamma = G
+        if region is not None and region.w_box is not None:
+            lo, hi = (np.asarray(x, dtype=float) for x in region.w_box)
+            mid, half = Ww @ (0.5 * (lo + hi)), np.abs(Ww) @ (0.5 * (hi - lo))
+            region = region.with_w_box((mid - half, mid + half))
+    loop.reference_gains = None  # physical gains: the weighted loop takes K_I W_z^-1
+    return loop, gains, region
+
+
+__all__ = ["Weights"]

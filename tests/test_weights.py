@@ -1,0 +1,157 @@
+"""Weights on s and on dw/dt (certify(..., weights=Weights(s=W_z, w=W_w))): what gamma then measures.
+
+Cross-checks: the weighted lmi gamma of random LTI loops against the H-infinity norm of the weighted loop
+``diag(I, W_z) (sI - A_K)^-1 G W_w^-1`` (Hamiltonian bisection, independent of the library), and weighted
+certificates against the unweighted certificates of the hand-transformed plant (C -> W_z C, K_I -> K_I W_z^-1,
+Gamma -> Gamma W_w^-1, w_box -> W_w w_box) at every level and in plant scope.
+"""
+
+import numpy as np
+import pytest
+from _hinf import hinf_norm
+
+import mimopi as mp
+from mimopi.examples import linear_plant, lqr_gains
+from mimopi.exceptions import InputError, InputTypeError
+
+A = np.array([[-1.0, 0.5], [0.0, -2.0]])
+B = np.array([[1.0, 0.2], [0.0, 1.0]])
+BOX = mp.Box([-1.0, -1.0], [1.0, 1.0])
+
+
+def _spd(rng, k):
+    M = rng.normal(size=(k, k))
+    return M @ M.T + 0.3 * np.eye(k)
+
+
+def _random_loop(rng, n, m):
+    while True:
+        Am = rng.normal(size=(n, n)) - 1.5 * np.eye(n)  # well-posed loops: gamma of order 1-100
+        Bm = rng.normal(size=(n, m))
+        if np.linalg.matrix_rank(Bm) == m:
+            break
+    plant = linear_plant(Am, Bm, Gamma=rng.normal(size=(n, 2)), integral_outputs=np.eye(n)[:m], name="random")
+    return plant, lqr_gains(plant)
+
+
+@pytest.mark.parametrize("seed,n,m", [(0, 2, 1), (1, 2, 2), (2, 3, 2), (3, 3, 1)])
+def test_weighted_lmi_gamma_is_the_hinf_norm_of_the_weighted_loop(seed, n, m):
+    rng = np.random.default_rng(seed)
+    plant, K = _random_loop(rng, n, m)
+    W_z = _spd(rng, m) if seed % 2 else np.diag(rng.uniform(0.3, 3.0, m))  # full and diagonal
+    W_w = _spd(rng, 2) if seed % 2 == 0 else rng.uniform(0.3, 3.0, 2)
+    cert = mp.certify(plant, K, mp.Box(-np.ones(n), np.ones(n)), level="lmi", weights=mp.Weights(s=W_z, w=W_w))
+    A_K = mp.closed_loop_matrix(plant, K, np.zeros(n))[0]
+    G = mp.disturbance_matrix(plant) @ np.linalg.inv(W_w if np.ndim(W_w) == 2 else np.diag(W_w))
+    C_s = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((m, n)), W_z]])
+    norm = hinf_norm(A_K, G, C_s)
+    assert cert.feasible and norm * (1 - 1e-9) <= cert.gamma <= norm * (1 + 1e-7)
+    plain = mp.certify(plant, K, mp.Box(-np.ones(n), np.ones(n)), level="lmi")
+    assert plain.gamma == pytest.approx(hinf_norm(A_K, mp.disturbance_matrix(plant), np.eye(n + m)), rel=1e-7)
+    assert abs(cert.gamma / plain.gamma - 1) > 1e-3  # the weights change the number
+
+
+def _by_hand(plant_kwargs, W_z, W_w, K):
+    """The plant with C -> W_z C and Gamma -> Gamma W_w^-1, the gains with K_I -> K_I W_z^-1 (docs/control.md)."""
+    C = plant_kwargs.get("integral_outputs", np.eye(2))
+    G = plant_kwargs.get("Gamma", np.eye(2))
+    hand = linear_plant(
+        A, B, **{**plant_kwargs, "integral_outputs": W_z @ C, "Gamma": G @ np.linalg.inv(W_w)}, name="linear"
+    )
+    return hand, mp.PIGains(K.KP, K.KI @ np.linalg.inv(W_z))
+
+
+@pytest.mark.parametrize("level", ["paper", "lyapunov", "lmi"])
+def test_weighted_certificate_is_the_certificate_of_the_hand_transformed_plant(level):
+    kwargs = {"limits": mp.Limits.symmetric(u_abs=[2.0, 2.0], du_abs=[50.0, 50.0])}
+    plant = linear_plant(A, B, **kwargs)
+    K = lqr_gains(plant)
+    W_z, W_w = np.array([[2.0, 0.5], [0.5, 1.0]]), np.diag([3.0, 0.5])
+    region = BOX.with_u_box(([-2.0] * 2, [2.0] * 2)).with_w_box(([-0.05, -0.1], [0.05, 0.1]))
+    cert = mp.certify(plant, K, region, level=level, weights=mp.Weights(s=W_z, w=np.diag(W_w)))
+    hand, K_hand = _by_hand(kwargs, W_z, W_w, K)
+    hand_region = region.with_w_box(([-0.15, -0.05], [0.15, 0.05]))  # W_w w_box
+    ref = mp.certify(hand, K_hand, hand_region, level=level)
+    assert cert.feasible and cert.scope == "plant" and ref.scope == "plant"
+    np.testing.assert_allclose(cert.gamma, ref.gamma, rtol=1e-9)
+    if level != "lmi":  # closed forms: the same numbers to rounding (the SDP's P is not unique: gamma only)
+        np.testing.assert_allclose(cert.P, ref.P, rtol=1e-12, atol=1e-14 * np.abs(ref.P).max())
+        np.testing.assert_allclose(cert.input_box, ref.input_box, rtol=1e-12, atol=1e-14)
+    assert cert.K == K and cert.region == region  # what the user gave: the certificate records the physical loop
+    assert cert.header()[1].startswith("weights: gamma bounds the gain from W_w dw/dt to diag(I, W_z) s")
+
+
+def test_identity_weights_are_no_weights_exactly():
+    plant = linear_plant(A, B)
+    K = lqr_gains(plant)
+    plain = mp.certify(plant, K, BOX, level="lmi")
+    for W in (mp.Weights(), mp.Weights(s=np.eye(2), w=[1.0, 1.0]), mp.Weights(s=np.eye(4))):
+        cert = mp.certify(plant, K, BOX, level="lmi", weights=W)
+        assert cert.weights is None and cert.gamma == plain.gamma and np.array_equal(cert.P, plain.P)
+
+
+def test_whole_s_weight_with_identity_on_de_dt_is_the_integral_weight():
+    plant = linear_plant(A, B)
+    K = lqr_gains(plant)
+    W_s = np.diag([1.0, 1.0, 4.0, 0.25])
+    a = mp.certify(plant, K, BOX, level="lmi", weights=mp.Weights(s=W_s))
+    b = mp.certify(plant, K, BOX, level="lmi", weights=mp.Weights(s=[4.0, 0.25]))
+    assert a.gamma == b.gamma and a.weights.s.tolist() == [[4.0, 0.0], [0.0, 0.25]]
+
+
+def test_weighted_certificate_round_trips_and_verifies(tmp_path):
+    plant = linear_plant(A, B)
+    K = lqr_gains(plant)
+    cert = mp.certify(plant, K, BOX, level="lmi", weights=mp.Weights(s=[5.0, 1.0], w=[[2.0, 0.5], [0.5, 1.0]]))
+    path = tmp_path / "cert.json"
+    cert.to_json(path)
+    back = mp.Certificate.from_json(path)
+    assert np.array_equal(back.weights.s, cert.weights.s) and np.array_equal(back.weights.w, cert.weights.w)
+    assert back.header() == cert.header() and back.summary().splitlines()[1].startswith("weights:")
+    assert mp.verify_certificate(back, plant).ok
+    # its gamma is not a certificate of the unweighted gain (nor of a lighter disturbance weight)
+    light = mp.Certificate.from_dict({**cert.to_dict(), "weights": {"s": [[5.0, 0.0], [0.0, 1.0]], "w": None}})
+    assert not mp.verify_certificate(light, plant).ok
+    # the vertices as python-control systems carry the weighted G
+    pytest.importorskip("control")
+    (sys,) = cert.closed_loop(plant)
+    np.testing.assert_allclose(sys.B, mp.disturbance_matrix(plant) @ np.linalg.inv(cert.weights.w) @ np.eye(2))
+
+
+def test_checks_of_unweighted_gains_refuse_a_weighted_certificate():
+    plant = linear_plant(A, B)
+    K = lqr_gains(plant)
+    cert = mp.certify(plant, K, BOX, level="lmi", weights=mp.Weights(w=[2.0, 2.0]))
+    tr = mp.simulate(plant, K, e0=[0.1, 0.0], t_end=0.5, dt=0.05)
+    with pytest.raises(InputError, match="^certificate: it is weighted"):
+        mp.check_dissipation(tr, cert)
+    with pytest.raises(InputError, match="^certificate: it is weighted"):
+        mp.falsify(plant, K, cert, budget=1)
+
+
+@pytest.mark.parametrize(
+    "make, exc, match",
+    [
+        (lambda: mp.Weights(s=[1.0, -1.0]), InputError, r"^weights: s must have positive diagonal entries"),
+        (lambda: mp.Weights(w=[[1.0, 2.0], [0.0, 1.0]]), InputError, r"^weights: w \(2x2\) must be symmetric"),
+        (lambda: mp.Weights(w=[[1.0, 2.0], [2.0, 1.0]]), InputError, r"^weights: w \(2x2\) must be positive definite"),
+        (lambda: mp.Weights(s=np.ones((2, 3))), InputError, r"^weights: s must be a vector .* got shape \(2, 3\)"),
+        (lambda: mp.Weights(s=[np.nan, 1.0]), InputError, r"^s: contains NaN"),
+    ],
+)
+def test_bad_weights(make, exc, match):
+    with pytest.raises(exc, match=match):
+        make()
+
+
+def test_weights_that_do_not_fit_the_plant():
+    plant = linear_plant(A, B)
+    K = lqr_gains(plant)
+    with pytest.raises(InputError, match=r"^weights: s has shape \(3, 3\), plant 'linear' needs \(2, 2\) on C e"):
+        mp.certify(plant, K, BOX, weights=mp.Weights(s=[1.0, 2.0, 3.0]))
+    with pytest.raises(InputError, match=r"^weights: w has shape \(3, 3\), plant 'linear' needs \(2, 2\)"):
+        mp.certify(plant, K, BOX, weights=mp.Weights(w=[1.0, 2.0, 3.0]))
+    with pytest.raises(InputError, match=r"^weights: s weights de/dt .* a change of the error coordinates"):
+        mp.certify(plant, K, BOX, weights=mp.Weights(s=[2.0, 1.0, 1.0, 1.0]))
+    with pytest.raises(InputTypeError, match=r"^weights: expected a mimopi.Weights, got list"):
+        mp.certify(plant, K, BOX, weights=[1.0, 2.0])
