@@ -13,7 +13,7 @@ import pytest
 
 import mimopi as mp
 from mimopi import disturbances as D
-from mimopi.examples import K_STAR, linear_plant, uav_guidance
+from mimopi.examples import K_STAR, REGIONS, linear_plant, uav_guidance
 
 UAV = uav_guidance()
 BOX = mp.Box([-0.1, -0.1], [0.1, 0.1], samples=5)
@@ -98,6 +98,29 @@ CASES = [
     ("PIGains", lambda: mp.PIGains.from_dict({"KP": [[1]]}), ValueError, "gains:"),
     ("PIGains", lambda: K_STAR.perturbed(np.inf), ValueError, "eps:"),
     ("Limits", lambda: mp.Limits([np.nan], [1]), ValueError, "limits.u_min:"),
+    ("Weights", lambda: mp.Weights(s=[1.0, 0.0]), ValueError, "weights:"),
+    ("Weights", lambda: mp.Weights(w=[[1.0, 2.0], [0.0, 1.0]]), ValueError, "weights:"),
+    ("Weights", lambda: mp.Weights(w=np.zeros((2, 2, 2))), ValueError, "weights:"),
+    (
+        "certify",
+        lambda: mp.certify(UAV, K_STAR, REGIONS["Omega4"], weights=mp.Weights(s=[1.0] * 3)),
+        ValueError,
+        "weights:",
+    ),
+    ("certify", lambda: mp.certify(UAV, K_STAR, REGIONS["Omega4"], weights=np.eye(2)), TypeError, "weights:"),
+    (
+        "certify",
+        lambda: mp.certify(
+            UAV,
+            K_STAR,
+            REGIONS["Omega4"].with_u_box(([-0.2618, 0.8], [0.2618, 1.2])).with_w_box(([-0.02] * 2, [0.02] * 2)),
+            level="lmi",
+            scope="plant",
+            bounds="sampled",
+        ),
+        ValueError,
+        "bounds:",
+    ),
     ("Limits", lambda: mp.Limits([1], [0]), ValueError, "limits:"),
     ("Limits", lambda: mp.Limits("a", "b"), TypeError, "limits.u_min:"),
     ("Limits", lambda: mp.Limits(np.zeros((2, 2)), np.ones((2, 2))), ValueError, "limits.u_min:"),

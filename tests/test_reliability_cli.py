@@ -74,6 +74,23 @@ CASES = [
     (["certify", "--out", "{d}"], "--out"),
     (["certify", "--out", "{d}/a-file/x.json"], "--out"),
     # --- certify
+    (["certify", "--weight-s", "1,2,3"], "--weight-s"),
+    (["certify", "--weight-s", "1,x"], "--weight-s"),
+    (["certify", "--weight-w", "1,-2"], "--weight-w"),
+    (["certify", "--weight-w", "1,2;2,1"], "--weight-w"),
+    (["certify", "--weight-w", "1,2;0,1"], "--weight-w"),
+    (
+        [
+            "certify",
+            "--u-box=-0.2618:0.2618,0.8:1.2",
+            "--w-box=-0.02:0.02,-0.02:0.02",
+            "--scope",
+            "plant",
+            "--bounds",
+            "grid",
+        ],
+        "--bounds",
+    ),
     (["certify", "--region", "-1:1"], "--region"),
     (["certify", "--region", "1:-1,-1:1"], "--region"),
     (["certify", "--region", "0.1:1,-1:1"], "--region"),

@@ -59,6 +59,7 @@ def test_python_snippets_run(path, tmp_path, monkeypatch, capsys):
 PRINTED = {
     "README.md": ("paper False None", "lyapunov True 1.561", "lmi True 1.017", "[False  True] True"),
     "falsify.md": ("True",),
+    "control.md": ("0.01105 0.20027", "weights: gamma bounds the gain from W_w dw/dt to diag(I, W_z) s"),
     "levels.md": ("optimal",),
 }
 

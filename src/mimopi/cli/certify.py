@@ -18,6 +18,7 @@ from .._certify import certify
 from .._indices import CONVENTIONS
 from .._levels import LEVELS
 from .._validation import as_positive_int, check_choice
+from .._weights import Weights, as_weights
 from ..exceptions import InputError
 from ._common import (
     _renamed,
@@ -28,6 +29,7 @@ from ._common import (
     parse_gains,
     parse_intervals,
     parse_ints,
+    parse_matrix,
     parse_region,
     parse_samples,
 )
@@ -54,6 +56,19 @@ def register(sub):
         "--max-vertices", dest="max_vertices", type=integer, default=None, help="cap on polytope vertices [1024]"
     )
     p.add_argument("--solver", help="cvxpy solver of level lmi [CLARABEL]")
+    p.add_argument(
+        "--weight-s",
+        dest="weight_s",
+        metavar="W",
+        help='weight W_z on the integrated part C e of s: diagonal "a,b" or a matrix "a,b;c,d" [identity]',
+    )
+    p.add_argument(
+        "--weight-w",
+        dest="weight_w",
+        metavar="W",
+        help='weight W_w on dw/dt: diagonal "a,b" or a matrix "a,b;c,d"; gamma then bounds the gain from '
+        "W_w dw/dt to diag(I, W_z) s [identity]",
+    )
     p.add_argument("--json", action="store_true", help="print the certificate as JSON")
     p.add_argument("--out", metavar="FILE", help="also write the certificate JSON to FILE")
     p.add_argument("--strict", action="store_true", help="exit 1 when not certified")
@@ -152,6 +167,25 @@ def certificate_region(args, plant):
     return region if w_box is None else region.with_w_box(w_box)
 
 
+def parse_weights(args, plant):
+    """``--weight-s`` / ``--weight-w`` as :class:`Weights` checked against the plant (None when neither is given)."""
+    given = {key: getattr(args, f"weight_{key}", None) for key in ("s", "w")}
+    if all(v is None for v in given.values()):
+        return None
+    mats = {}
+    for key, text in given.items():
+        if text is not None:
+            M = parse_matrix(text, f"--weight-{key}")
+            mats[key] = M[0] if M.shape[0] == 1 else M  # one row: the diagonal
+    try:
+        return as_weights(Weights(**mats), plant)
+    except InputError as exc:
+        msg = str(exc)
+        for key in ("s", "w"):
+            msg = msg.replace(f"weights: {key} ", f"--weight-{key}: ", 1)
+        raise InputError(msg) from None
+
+
 def run(args):
     sound_opts = check_level(args.level, args.convention)
     check_choice(args.bounds, "--bounds", BOUND_METHODS)
@@ -170,6 +204,7 @@ def run(args):
     plant = load_plant(args.plant)
     gains = parse_gains(args, plant)
     region = certificate_region(args, plant)
+    weights = parse_weights(args, plant)
     options = {}
     if sound_opts:
         options = {"bounds": args.bounds, "partition": partition}
@@ -183,7 +218,9 @@ def run(args):
                 f"--solver: {args.solver!r} is not installed; available: {', '.join(cp.installed_solvers())}"
             )
         options["solver"] = args.solver.upper()
-    cert = certify(plant, gains, region, level=args.level, convention=args.convention, scope=scope, **options)
+    cert = certify(
+        plant, gains, region, level=args.level, convention=args.convention, scope=scope, weights=weights, **options
+    )
     try:
         text = cert.to_json(out)  # writes FILE too when --out is given
     except InputError as exc:  # the disk or device said no
