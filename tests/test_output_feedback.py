@@ -74,8 +74,6 @@ def test_full_state_gains_that_use_unmeasured_errors_are_refused():
         linear_plant(A, B, outputs=np.eye(3))
     with pytest.raises(mp.InputError, match=r"outputs: expected shape \(r, 3\)"):
         linear_plant(A, B, outputs=np.eye(2))
-    with pytest.raises(mp.InputError, match="tune searches full-state gains only"):
-        mp.tune(plant, REGION)
 
 
 def test_reference_gains_on_outputs_and_json_round_trip(tmp_path):
@@ -107,3 +105,42 @@ def test_weights_on_the_integrated_part_and_on_the_disturbance_are_exact():
     peak = hinf_lower_bound(T @ A_base @ np.linalg.inv(T), T @ G)
     assert peak <= gamma_w <= peak * (1 + 1e-7)
     assert abs(gamma_w - mp.certify(base, K, REGION, level="lmi").gamma) > 0.1  # the weights matter
+
+
+def _on_outputs(K):
+    """The gains on y of full-state gains K_P = K_y C_y (exact when K_P acts through y)."""
+    KY = K.KP @ np.linalg.pinv(CY)
+    np.testing.assert_allclose(KY @ CY, K.KP, atol=1e-12 * max(1.0, np.abs(K.KP).max()))
+    return KY
+
+
+def test_tune_searches_output_feedback_gains_and_certifies_them():
+    plant = measured_plant(reference_gains=K_Y)
+    # a mask on [K_P (m, r), K_I]: both diagonal on y, from the diagonal of K_Y
+    mask = np.array([[True, False, True, False], [False, True, False, True]])
+    K_diag = mp.PIGains(KP=np.diag(np.diag(K_Y.KP)), KI=np.diag(np.diag(K_Y.KI)))
+    masked = mp.tune(
+        plant,
+        REGION,
+        mp.DESearch(maxiter=2, popsize=4, start=K_diag, local=mp.NelderMead(maxfev=30)),
+        level="lyapunov",
+        structure=mask,
+        seed=0,
+    )
+    iterated = mp.tune(plant, REGION, method="iterated-lmi", start=K_Y)
+    for r in (masked, iterated):  # the search methods share the structure: DE with start= and NelderMead
+        cert = mp.certify(plant, r.K, REGION, level=r.level)
+        assert r.K.KP.shape == (2, 3) and cert.feasible and cert.gamma == pytest.approx(r.gamma, rel=1e-9)
+        _on_outputs(r.K)  # K_P acts through y only (certify would refuse it otherwise)
+    assert masked.gamma <= mp.certify(plant, K_diag, REGION, level="lyapunov").gamma
+    assert iterated.gamma <= mp.certify(plant, K_Y, REGION, level="lmi").gamma
+    KY = _on_outputs(masked.K)
+    assert abs(KY[0, 1]) + abs(KY[1, 0]) < 1e-12 and masked.K.KI[0, 1] == 0 and masked.K.KI[1, 0] == 0
+
+
+def test_tune_on_outputs_refuses_what_it_cannot_search():
+    plant = measured_plant(reference_gains=K_Y)
+    with pytest.raises(mp.InputError, match="^plant: 'three' has outputs= .* method 'lmi' synthesises a full-state"):
+        mp.tune(plant, REGION, method="lmi", gain_bound=10.0)
+    with pytest.raises(mp.InputError, match=r"^structure: mask must have shape \(2, 4\) \(K_P on the 2 measured"):
+        mp.tune(plant, REGION, structure=np.ones((2, 5), dtype=bool))

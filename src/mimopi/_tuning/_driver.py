@@ -218,6 +218,10 @@ def tune(
         level's condition. The LMI synthesis minimises gamma only.
     structure : {"full", "diagonal", "coupled"}, boolean mask (m, n + p) or GainStructure
         Which gain entries a search may move (the LMI synthesis gives a full K).
+        For a plant with measured outputs ``y = C_y e`` (``outputs=``) the search
+        moves ``K_P`` (m, r) on ``y`` and the structure is for (m, r + p); the
+        result's ``K.KP`` is the full-state ``K_P C_y`` the loop applies (as in a
+        certificate). The LMI synthesis refuses such a plant.
     limits : "plant", None or Limits
         Actuator limits: the LMI synthesis imposes the rate limits on its
         invariant ellipsoid; every result reports whether they hold on the
@@ -279,11 +283,6 @@ def tune(
     t0 = time.perf_counter()
     if not isinstance(plant, Plant):
         raise InputTypeError(f"plant: expected a mimopi.Plant, got {type(plant).__name__}")
-    if plant.outputs is not None:  # the methods search full-state K_P; one that acts through y is not searched yet
-        raise InputError(
-            f"plant: '{plant.name}' has outputs= (output feedback); tune searches full-state gains only: "
-            "tune a plant without outputs with a structure mask, or certify candidate gains with certify_many"
-        )
     region = resolve_region(plant, region)
     if level is None:
         level = default_level(method, options)

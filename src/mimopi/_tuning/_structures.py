@@ -86,11 +86,20 @@ class GainStructure:
         return bool(np.abs(back - K).max() <= tol * max(1.0, np.abs(K).max()))
 
     def check_fits(self, plant, name="structure"):
-        if (self.m, self.n, self.p) != (plant.m, plant.n, plant.p):
-            raise InputError(
-                f"{name}: is for (m, n, p) = {(self.m, self.n, self.p)}, plant '{plant.name}' has "
-                f"{(plant.m, plant.n, plant.p)}"
-            )
+        self.check_fits_dims(plant.m, plant.n, plant.p, name, f"plant '{plant.name}' has")
+        Cy = getattr(plant, "outputs", None)
+        if Cy is not None:  # a full-state structure on an output-feedback plant must act through y = C_y e
+            KP = self.T.T.reshape(-1, self.m, self.q)[:, :, : self.n]
+            if np.abs(KP - KP @ np.linalg.pinv(Cy) @ Cy).max(initial=0.0) > 1e-9 * max(1.0, np.abs(KP).max()):
+                raise InputError(
+                    f"{name}: moves K_P entries on errors plant '{plant.name}' does not measure; give a structure "
+                    f"for (m, r, p) = {(self.m, Cy.shape[0], self.p)} (K_P on y = C_y e)"
+                )
+        return self
+
+    def check_fits_dims(self, m, n, p, name="structure", has="the plant has"):
+        if (self.m, self.n, self.p) != (m, n, p):
+            raise InputError(f"{name}: is for (m, n, p) = {(self.m, self.n, self.p)}, {has} {(m, n, p)}")
         return self
 
     def to_dict(self):
@@ -189,24 +198,51 @@ def masked(mask, n, base=None, name="mask"):
 STRUCTURES = {"full": full, "diagonal": diagonal, "coupled": coupled}
 
 
+def through_outputs(structure, Cy):
+    """The structure of ``[K_P, K_I]`` (m, r + p) on measured outputs ``y = C_y e`` as full-state gains
+    ``[K_P C_y, K_I]`` (m, n + p): ``vec(K) = (I_m kron M^T) (offset + T theta)``, ``M = diag(C_y, I_p)``."""
+    r, n = Cy.shape
+    p = structure.p
+    if structure.n != r:
+        raise InputError(f"structure: is for r = {structure.n} outputs, the plant measures {r}")
+    M = np.block([[Cy, np.zeros((r, p))], [np.zeros((p, n)), np.eye(p)]])
+    E = np.kron(np.eye(structure.m), M.T)
+    return GainStructure(
+        E @ structure.T, E @ structure.offset, structure.m, n, p, structure.name, structure.param_names
+    )
+
+
 def make_structure(spec, plant, base=None):
-    """A :class:`GainStructure` for ``plant`` from a name, a boolean mask or a structure."""
+    """A :class:`GainStructure` for ``plant`` from a name, a boolean mask or a structure.
+
+    For a plant with measured outputs ``y = C_y e`` the name or mask is for the gains on ``y``,
+    ``[K_P, K_I]`` of shape (m, r + p), and the structure returned maps them to ``[K_P C_y, K_I]``.
+    """
+    Cy = getattr(plant, "outputs", None)
+    r = plant.n if Cy is None else Cy.shape[0]
     if isinstance(spec, GainStructure):
+        if Cy is not None and spec.n == r:
+            return through_outputs(spec.check_fits_dims(plant.m, r, plant.p), Cy)
         return spec.check_fits(plant)
     if isinstance(spec, str):
         if spec not in STRUCTURES:
             raise InputError(
                 f"structure: must be one of {', '.join(map(repr, STRUCTURES))}, a boolean mask or a GainStructure; got {spec!r}"
             )
-        return STRUCTURES[spec](plant.m, plant.n, plant.p)
-    if isinstance(spec, (np.ndarray, list, tuple)):
+        structure = STRUCTURES[spec](plant.m, r, plant.p)
+    elif isinstance(spec, (np.ndarray, list, tuple)):
         mask = np.asarray(spec)
         if mask.dtype != bool:
             raise InputTypeError(f"structure: a mask must be boolean, got dtype {mask.dtype}")
-        if mask.shape != (plant.m, plant.q):
-            raise InputError(f"structure: mask must have shape ({plant.m}, {plant.q}), got {mask.shape}")
-        return masked(mask, plant.n, base=base)
-    raise InputTypeError(f"structure: expected a name, a boolean mask or a GainStructure, got {type(spec).__name__}")
+        if mask.shape != (plant.m, r + plant.p):
+            on = "" if Cy is None else f" (K_P on the {r} measured outputs)"
+            raise InputError(f"structure: mask must have shape ({plant.m}, {r + plant.p}){on}, got {mask.shape}")
+        structure = masked(mask, r, base=base)
+    else:
+        raise InputTypeError(
+            f"structure: expected a name, a boolean mask or a GainStructure, got {type(spec).__name__}"
+        )
+    return structure if Cy is None else through_outputs(structure, Cy)
 
 
-__all__ = ["GainStructure", "full", "diagonal", "coupled", "masked", "make_structure", "STRUCTURES"]
+__all__ = ["GainStructure", "full", "diagonal", "coupled", "masked", "make_structure", "through_outputs", "STRUCTURES"]

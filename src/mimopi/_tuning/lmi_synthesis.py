@@ -220,6 +220,11 @@ class LMISynthesis(TuningMethod):
         InputError
             Another structure or objective, a level option, or neither rate limits nor a gain bound.
         """
+        if problem.plant.outputs is not None:  # K_P = K_y C_y makes the synthesis bilinear (K = Y X^-1 is full)
+            raise InputError(
+                f"plant: '{problem.plant.name}' has outputs= (output feedback); method 'lmi' synthesises a "
+                "full-state K = Y X^-1, and K_P = K_y C_y is not an LMI in (X, Y): use method='search'"
+            )
         if not (isinstance(problem.structure, str) and problem.structure == "full"):
             raise InputError(
                 "structure: method 'lmi' synthesises a full K = Y X^-1; use structure='full' (or method='search')"
