@@ -78,7 +78,7 @@ def test_weighted_certificate_is_the_certificate_of_the_hand_transformed_plant(l
         np.testing.assert_allclose(cert.P, ref.P, rtol=1e-12, atol=1e-14 * np.abs(ref.P).max())
         np.testing.assert_allclose(cert.input_box, ref.input_box, rtol=1e-12, atol=1e-14)
     assert cert.K == K and cert.region == region  # what the user gave: the certificate records the physical loop
-    assert cert.header()[1].startswith("weights: gamma bounds the gain from W_w dw/dt to diag(I, W_z) s")
+    assert cert.header()[0].startswith("weights: gamma bounds the gain from W_w dw/dt to diag(I, W_z) s")
 
 
 def test_identity_weights_are_no_weights_exactly():
@@ -107,7 +107,7 @@ def test_weighted_certificate_round_trips_and_verifies(tmp_path):
     cert.to_json(path)
     back = mp.Certificate.from_json(path)
     assert np.array_equal(back.weights.s, cert.weights.s) and np.array_equal(back.weights.w, cert.weights.w)
-    assert back.header() == cert.header() and back.summary().splitlines()[1].startswith("weights:")
+    assert back.header() == cert.header() and back.summary().splitlines()[0].startswith("weights:")
     assert mp.verify_certificate(back, plant).ok
     # its gamma is not a certificate of the unweighted gain (nor of a lighter disturbance weight)
     light = mp.Certificate.from_dict({**cert.to_dict(), "weights": {"s": [[5.0, 0.0], [0.0, 1.0]], "w": None}})

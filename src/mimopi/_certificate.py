@@ -183,7 +183,7 @@ class Certificate:
         """The lines that open :meth:`summary` (and the JSON): what the certificate is about.
 
         Each function in ``HEADER_LINES`` contributes a line (or None): "sampled, not a guarantee" where the
-        bounds rest on samples, then the scope.
+        bounds rest on samples, the weights gamma is measured with (when not the identity), then the scope.
 
         Returns
         -------
@@ -667,12 +667,12 @@ def _caveat_line(cert):
 
 
 def _weights_line(cert):
-    """What gamma measures when the certificate is weighted (after the scope: it changes the number, not the claim)."""
+    """What gamma measures when the certificate is weighted (before the scope: its w and s are the weighted ones)."""
     return None if cert.weights is None else cert.weights.describe()
 
 
 #: The functions whose lines open a certificate's summary and JSON, in order (a function returns a line or None).
-HEADER_LINES = [_caveat_line, _scope_line, _weights_line]
+HEADER_LINES = [_caveat_line, _weights_line, _scope_line]
 
 
 def _fmt_box(box, names):

@@ -158,7 +158,7 @@ class Weights:
         w = "I" if self.w is None else _fmt(self.w)
         return (
             f"weights: gamma bounds the gain from W_w dw/dt to diag(I, W_z) s, W_z = {s} on C e, W_w = {w}; "
-            "P is the storage of s~ = [de/dt; W_z C e]"
+            "w, s and P below are the weighted W_w w, s~ = [de/dt; W_z C e] and its storage"
         )
 
 
