@@ -142,6 +142,11 @@ def _closure_bounds(level):
     return as_bound_method(bounds)
 
 
+def with_gamma(certificate, gamma):
+    """``certificate.with_gamma(gamma)`` (kept for scripts and tests that import it from here)."""
+    return certificate.with_gamma(gamma)
+
+
 def with_w_box(certificate, factor):
     """A copy of a plant-scope certificate whose claims are tested for a w_box ``factor`` times as large.
 
