@@ -219,8 +219,8 @@ class Certificate:
         return {
             "caveat": self.caveat,
             "scope": self.scope,
-            "weights": None if self.weights is None else self.weights.to_dict(),
             "header": self.header(),
+            "weights": None if self.weights is None else self.weights.to_dict(),
             "feasible": bool(self.feasible),
             "gamma": _finite_or_none(self.gamma),
             "L": _finite_or_none(self.L),
