@@ -1,11 +1,13 @@
-"""The best quadratic storage over a polytope: the ``lmi`` level's SDP (cvxpy), never trusted blindly.
+"""The best quadratic storage over a polytope: the ``lmi`` level's SDP, never trusted blindly.
 
 For vertex matrices ``A_i`` and disturbance matrix ``G``: minimise ``gamma^2``
 over ``P = P^T`` with ``[[A_i^T P + P A_i + I, P G], [G^T P, -gamma^2 I]] <= 0``
 at every vertex (Boyd, El Ghaoui, Feron and Balakrishnan 1994, sections 5-6);
 the inequality is affine in ``A``, so it holds on the convex hull. Matrices
 within a spectral-norm ball of radius ``r`` around the hull are covered by
-Weyl's bound ``dA^T P + P dA <= 2 r ||P|| I``. The solver's answer is
+Weyl's bound ``dA^T P + P dA <= 2 r ||P|| I``. The SDP is assembled for
+CLARABEL's own API in one stacked pass over the vertices (``"direct"``) or
+as cvxpy expressions (``"cvxpy"``, any solver). The solver's answer is
 re-checked by :func:`mimopi._sdp.verify_storage` and repaired slightly if
 needed (docs/levels.md).
 """
@@ -18,7 +20,9 @@ import numpy as np
 
 from .._solver import ACCEPTED_STATUSES, DEFAULT_SOLVER, solve_sdp
 from .._validation import check_choice
+from ..exceptions import InputError
 from ._check import StorageCheck, perturbation_bound, verified_gamma
+from ._conic import DirectClarabel
 
 _EPS = np.finfo(float).eps
 
@@ -213,13 +217,20 @@ def _scaled_problem(V, G, residual, scaling, P_guess, residual_matrix=None, d=No
     return Vb, Gb, W, r_b, (lambda P, t: (Dinv[:, None] * P * Dinv[None, :], t)), {"D": d.tolist()}
 
 
-def _solve_once(cp, Vs, Gs, W, r_s, solver, solver_params):
+def _uses_norm_bound(Vs, r_s):
+    return r_s > SMALL_RESIDUAL * max(float(np.linalg.norm(Vs, 2, axis=(1, 2)).max()), 1e-300)
+
+
+def _solve_once_cvxpy(Vs, Gs, W, r_s, solver, solver_params):
+    """The storage SDP as cvxpy expressions, one vertex at a time (the reference route, and any solver)."""
+    import cvxpy as cp
+
     q = Vs.shape[1]
     l = Gs.shape[1]
     P = cp.Variable((q, q), symmetric=True)
     t = cp.Variable(nonneg=True)
     cons = [P >> 0]
-    use_norm_bound = r_s > SMALL_RESIDUAL * max(float(np.linalg.norm(Vs, 2, axis=(1, 2)).max()), 1e-300)
+    use_norm_bound = _uses_norm_bound(Vs, r_s)
     if use_norm_bound:
         # Weyl: dA^T P + P dA <= 2 r ||P|| I <= 2 r kappa I with P <= kappa I (the check uses the same bound).
         kappa = cp.Variable(nonneg=True)
@@ -232,16 +243,64 @@ def _solve_once(cp, Vs, Gs, W, r_s, solver, solver_params):
         cons.append(0.5 * (blk + blk.T) << 0)
     prob = cp.Problem(cp.Minimize(t), cons)
     out = solve_sdp(prob, solver, solver_params)
-    status, elapsed, iters = out.status, out.seconds, out.iterations
-    ok = status in ACCEPTED_STATUSES and P.value is not None and t.value is not None
-    return (
-        status,
-        (np.asarray(P.value) if ok else None),
-        (float(t.value) if ok else None),
-        elapsed,
-        iters,
-        use_norm_bound,
-    )
+    ok = out.accepted and P.value is not None and t.value is not None
+    return out, (np.asarray(P.value) if ok else None), (float(t.value) if ok else None), use_norm_bound
+
+
+def storage_program(Vs, Gs, W, r_s):
+    """The storage SDP in stacked form for CLARABEL: ``(problem, P, t)``, all vertices in one pass.
+
+    The same problem as the cvxpy route: ``P >= 0``, ``t >= 0``, and at every
+    vertex ``[[A_i^T P + P A_i + W (+ 2 r kappa I), P G], [G^T P, -t I]] <= 0``
+    (with ``P <= kappa I``, ``kappa >= 0`` when the norm-bounded residual is used).
+    """
+    q = Vs.shape[1]
+    l = Gs.shape[1]
+    prob = DirectClarabel()
+    P = prob.symmetric(q)
+    t = prob.scalar(nonneg=True)
+    prob.lmi(1, q).add_variable(0, P, -1.0)  # -P <= 0
+    vertex = prob.lmi(Vs.shape[0], q + l)
+    vertex.add_lyapunov(0, P, Vs)
+    vertex.add_constant(0, 0, W)
+    vertex.add_product(0, q, P, Gs)
+    vertex.add_scaled_identity(q, l, t, -1.0)
+    if _uses_norm_bound(Vs, r_s):
+        kappa = prob.scalar(nonneg=True)
+        bound = prob.lmi(1, q)  # P - kappa I <= 0
+        bound.add_variable(0, P)
+        bound.add_scaled_identity(0, q, kappa, -1.0)
+        vertex.add_scaled_identity(0, q, kappa, 2.0 * r_s)
+    return prob, P, t
+
+
+def _solve_once_direct(Vs, Gs, W, r_s, solver_params):
+    """The storage SDP assembled by :func:`storage_program` and solved through CLARABEL's API."""
+    prob, P, t = storage_program(Vs, Gs, W, r_s)
+    sol = prob.solve({t: 1.0}, solver_params)
+    if sol.x is None:
+        return sol.outcome, None, None, _uses_norm_bound(Vs, r_s)
+    return sol.outcome, P.value(sol.x), float(sol.x[t]), _uses_norm_bound(Vs, r_s)
+
+
+#: How the storage SDP reaches the solver: assembled in stacked form for CLARABEL's API, or as cvxpy expressions.
+ASSEMBLIES = ("direct", "cvxpy")
+
+
+def _check_assembly(assembly, solver):
+    """The assembly to use: ``"direct"`` by default for CLARABEL, ``"cvxpy"`` for any other solver."""
+    if assembly is None:
+        return "direct" if solver == DEFAULT_SOLVER else "cvxpy"
+    check_choice(assembly, "assembly", ASSEMBLIES)
+    if assembly == "direct" and solver != DEFAULT_SOLVER:
+        raise InputError(f"assembly: 'direct' builds the SDP for CLARABEL only, not {solver}; use 'cvxpy'")
+    return assembly
+
+
+def _solve_once(Vs, Gs, W, r_s, solver, solver_params, assembly):
+    if assembly == "direct":
+        return _solve_once_direct(Vs, Gs, W, r_s, solver_params)
+    return _solve_once_cvxpy(Vs, Gs, W, r_s, solver, solver_params)
 
 
 def min_gain_storage(
@@ -254,6 +313,7 @@ def min_gain_storage(
     candidates=(),
     scalings=SCALINGS,
     residual_matrix=None,
+    assembly=None,
     **solver_params,
 ):
     """Minimise gamma over quadratic storages valid at every vertex (see module docstring).
@@ -274,7 +334,7 @@ def min_gain_storage(
         Norm radius around the hull to cover (Weyl bound).
     solver : str, optional
         cvxpy solver (default CLARABEL); ``solver_params`` are passed straight to
-        ``problem.solve``.
+        ``problem.solve`` (or set on CLARABEL's settings by the direct assembly).
     P_guess : array (q, q), optional
         Sets the scale of the normalised formulation (e.g. 2 P~ of A_K(0)).
     candidates : sequence of array (q, q)
@@ -286,22 +346,26 @@ def min_gain_storage(
     residual_matrix : array (q, q), optional
         Entry-wise bound of the perturbations around the hull (used by the
         floating-point check, see :func:`perturbation_bound`).
+    assembly : {"direct", "cvxpy"}, optional
+        ``"direct"`` (the default for CLARABEL): all vertices assembled in one
+        stacked pass for CLARABEL's own API (:func:`storage_program`);
+        ``"cvxpy"`` (the default for any other solver): cvxpy expressions, one
+        vertex at a time. The same problem either way, solved and verified alike.
 
     Returns
     -------
     LMIResult
     """
-    import cvxpy as cp
-
     V = np.asarray(vertices, dtype=float)
     G = np.asarray(G, dtype=float)
     nv = V.shape[0]
     solver = solver or DEFAULT_SOLVER
+    assembly = _check_assembly(assembly, solver)
     for sc in scalings:
         check_choice(sc, "scalings", SCALINGS)
     attempts = []
     total = 0.0
-    details = {"n_vertices": int(nv), "residual": float(residual)}
+    details = {"n_vertices": int(nv), "residual": float(residual), "assembly": assembly}
     won = None
     # Badly scaled data (states or rates many orders of magnitude apart): the raw problem's "optimal"
     # can be visibly suboptimal, so the rescaled formulations are solved as well.
@@ -312,7 +376,8 @@ def min_gain_storage(
         if won is not None and won["scaling"] == "raw" and not badly_scaled:
             break
         Vs, Gs, W, r_s, back, info = _scaled_problem(V, G, residual, sc, P_guess, residual_matrix, d)
-        status, Ps, ts, elapsed, iters, norm_bound = _solve_once(cp, Vs, Gs, W, r_s, solver, solver_params)
+        out, Ps, ts, norm_bound = _solve_once(Vs, Gs, W, r_s, solver, solver_params, assembly)
+        status, elapsed, iters = out.status, out.seconds, out.iterations
         total += elapsed
         attempt = {"scaling": sc, "status": status, "seconds": elapsed, "iterations": iters, **info}
         attempts.append(attempt)
@@ -368,4 +433,4 @@ def min_gain_storage(
     return LMIResult(None, None, status, solver, None, False, None, 0.0, total, details)
 
 
-__all__ = ["SCALINGS", "LMIResult", "min_gain_storage", "certify_storage"]
+__all__ = ["SCALINGS", "ASSEMBLIES", "LMIResult", "min_gain_storage", "certify_storage", "storage_program"]
