@@ -8,6 +8,7 @@ from .._bounds import DEFAULT_INTERVAL_BUDGET, DEFAULT_MAX_VERTICES, DEFAULT_U_S
 from .._gains import as_gains
 from .._linalg import spectral_abscissa, spectral_norm
 from .._sdp import min_gain_storage, verified_gamma
+from .._sdp._storage import _check_assembly
 from .._solver import ACCEPTED_STATUSES, DEFAULT_SOLVER, check_solver
 from .._validity import validity_region
 from ..exceptions import InputError, InputTypeError
@@ -27,8 +28,8 @@ class LMILevel(_SoundLevel):
 
     Minimise ``gamma^2`` over ``P > 0`` with
     ``[[A_i^T P + P A_i + I, P G], [G^T P, -gamma^2 I]] <= 0`` at every vertex
-    ``A_i`` (plus a term for the norm-bounded residual), solved with cvxpy
-    (Boyd, El Ghaoui, Feron and Balakrishnan 1994). Only an ``"optimal"`` solve
+    ``A_i`` (plus a term for the norm-bounded residual), assembled for the
+    conic solver directly or through cvxpy (Boyd, El Ghaoui, Feron and Balakrishnan 1994). Only an ``"optimal"`` solve
     is accepted, and its ``(P, gamma)`` is re-verified in numpy; the lyapunov
     level's storage ``(2/mu) P~`` is checked alongside, so ``gamma_lmi <=
     gamma_lyapunov`` whenever that level certifies. The certificate keeps P,
@@ -39,8 +40,15 @@ class LMILevel(_SoundLevel):
     solver : str, optional
         cvxpy solver name (default CLARABEL).
     solver_params : dict, optional
-        Passed straight to ``problem.solve`` (e.g. ``{"max_iter": 50}``); extra
-        keyword arguments not known to the level are added to it.
+        Passed straight to ``problem.solve`` (e.g. ``{"max_iter": 50}``), or set
+        on CLARABEL's settings by the direct assembly; extra keyword arguments
+        not known to the level are added to it.
+    assembly : {"direct", "cvxpy"}, optional
+        How the SDP reaches the solver. ``"direct"`` (the default for CLARABEL):
+        every vertex's LMI assembled in one stacked pass as CLARABEL's sparse
+        conic data; ``"cvxpy"`` (the default, and the only choice, for any other
+        solver): cvxpy expressions, one vertex at a time. The same SDP, solved,
+        classified and verified alike; the direct one skips cvxpy's compilation.
     bounds, max_vertices, include_rates, partition, u_samples, safety, interval_budget, polytope
         The bounds and the polytope, as in :class:`LyapunovLevel`.
     **extra_solver_params
@@ -73,6 +81,7 @@ class LMILevel(_SoundLevel):
         safety=2.0,
         interval_budget=DEFAULT_INTERVAL_BUDGET,
         polytope=None,
+        assembly=None,
         **extra_solver_params,
     ):
         super().__init__(
@@ -90,10 +99,14 @@ class LMILevel(_SoundLevel):
         if solver_params is not None and not isinstance(solver_params, dict):
             raise InputTypeError(f"solver_params: expected a dict, got {type(solver_params).__name__}")
         self.solver = solver
+        self.assembly = _check_assembly(assembly, solver or DEFAULT_SOLVER)
         self.solver_params = {**(solver_params or {}), **extra_solver_params}
 
     def __repr__(self):
-        return f"LMILevel(solver={self.solver or DEFAULT_SOLVER!r}, bounds={self.bound_method!r}, max_vertices={self.max_vertices})"
+        return (
+            f"LMILevel(solver={self.solver or DEFAULT_SOLVER!r}, assembly={self.assembly!r}, "
+            f"bounds={self.bound_method!r}, max_vertices={self.max_vertices})"
+        )
 
     def certify(self, plant, K, region):
         gains = as_gains(K, plant)
@@ -155,6 +168,7 @@ class LMILevel(_SoundLevel):
             P_guess=2.0 * P_tilde,
             candidates=candidates,
             residual_matrix=poly.residual_matrix,
+            assembly=self.assembly,
             **self.solver_params,
         )
         solver_info = res.to_dict()

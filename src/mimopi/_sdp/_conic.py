@@ -129,6 +129,8 @@ class LMIStack:
         cols = np.concatenate(self._vars) if self._vars else np.zeros(0, dtype=np.int64)
         vals = np.concatenate(self._vals) if self._vals else np.zeros(0)
         A = sparse.csc_matrix((vals, (rows, cols)), shape=(self.n * T, n_vars))
+        # Structural zeros (zero Jacobian entries, cancelled terms) would enter CLARABEL's KKT pattern.
+        A.eliminate_zeros()
         a, b = np.triu_indices(self.k)
         C = self.constant[:, a, b] * np.where(a == b, 1.0, _SQRT2)[None, :]
         order = np.argsort(_triangle_index(a, b))

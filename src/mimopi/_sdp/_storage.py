@@ -90,16 +90,14 @@ def _gamma_for(P, vertices, G, residual, residual_matrix=None):
     q = P.shape[0]
     E = None if residual_matrix is None else np.asarray(residual_matrix, dtype=float)[None]
     w = float(perturbation_bound(P[None], np.array([float(residual)]), E)[0])
-    t_need = 0.0
-    for A in vertices:
-        Q = A.T @ P + P @ A + (1.0 + w) * np.eye(q)
-        Q = 0.5 * (Q + Q.T)
-        ev, U = np.linalg.eigh(Q)
-        if ev[-1] >= 0:
-            return None
-        # Schur complement: t >= lambda_max(G^T P (-Q)^-1 P G).
-        X = (U.T @ P @ G) / np.sqrt(-ev)[:, None]
-        t_need = max(t_need, float(np.linalg.eigvalsh(X.T @ X)[-1]) if X.size else 0.0)
+    V = np.asarray(vertices, dtype=float)
+    Q = np.swapaxes(V, 1, 2) @ P + P @ V + (1.0 + w) * np.eye(q)
+    ev, U = np.linalg.eigh(0.5 * (Q + np.swapaxes(Q, 1, 2)))
+    if np.any(ev[:, -1] >= 0):
+        return None
+    # Schur complement, all vertices at once: t >= lambda_max(G^T P (-Q)^-1 P G).
+    X = (np.swapaxes(U, 1, 2) @ (P @ G)) / np.sqrt(-ev)[:, :, None]
+    t_need = float(np.linalg.eigvalsh(np.swapaxes(X, 1, 2) @ X)[:, -1].max()) if X.size else 0.0
     gamma = np.sqrt(t_need) if t_need > 0 else 1e-300
     g, chk = verified_gamma(P, gamma, vertices, G, residual, _SCHUR_BUMPS, residual_matrix=residual_matrix)
     return None if g is None else (g, chk)
