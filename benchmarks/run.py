@@ -374,6 +374,46 @@ def certify_parameterised(quick=False):
     }
 
 
+@benchmark
+def lmi_direct_vs_cvxpy(quick=False):
+    """level lmi: the storage SDP assembled directly for CLARABEL vs as cvxpy expressions (whole certify, same run)."""
+    import mimopi as mp
+    from mimopi.examples.scalable import scalable_plant
+
+    attitude = mp.examples.rigid_body_attitude()
+    tank = mp.examples.quadruple_tank()
+    n10 = scalable_plant(10)
+    cases = [
+        ("attitude (n = 6), default polytope", attitude, {}, 3),
+        ("attitude (n = 6), per-entry BoxPolytope", attitude, {"polytope": mp.BoxPolytope()}, 1),
+        ("four-tank (n = 4)", tank, {}, 3),
+        # 1024 vertices of 30 x 30 blocks are beyond CLARABEL's KKT system (dense PSD scaling blocks); 16 here.
+        ("scalable n = 10, max_vertices = 16", n10, {"max_vertices": 16}, 1),
+    ]
+    if quick:
+        cases = cases[:1] + cases[2:3]
+    rows = []
+    for label, plant, options, repeat in cases:
+        K, region = plant.reference_gains, plant.default_region
+        row = {"case": label}
+        for assembly in ("direct", "cvxpy"):
+            print(f"  {label}: {assembly} ...", file=sys.stderr, flush=True)
+            cert = mp.certify(plant, K, region, level="lmi", assembly=assembly, **options)
+            row[f"{assembly}_s"] = best_of(
+                lambda: mp.certify(plant, K, region, level="lmi", assembly=assembly, **options),
+                repeat=repeat if assembly == "direct" else 1,
+                min_time=0.0,
+            )
+            attempts = cert.solver.get("attempts", [])
+            row[f"{assembly}_sdp_s"] = sum(a["seconds"] for a in attempts)
+            row[f"{assembly}_gamma"] = cert.gamma
+            row[f"{assembly}_status"] = ", ".join(f"{a['scaling']}: {a['status']}" for a in attempts)
+        row["vertices"] = cert.details["polytope"]["n_vertices"]
+        row["ratio"] = row["cvxpy_s"] / row["direct_s"]
+        rows.append(row)
+    return {"fast_s": rows[0]["direct_s"], "naive_s": rows[0]["cvxpy_s"], "rows": rows}
+
+
 def _uav_runs(N, seed=0):
     """N initial errors over Omega1's attitude range and N two-atom chirp disturbances (one per run)."""
     from mimopi.disturbances import ChirpSumBatch
@@ -637,6 +677,18 @@ def markdown(results):
             out.append(
                 f"| {r['candidates']} | {r['fast_s']:.3g} s | {r['us_per_candidate']:.3g} us | "
                 f"{r['peak_MB']:.3g} MB | {r['result_MB']:.3g} MB |"
+            )
+        out.append("")
+    if "lmi_direct_vs_cvxpy" in results:
+        out += [
+            "| case | vertices | direct | cvxpy route | ratio | SDP (build + solve), direct / cvxpy | gamma, direct | gamma, cvxpy |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for r in results["lmi_direct_vs_cvxpy"]["rows"]:
+            out.append(
+                f"| {r['case']} | {r['vertices']} | {r['direct_s']:.3g} s | {r['cvxpy_s']:.3g} s | {r['ratio']:.1f}x | "
+                f"{r['direct_sdp_s']:.3g} s / {r['cvxpy_sdp_s']:.3g} s | {_f(r['direct_gamma'], '{:.8g}')} | "
+                f"{_f(r['cvxpy_gamma'], '{:.8g}')} |"
             )
         out.append("")
     if "scaling_plant_size" in results:

@@ -14,7 +14,8 @@ needed (docs/levels.md).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import time
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -274,11 +275,14 @@ def storage_program(Vs, Gs, W, r_s):
 
 def _solve_once_direct(Vs, Gs, W, r_s, solver_params):
     """The storage SDP assembled by :func:`storage_program` and solved through CLARABEL's API."""
+    t0 = time.perf_counter()
     prob, P, t = storage_program(Vs, Gs, W, r_s)
     sol = prob.solve({t: 1.0}, solver_params)
+    # Seconds as on the cvxpy route (whose solve includes the compilation): assembly and solve.
+    out = replace(sol.outcome, seconds=time.perf_counter() - t0)
     if sol.x is None:
-        return sol.outcome, None, None, _uses_norm_bound(Vs, r_s)
-    return sol.outcome, P.value(sol.x), float(sol.x[t]), _uses_norm_bound(Vs, r_s)
+        return out, None, None, _uses_norm_bound(Vs, r_s)
+    return out, P.value(sol.x), float(sol.x[t]), _uses_norm_bound(Vs, r_s)
 
 
 #: How the storage SDP reaches the solver: assembled in stacked form for CLARABEL's API, or as cvxpy expressions.
