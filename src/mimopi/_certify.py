@@ -12,6 +12,7 @@ from ._levels import make_level
 from ._plant import Plant
 from ._region import Box
 from ._scope import resolve_scope, scoped
+from ._weights import as_weights, weighted_loop
 from .exceptions import InputError, InputTypeError
 
 
@@ -26,7 +27,7 @@ def resolve_region(plant, region, name="region"):
     return region.check_fits(plant, name)
 
 
-def certify(plant, K=None, region=None, level="paper", convention="theorem", scope=None, **options):
+def certify(plant, K=None, region=None, level="paper", convention="theorem", scope=None, weights=None, **options):
     """Certify that gains ``K`` make ``plant`` γ-dissipative on ``region``.
 
     Parameters
@@ -54,9 +55,19 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", sco
         the rate limits and the errors in the region (the validity level is
         lowered until they do; ``gamma`` is the level's), so no limit is active;
         if no level closes, the certificate is not issued and ``reason`` says
-        where it fails. "model" (the default otherwise, and always for
-        convention "paper-code"): the level's inequality under the listed
-        assumptions (u in the input box, or J_u frozen at ``u_ref``).
+        where it fails. A certificate about the plant must be a guarantee:
+        ``scope="plant"`` with sampled Jacobian bounds (``bounds="sampled"``,
+        ``"grid"``) is refused, and a region with a ``w_box`` then gives the
+        model-scope certificate with the sampled caveat. "model" (the default
+        otherwise, and always for convention "paper-code"): the level's
+        inequality under the listed assumptions (u in the input box, or J_u
+        frozen at ``u_ref``).
+    weights : Weights, optional
+        Weights on the performance output and on ``dw/dt``: gamma then bounds the
+        gain from ``W_w dw/dt`` to ``W_s s``, ``W_s = diag(I, W_z)`` (see
+        :class:`Weights`). They belong to the certificate, not to the plant: the
+        loop and its trajectories are the same, only what gamma measures changes.
+        The certificate states them first; identity weights are no weights.
     **options
         Passed to the level (e.g. ``m_method``, ``bounds``, ``partition``).
 
@@ -69,7 +80,8 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", sco
     Raises
     ------
     InputError
-        A bad argument; ``scope="plant"`` without ``region.w_box`` or ``region.u_box``.
+        A bad argument; ``scope="plant"`` without ``region.w_box`` or ``region.u_box``, or with
+        bounds that are sampled, not a guarantee.
 
     See Also
     --------
@@ -100,13 +112,26 @@ def certify(plant, K=None, region=None, level="paper", convention="theorem", sco
         K = plant.reference_gains
     gains = as_gains(K, plant)
     region = resolve_region(plant, region)
+    weights = as_weights(weights, plant)
+    if weights is not None:  # the same loop in the weighted coordinates; the certificate records the user's K, region
+        loop, loop_gains, loop_region = weighted_loop(weights, plant, gains, region)
+        cert = certify(loop, loop_gains, loop_region, level, convention, scope, **options)
+        return replace(cert, K=gains, region=region, weights=weights)
     lvl = make_level(level, convention, **options)
-    scope = resolve_scope(scope, region, getattr(lvl, "convention", convention))
+    method = _closure_bounds(lvl)
+    explicit_scope = scope is not None
+    scope = resolve_scope(
+        scope, region, getattr(lvl, "convention", convention), method.sound and method.between_samples
+    )
     # Overflow inside an intermediate (huge gains) is judged by the level's own finiteness checks, in
     # its reason: no RuntimeWarning on top of it.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         cert = lvl.certify(plant, gains, region)
-    return scoped(cert, plant, gains, region, scope, _closure_bounds(lvl))
+    if scope == "plant" and cert.caveat:  # sound bounds that fell back to samples on some entry
+        if explicit_scope:
+            raise InputError(f"bounds: a plant-scope certificate must be a guarantee; {cert.caveat}")
+        scope = "model"
+    return scoped(cert, plant, gains, region, scope, method)
 
 
 def _closure_bounds(level):
@@ -118,14 +143,8 @@ def _closure_bounds(level):
 
 
 def with_gamma(certificate, gamma):
-    """A copy of a feasible certificate with another gamma (for tests of the checks).
-
-    The validity region's gamma (its energy budget) follows; its level rho does not depend on gamma.
-    """
-    validity = certificate.validity
-    if validity is not None:
-        validity = replace(validity, gamma=float(gamma))
-    return replace(certificate, gamma=float(gamma), validity=validity)
+    """``certificate.with_gamma(gamma)`` (kept for scripts and tests that import it from here)."""
+    return certificate.with_gamma(gamma)
 
 
 def with_w_box(certificate, factor):
