@@ -12,7 +12,7 @@ inputs and errors are proven to stay in ``input_box`` and ``state_box``, no limi
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from ._gains import PIGains
 from ._io import atomic_write_text, read_json, to_jsonable
 from ._region import Box
 from ._validity import ValidityRegion
+from ._weights import Weights
 from .exceptions import InputError, InputTypeError
 
 #: What a certificate can be about.
@@ -109,6 +110,10 @@ class Certificate:
         Scope "plant": every error component.
     closure : InputClosure or None
         Scope "plant": how the boxes were proven (the Krawczyk closure of the plant equation).
+    weights : Weights or None
+        The weights gamma is measured with (``certify(..., weights=...)``): gamma bounds the gain from
+        ``W_w dw/dt`` to ``W_s s`` and ``P``, the vertices and the validity region are those of the
+        weighted ``s~ = [de/dt; W_z C e]``; stated in the header. None: unweighted.
 
     See Also
     --------
@@ -157,6 +162,7 @@ class Certificate:
     state_box: tuple | None = None
     closure: InputClosure | None = None
     caveat: str = ""
+    weights: Weights | None = None
 
     # True for a certificate read from a file: verify_certificate checks it against the plant before use.
     _loaded = False
@@ -177,7 +183,7 @@ class Certificate:
         """The lines that open :meth:`summary` (and the JSON): what the certificate is about.
 
         Each function in ``HEADER_LINES`` contributes a line (or None): "sampled, not a guarantee" where the
-        bounds rest on samples, then the scope.
+        bounds rest on samples, the weights gamma is measured with (when not the identity), then the scope.
 
         Returns
         -------
@@ -214,6 +220,7 @@ class Certificate:
             "caveat": self.caveat,
             "scope": self.scope,
             "header": self.header(),
+            "weights": None if self.weights is None else self.weights.to_dict(),
             "feasible": bool(self.feasible),
             "gamma": _finite_or_none(self.gamma),
             "L": _finite_or_none(self.L),
@@ -392,6 +399,7 @@ class Certificate:
             state_box=_box_from(d, "state_box"),
             closure=_closure_from(d),
             caveat=text("caveat", ""),
+            weights=None if d.get("weights") is None else Weights.from_dict(d["weights"]),
         )
         problem = cert.storage_problems()
         if problem:
@@ -446,6 +454,35 @@ class Certificate:
         if self.validity is not None and not self.validity.rho > 0:  # inf is an unbounded level set, not an error
             return "the validity region's level rho is not a positive number"
         return ""
+
+    def with_gamma(self, gamma):
+        """A copy of this certificate claiming another gamma: a false claim when ``gamma`` is smaller.
+
+        For testing the checks that should break it (:func:`mimopi.falsify`,
+        :func:`mimopi.check_dissipation`); the copy is not a certificate of anything. The validity
+        region's gamma (its energy budget) follows; its level ``rho`` does not depend on gamma.
+
+        Parameters
+        ----------
+        gamma : float
+            The gamma the copy claims.
+
+        Returns
+        -------
+        Certificate
+
+        Examples
+        --------
+        >>> import mimopi as mp
+        >>> plant = mp.examples.linear_plant([[-1.0]], [[1.0]], [[1.0]])
+        >>> cert = mp.certify(plant, mp.examples.lqr_gains(plant), mp.Box([-1.0], [1.0]), level="lmi")
+        >>> round(cert.with_gamma(cert.gamma / 2).gamma / cert.gamma, 3)
+        0.5
+        """
+        validity = self.validity
+        if validity is not None:
+            validity = replace(validity, gamma=float(gamma))
+        return replace(self, gamma=float(gamma), validity=validity)
 
     @classmethod
     def from_json(cls, path):
@@ -629,8 +666,13 @@ def _caveat_line(cert):
     return cert.caveat or None
 
 
+def _weights_line(cert):
+    """What gamma measures when the certificate is weighted (before the scope: its w and s are the weighted ones)."""
+    return None if cert.weights is None else cert.weights.describe()
+
+
 #: The functions whose lines open a certificate's summary and JSON, in order (a function returns a line or None).
-HEADER_LINES = [_caveat_line, _scope_line]
+HEADER_LINES = [_caveat_line, _weights_line, _scope_line]
 
 
 def _fmt_box(box, names):
