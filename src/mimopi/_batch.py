@@ -102,6 +102,9 @@ class CertificateBatch(BatchColumns):
     executor: str = "in-process"
     notes: tuple = field(default_factory=tuple)
 
+    #: The per-candidate arrays (what :meth:`select` and a search's record of its candidates keep).
+    columns = ("K",) + ARRAY_FIELDS
+
     def __post_init__(self):
         super().__post_init__()
         object.__setattr__(self, "K", np.array(self.K, dtype=float))
@@ -185,7 +188,7 @@ class CertificateBatch(BatchColumns):
             The same level, region and metadata.
         """
         idx = np.asarray(index)
-        return replace(self, **{name: getattr(self, name)[idx] for name in ("K",) + ARRAY_FIELDS})
+        return replace(self, **{name: getattr(self, name)[idx] for name in self.columns})
 
     def to_dict(self):
         """The batch as a JSON-ready dict: one list per column (inf and NaN as None), then the metadata.

@@ -6,14 +6,19 @@ from ._objectives import (
     OBJECTIVES,
     PENALTY_UNCERTIFIED,
     PENALTY_UNSTABLE,
+    PLANT_OBJECTIVES,
+    MaxDisturbanceBudget,
     MaxRobustRate,
     MinAttractorIndex,
     MinGamma,
+    MinPlantGamma,
+    PlantScopeObjective,
     TuningObjective,
     make_objective,
     penalized_objective,
 )
 from ._pareto import ParetoSweep, pareto_front, pareto_sweep, widths
+from ._plant_scope import PlantFront, PlantScopeBatch, PlantScopeCertifier, plant_scope_front
 from ._rates import rate_limit_check
 from ._result import TuneResult
 from ._search import SearchMethod, default_bounds, ray_test
@@ -51,6 +56,14 @@ __all__ = [
     "MinGamma",
     "MaxRobustRate",
     "MinAttractorIndex",
+    "PlantScopeObjective",
+    "MaxDisturbanceBudget",
+    "MinPlantGamma",
+    "PLANT_OBJECTIVES",
+    "PlantScopeBatch",
+    "PlantScopeCertifier",
+    "PlantFront",
+    "plant_scope_front",
     "OBJECTIVES",
     "make_objective",
     "penalized_objective",

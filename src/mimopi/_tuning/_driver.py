@@ -98,13 +98,13 @@ def default_level(method, options):
     return cls.optimised_level or "paper"
 
 
-def _recertify(plant, K, region, level, convention, level_options):
+def _recertify(plant, K, region, level, convention, level_options, scope=None):
     """The certificate at the requested level (with the options the method's candidates had) and at every level.
 
     The other levels get the options they name too (e.g. ``bounds``, ``u_samples``), so the table compares like
     with like; a level that cannot run on the region is noted, never fatal.
     """
-    main = certify(plant, K, region, level=level, convention=convention, **level_options)
+    main = certify(plant, K, region, level=level, convention=convention, scope=scope, **level_options)
     certs, notes = {}, []
     keys = [(name, "theorem") for name in LEVELS] + ([("paper", "paper-code")] if "paper" in LEVELS else [])
     for name, conv in keys:
@@ -151,6 +151,7 @@ def _problem(
     if chunk_size is not None:
         chunk_size = as_positive_int(chunk_size, "chunk_size")
     check_executor(executor)  # before a search starts a pool or sets up the region
+    objective.check(region, convention)
     return TuningProblem(
         plant=plant,
         region=region,
@@ -311,7 +312,8 @@ def tune(
     )
     outcome = method.run(problem)
     t = time.perf_counter()
-    main, certs, notes = _recertify(plant, outcome.gains, region, level, convention, level_options)
+    scope = "plant" if objective.scope == "plant" else None  # a plant-scope objective: the plant's certificate
+    main, certs, notes = _recertify(plant, outcome.gains, region, level, convention, level_options, scope)
     if method.optimised_level not in (None, level):
         notes.append(
             f"method {method.name!r} optimises the {method.optimised_level} level's bound "
@@ -327,6 +329,7 @@ def tune(
         method=method.name,
         objective=objective.name,
         objective_value=objective.value(main, plant),
+        objective_bound=objective.bound(),
         level=level,
         convention=convention,
         structure=outcome.structure,

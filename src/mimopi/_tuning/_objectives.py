@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._validation import as_positive_float
 from ..exceptions import InputError, InputTypeError
 
 #: Penalties of the search: any certified candidate < any uncertified Hurwitz one
@@ -32,6 +33,56 @@ class TuningObjective:
     name = "base"
     label = ""
     sign = 1.0
+    #: What the candidates' certificates are about: "model" (the level's certificate) or "plant" (closed
+    #: input and state boxes, :func:`~mimopi.certify` with ``scope="plant"``).
+    scope = "model"
+
+    def certifier(self, problem, executor=None):
+        """What certifies a search's candidates: ``certifier(K) -> batch`` (the batch :meth:`penalized` scores).
+
+        Parameters
+        ----------
+        problem : TuningProblem
+            The plant, region, level, convention and level options.
+        executor : optional
+            Where a batched level's chunks run.
+
+        Returns
+        -------
+        BatchCertifier
+        """
+        from .._batch import BatchCertifier
+
+        return BatchCertifier(
+            problem.plant,
+            problem.region,
+            problem.level,
+            problem.convention,
+            executor=executor,
+            chunk_size=problem.chunk_size,
+            **problem.level_options,
+        )
+
+    def check(self, region, convention):
+        """Raise if the objective cannot be asked for on ``region`` (the model-scope ones always can)."""
+
+    def bound(self):
+        """The objective's constraint bound as a dict (None: no constraint beyond the level's condition)."""
+        return None
+
+    def penalized(self, batch):
+        """The search's scalar per candidate (smaller is better): :func:`penalized_objective`.
+
+        Parameters
+        ----------
+        batch : CertificateBatch
+            From :meth:`certifier`.
+
+        Returns
+        -------
+        ndarray (N,)
+        """
+        return penalized_objective(batch, self)
 
     def of_batch(self, batch):  # pragma: no cover - interface
         """The index (gamma, ``R_K``, ``I_K``, ...) of every candidate of a batch.
@@ -192,7 +243,220 @@ class MinAttractorIndex(TuningObjective):
         return attractor_index(plant, certificate.K)
 
 
+#: Width of a penalty band of the plant-scope objectives (a log ratio beyond it is capped).
+_BAND = 30.0
+
+
+class PlantScopeObjective(TuningObjective):
+    """Base class of the objectives about the plant with its actuators (``region.u_box`` and ``w_box`` needed).
+
+    Every candidate is certified as ``certify(plant, K, region, level, scope="plant")`` certifies it
+    (:class:`~mimopi._tuning._plant_scope.PlantScopeCertifier`): the level's condition, then the closure that
+    proves u and e stay in their boxes and the magnitude and rate limits hold on the validity region. A candidate
+    that is not certified for the plant scores as infeasible (a penalty, never a gamma of a failed condition):
+    best a certified one that misses the constraint (by how much, in log ratio), then one whose box does not
+    close, then one the level does not certify (by ``L_K``), last one whose ``A_K(0)`` is not Hurwitz.
+    Subclasses implement :meth:`shortfall`, :meth:`meets` and :meth:`needs_closure`.
+    """
+
+    scope = "plant"
+
+    def check(self, region, convention):
+        """Raise unless the region has ``u_box`` and ``w_box`` and the convention is the theorem's."""
+        from ._plant_scope import check_plant_problem
+
+        check_plant_problem(region, convention)
+
+    def bound(self):  # pragma: no cover - interface
+        """The constraint's bound as a dict (``{"gamma_max": ...}`` or ``{"budget": ...}``)."""
+        raise NotImplementedError
+
+    def certifier(self, problem, executor=None):
+        """A :class:`~mimopi._tuning._plant_scope.PlantScopeCertifier` on the problem's region and level.
+
+        Parameters
+        ----------
+        problem : TuningProblem
+        executor : optional
+            Where the level's batched kernel runs (the closures run in process).
+
+        Returns
+        -------
+        PlantScopeCertifier
+        """
+        from ._plant_scope import PlantScopeCertifier
+
+        return PlantScopeCertifier(
+            problem.plant,
+            problem.region,
+            problem.level,
+            problem.convention,
+            needs_closure=self.needs_closure,
+            executor=executor,
+            chunk_size=problem.chunk_size,
+            **problem.level_options,
+        )
+
+    def needs_closure(self, level_gamma):  # pragma: no cover - interface
+        """Which candidates the level certifies are worth closing, from their gamma (N,) -> mask."""
+        raise NotImplementedError
+
+    def shortfall(self, batch):  # pragma: no cover - interface
+        """How far each candidate misses the constraint (log ratio; 0 where met, NaN where it does not apply)."""
+        raise NotImplementedError
+
+    def meets(self, certificate):  # pragma: no cover - interface
+        """Whether a plant-scope certificate meets the constraint."""
+        raise NotImplementedError
+
+    def penalized(self, batch):
+        """The search's scalar per candidate: the log index where certified for the plant and the constraint is
+        met, else a penalty (see the class).
+
+        Parameters
+        ----------
+        batch : PlantScopeBatch
+
+        Returns
+        -------
+        ndarray (N,)
+        """
+        with np.errstate(divide="ignore", invalid="ignore"):
+            miss = self.shortfall(batch)
+            good = self.score(batch)
+            L = np.where(np.isfinite(batch.L), np.maximum(batch.L, 0.0), np.inf)
+            level_fail = np.where(
+                batch.alpha0 < 0,
+                PENALTY_UNCERTIFIED + 2 * _BAND + np.minimum(np.log1p(L), _BAND),
+                PENALTY_UNSTABLE + np.minimum(np.log1p(np.maximum(batch.alpha0, 0.0)), _PENALTY_SPAN),
+            )
+        out = np.where(batch.level_feasible, PENALTY_UNCERTIFIED + 1.5 * _BAND, level_fail)
+        violated = np.isfinite(miss) & (miss > 0)
+        out = np.where(violated, PENALTY_UNCERTIFIED + np.minimum(miss, _BAND), out)
+        met = batch.feasible & (miss == 0) & np.isfinite(good)
+        return np.where(met, good, out)
+
+    def value(self, certificate, plant):
+        """The index of a plant-scope certificate that meets the constraint; NaN for any other.
+
+        Parameters
+        ----------
+        certificate : Certificate
+        plant : Plant
+
+        Returns
+        -------
+        float
+        """
+        if not certificate.feasible or certificate.scope != "plant" or not self.meets(certificate):
+            return float("nan")
+        return float(self.of_certificate(certificate, plant))
+
+
+class MaxDisturbanceBudget(PlantScopeObjective):
+    """Maximise the certified disturbance budget for the plant at a gamma bound (``gamma <= gamma_max``).
+
+    The budget is the energy the plant-scope certificate admits from rest, ``int ||dw/dt||^2 < rho / gamma^2``
+    (``rho`` the validity level the closure leaves), with ``w(t)`` in ``region.w_box``: the certificate then proves
+    that the inputs and errors stay in their boxes, no actuator limit is active and the L2 gain is at most
+    ``gamma``.
+
+    Parameters
+    ----------
+    gamma_max : float
+        The gamma bound (> 0).
+
+    Examples
+    --------
+    >>> import mimopi as mp
+    >>> objective = mp.MaxDisturbanceBudget(gamma_max=5.0)
+    >>> objective.name, objective.scope, objective
+    ('budget', 'plant', MaxDisturbanceBudget(gamma_max=5.0))
+    """
+
+    name = "budget"
+    label = r"certified energy from rest $\rho/\gamma^2$"
+    sign = -1.0
+
+    def __init__(self, gamma_max):
+
+        self.gamma_max = as_positive_float(gamma_max, "gamma_max")
+
+    def bound(self):
+        return {"gamma_max": self.gamma_max}
+
+    def needs_closure(self, level_gamma):
+        return np.asarray(level_gamma) <= self.gamma_max
+
+    def shortfall(self, batch):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.maximum(np.log(batch.level_gamma / self.gamma_max), 0.0)
+        return np.where(batch.level_feasible, ratio, np.nan)
+
+    def meets(self, certificate):
+        return certificate.gamma <= self.gamma_max
+
+    def of_batch(self, batch):
+        return batch.energy
+
+    def of_certificate(self, certificate, plant):
+        return certificate.validity.max_energy
+
+    def __repr__(self):
+        return f"MaxDisturbanceBudget(gamma_max={self.gamma_max:g})"
+
+
+class MinPlantGamma(PlantScopeObjective):
+    """Minimise the plant-scope gamma for a disturbance budget (energy admitted from rest ``>= budget``).
+
+    Parameters
+    ----------
+    budget : float
+        The energy ``int ||dw/dt||^2`` the certificate must admit from rest (> 0), with ``w(t)`` in
+        ``region.w_box``.
+
+    Examples
+    --------
+    >>> import mimopi as mp
+    >>> mp.MinPlantGamma(budget=1e-4).name
+    'plant-gamma'
+    """
+
+    name = "plant-gamma"
+    label = r"plant-scope $\gamma$"
+
+    def __init__(self, budget):
+
+        self.budget = as_positive_float(budget, "budget")
+
+    def bound(self):
+        return {"budget": self.budget}
+
+    def needs_closure(self, level_gamma):
+        return np.ones(np.shape(level_gamma), dtype=bool)
+
+    def shortfall(self, batch):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.maximum(np.log(self.budget / batch.energy), 0.0)
+        return np.where(batch.feasible, ratio, np.nan)
+
+    def meets(self, certificate):
+        return certificate.validity.max_energy >= self.budget
+
+    def of_batch(self, batch):
+        return batch.gamma
+
+    def of_certificate(self, certificate, plant):
+        return certificate.gamma
+
+    def __repr__(self):
+        return f"MinPlantGamma(budget={self.budget:g})"
+
+
 OBJECTIVES = {"gamma": MinGamma, "R": MaxRobustRate, "I": MinAttractorIndex}
+#: The plant-scope objectives by name (each needs its bound: ``MaxDisturbanceBudget(gamma_max)``,
+#: ``MinPlantGamma(budget)``).
+PLANT_OBJECTIVES = {"budget": MaxDisturbanceBudget, "plant-gamma": MinPlantGamma}
 
 
 def make_objective(objective):
@@ -201,6 +465,10 @@ def make_objective(objective):
         return objective
     if not isinstance(objective, str):
         raise InputTypeError(f"objective: expected a name or a TuningObjective, got {type(objective).__name__}")
+    if objective in PLANT_OBJECTIVES:
+        bound = "gamma_max" if objective == "budget" else "budget"
+        cls = PLANT_OBJECTIVES[objective].__name__
+        raise InputError(f"objective: {objective!r} needs its bound; pass {cls}({bound}=...)")
     if objective not in OBJECTIVES:
         raise InputError(f"objective: must be one of {', '.join(map(repr, OBJECTIVES))}; got {objective!r}")
     return OBJECTIVES[objective]()
@@ -248,7 +516,11 @@ __all__ = [
     "MinGamma",
     "MaxRobustRate",
     "MinAttractorIndex",
+    "PlantScopeObjective",
+    "MaxDisturbanceBudget",
+    "MinPlantGamma",
     "OBJECTIVES",
+    "PLANT_OBJECTIVES",
     "make_objective",
     "penalized_objective",
     "PENALTY_UNCERTIFIED",

@@ -12,7 +12,6 @@ from .._certificate import Certificate
 from .._gains import PIGains
 from .._region import Box
 from ..exceptions import InputError, InputTypeError
-from ._objectives import make_objective
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,7 +31,12 @@ class TuneResult:
         The method's ``name``.
     objective, level, convention, structure : str
     objective_value : float
-        gamma, R_K or I_K of ``K`` at ``level`` (NaN if not certified there).
+        gamma, R_K or I_K of ``K`` at ``level`` (NaN if not certified there); for a plant-scope objective the
+        energy admitted from rest or the plant-scope gamma (NaN unless ``certificate`` is plant-scope and meets
+        the objective's bound).
+    objective_bound : dict or None
+        A plant-scope objective's bound: ``{"gamma_max": ...}`` (:class:`~mimopi.MaxDisturbanceBudget`) or
+        ``{"budget": ...}`` (:class:`~mimopi.MinPlantGamma`).
     elapsed : float
         Wall time of the whole run (seconds).
     timings : dict
@@ -115,6 +119,11 @@ class TuneResult:
     ray_test: dict | None = None
     refinement: dict | None = None
     evaluated: CertificateBatch | None = field(default=None, repr=False)
+    objective_bound: dict | None = None
+
+    def __post_init__(self):
+        if self.objective_bound is not None and self.certificate.feasible and self.certificate.scope != "plant":
+            raise InputError("certificate: a plant-scope objective's result must hold a plant-scope certificate")
 
     @property
     def no_minimiser(self):
@@ -147,6 +156,7 @@ class TuneResult:
             "method": self.method,
             "objective": self.objective,
             "objective_value": to_jsonable(self.objective_value),
+            "objective_bound": to_jsonable(self.objective_bound),
             "level": self.level,
             "convention": self.convention,
             "structure": self.structure,
@@ -238,6 +248,7 @@ class TuneResult:
             method=d["method"],
             objective=d["objective"],
             objective_value=num(d.get("objective_value")),
+            objective_bound=d.get("objective_bound"),
             level=d.get("level", "paper"),
             convention=d.get("convention", "theorem"),
             structure=d.get("structure", ""),
@@ -297,10 +308,13 @@ class TuneResult:
 
         rows = [
             ("plant", self.plant),
+            ("scope", self.certificate.scope_note or self.certificate.scope),
             ("method", f"{self.method} (objective {self.objective}, structure {self.structure})"),
             ("level", f"{self.level} (convention {self.convention})"),
             ("gamma", g(self.certificate)),
         ]
+        if self.objective_bound is not None:
+            rows.append(("objective", self._plant_objective_text()))
         if self.no_minimiser:
             rows.append(("minimiser", f"none: {self.objective} keeps improving as the gains grow (see the notes)"))
         if self.on_bound:
@@ -351,6 +365,16 @@ class TuneResult:
         lines += [f"note: {n}" for n in self.notes]
         return "\n".join(lines)
 
+    def _plant_objective_text(self):
+        """The plant-scope objective's value and bound, or why the gains do not meet it."""
+        bound = ", ".join(f"{k} {v:.6g}" for k, v in self.objective_bound.items())
+        if np.isfinite(self.objective_value):
+            what = "energy admitted from rest" if self.objective == "budget" else "plant-scope gamma"
+            return f"{self.objective} = {self.objective_value:.6g} ({what}; {bound})"
+        if not self.certificate.feasible:
+            return f"not certified for the plant ({bound}): {self.certificate.reason}"
+        return f"certified for the plant but the bound is not met ({bound})"
+
     def _repr_html_(self):
         from .._html import html_block
 
@@ -370,10 +394,14 @@ class TuneResult:
     def plot(self, ax=None):
         """Convergence of a search: the best objective value against the candidates certified, per stage.
 
+        With a plant-scope objective and the search's candidates at hand (:attr:`evaluated`), a second panel
+        shows every candidate certified for the plant, gamma against the energy admitted from rest, their
+        Pareto front, the objective's bound and the result.
+
         Parameters
         ----------
         ax : matplotlib Axes, optional
-            Draw here; default a new figure.
+            Draw the convergence here; default a new figure (two panels for a plant-scope objective).
 
         Returns
         -------
@@ -383,22 +411,65 @@ class TuneResult:
         from .._plots._base import pyplot
 
         plt = pyplot()
+        front = self.objective_bound is not None and getattr(self.evaluated, "energy", None) is not None
         if ax is None:
-            _, ax = plt.subplots(figsize=(6, 3.6))
+            if front:
+                _, (ax, ax_front) = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
+                self._plot_front(ax_front)
+            else:
+                _, ax = plt.subplots(figsize=(6, 3.6), layout="constrained")
         recs = [h for h in self.history if h.get("best_objective") is not None]
         for stage, style in (("global", "o-"), ("local", ".-")):
             pts = [(h["n_evaluations"], h["best_objective"]) for h in recs if h["stage"] == stage]
             if pts:
                 x, y = zip(*pts)
                 ax.plot(x, y, style, ms=3, label=f"{stage} stage")
-        label = make_objective(self.objective).label
         ax.set_xlabel("candidates certified")
-        ax.set_ylabel(label)
-        ax.set_title(f"{self.method} on {self.plant} ({self.level}, {self.structure})")
+        ax.set_ylabel(objective_label(self.objective))
+        if self.objective == "budget":
+            ax.set_yscale("log")
+        ax.set_title(f"{self.method} on {self.plant} ({self.level}, {self.structure})", fontsize=10)
         if recs:
             ax.legend()
         ax.grid(alpha=0.3)
         return ax.figure
+
+    def _plot_front(self, ax):
+        """The plant-scope candidates of the search: gamma against energy from rest, the front, bound and result."""
+        from ._plant_scope import plant_front
+
+        b = self.evaluated
+        ok = b.feasible & np.isfinite(b.energy)
+        ax.plot(b.energy[ok], b.gamma[ok], ".", color="0.6", ms=4, label="candidates certified for the plant")
+        on = plant_front(b.gamma, b.energy, ok)
+        idx = np.nonzero(on)[0][np.argsort(b.energy[on])]
+        ax.plot(b.energy[idx], b.gamma[idx], "-", color="tab:red", lw=1.2, label="their Pareto front")
+        bound = self.objective_bound
+        if "gamma_max" in bound:
+            ax.axhline(bound["gamma_max"], color="k", ls="--", lw=0.8, label=f"gamma bound {bound['gamma_max']:g}")
+        if "budget" in bound:
+            ax.axvline(bound["budget"], color="k", ls="--", lw=0.8, label=f"budget {bound['budget']:g}")
+        c = self.certificate
+        if c.feasible and c.validity is not None:
+            ax.plot(c.validity.max_energy, c.gamma, "*", color="tab:blue", ms=12, label="result")
+        if ok.any():
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+        ax.set_xlabel(r"energy admitted from rest $\rho/\gamma^2$")
+        ax.set_ylabel(r"plant-scope $\gamma$")
+        w = self.region.w_box if self.region is not None else None
+        amp = "" if w is None else f", w in [{np.min(w[0]):g}, {np.max(w[1]):g}]"
+        ax.set_title(f"certified for the plant ({self.level}{amp})", fontsize=10)
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3, which="both")
+
+
+def objective_label(name):
+    """The axis label of an objective by name (model- or plant-scope)."""
+    from ._objectives import OBJECTIVES, PLANT_OBJECTIVES
+
+    cls = OBJECTIVES.get(name) or PLANT_OBJECTIVES.get(name)
+    return cls.label if cls is not None else name
 
 
 __all__ = ["TuneResult"]

@@ -7,12 +7,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .._batch import ARRAY_FIELDS, BatchCertifier
 from .._gains import PIGains, as_gains
 from .._validation import as_bool, as_float_array, as_positive_float, as_positive_int
 from ..exceptions import InputError, InputTypeError
 from ._method import Conclusion, MethodOutcome, TuningMethod
-from ._objectives import PENALTY_UNCERTIFIED, penalized_objective
+from ._objectives import PENALTY_UNCERTIFIED
 from ._rates import _pointwise_storage, rate_limit_check
 from ._space import DEFAULT_SPAN, SearchSpace, scipy_rng_kw
 from ._structures import make_structure
@@ -125,7 +124,7 @@ class Tracker:
     def _values(self, theta):
         batch = self.certifier(self.structure.to_K(theta))
         self.n += theta.shape[0]
-        return batch, penalized_objective(batch, self.objective)
+        return batch, self.objective.penalized(batch)
 
     def __call__(self, x, record=False):
         """The penalized objective of each row of coordinates ``x``; ``record`` keeps the batch (``"feasible"``: its certified part)."""
@@ -177,7 +176,7 @@ class Tracker:
             return None
         first = self.batches[0]
         return replace(
-            first, **{name: np.concatenate([getattr(b, name) for b in self.batches]) for name in ("K",) + ARRAY_FIELDS}
+            first, **{name: np.concatenate([getattr(b, name) for b in self.batches]) for name in first.columns}
         )
 
 
@@ -214,7 +213,14 @@ class SearchOutcome(MethodOutcome):
     def conclude(self, problem, certificates, notes):
         """Rate limits on the validity region of a pointwise-decreasing storage; say if nothing was certified."""
         storage_level, P = _pointwise_storage(certificates)
-        if P is None:
+        main = certificates.get(problem.level if problem.convention == "theorem" else "paper-code")
+        if main is not None and main.scope == "plant" and main.feasible and main.validity is not None:
+            # the plant-scope certificate's own validity region (the closure's level), where it claims the rates
+            rc = rate_limit_check(
+                problem.plant, self.gains, problem.region, main.P, problem.limits, level_set=main.validity.rho
+            )
+            rc["storage"] = f"{problem.level} (the plant-scope validity region)"
+        elif P is None:
             rc = {
                 "available": False,
                 "reason": "no level with a pointwise-decreasing storage (lyapunov, lmi) certifies K",
@@ -357,15 +363,7 @@ class SearchMethod(TuningMethod):
                 own_pool.shutdown(wait=False, cancel_futures=True)
 
     def _certifier(self, problem, executor):
-        return BatchCertifier(
-            problem.plant,
-            problem.region,
-            problem.level,
-            problem.convention,
-            executor=executor,
-            chunk_size=problem.chunk_size,
-            **problem.level_options,
-        )
+        return problem.objective.certifier(problem, executor)
 
     def _search(self, problem, space, x0, executor):
         from .._progress import progress_bar
