@@ -1,7 +1,11 @@
 """``mimopi tune``: gains with the smallest certified γ (the paper's search, LMI synthesis, or iterated LMI).
 
 The headline certificate is at the level the method optimises (``--level`` to
-choose another). The JSON written by ``--out`` holds the gains under "K";
+choose another). ``--scope plant`` tunes for the plant with its actuators: with
+``--u-box`` and ``--w-box`` (the disturbance amplitude bound), ``--objective budget
+--gamma-max G`` maximises the energy admitted from rest at gamma <= G, ``--objective
+plant-gamma --budget E`` minimises gamma with at least E admitted; every candidate
+is certified with ``certify --scope plant``. The JSON written by ``--out`` holds the gains under "K";
 ``mimopi certify --gains FILE`` reads it.
 """
 
@@ -9,6 +13,7 @@ from __future__ import annotations
 
 import sys
 
+from .._plots._base import save
 from .._validation import as_positive_float, as_positive_int, check_choice
 from ..exceptions import InputError
 from ._common import (
@@ -21,10 +26,9 @@ from ._common import (
     load_plant,
     number,
     parse_intervals,
-    parse_region,
-    parse_samples,
     save_plot,
 )
+from .certify import add_scope_args
 
 
 def register(sub):
@@ -39,7 +43,22 @@ def register(sub):
         "--level", default=None, help="certificate level the search optimises and reports [the method's: paper, lmi]"
     )
     p.add_argument("--convention", default="theorem", help="theorem | paper-code (level paper) [theorem]")
-    p.add_argument("--objective", default="gamma", help="search: gamma | R | I [gamma]")
+    p.add_argument(
+        "--objective",
+        default=None,
+        help="search: gamma | R | I; with --scope plant: budget | plant-gamma [gamma; budget with --scope plant]",
+    )
+    p.add_argument(
+        "--u-box",
+        dest="u_box",
+        metavar="BOX",
+        help='--scope plant: inputs J_u is bounded over, "lo:hi,lo:hi" (one per input) or "limits"',
+    )
+    add_scope_args(p)
+    p.add_argument("--gamma-max", dest="gamma_max", type=number, default=None, help="--objective budget: gamma bound")
+    p.add_argument(
+        "--budget", type=number, default=None, help="--objective plant-gamma: energy from rest to admit, int||dw/dt||^2"
+    )
     p.add_argument("--structure", default="full", help="search: full | diagonal | coupled [full]")
     p.add_argument("--strategy", default="de", help="search: de | multistart | grid [de]")
     p.add_argument("--bounds", help='search box per parameter "lo:hi,lo:hi,..." [around the reference gains]')
@@ -74,13 +93,13 @@ def run(args):
     from .._tuning._driver import METHODS, STRATEGIES, default_level, tune
     from .._tuning._objectives import OBJECTIVES
     from .._tuning._structures import STRUCTURES
-    from .certify import check_level
+    from .certify import certificate_region, check_level
 
     check_choice(args.method, "--method", METHODS)
     # The headline level: --level, else the one the method optimises (its convention is checked either way).
     check_level(args.level if args.level is not None else default_level(args.method, {}), args.convention)
     check_choice(args.start, "--start", ("search", "lmi"))
-    check_choice(args.objective, "--objective", OBJECTIVES)
+    objective = _objective(args, OBJECTIVES)
     check_choice(args.structure, "--structure", tuple(STRUCTURES))
     check_choice(args.strategy, "--strategy", STRATEGIES)
     if args.executor not in (None, "process"):
@@ -102,14 +121,14 @@ def run(args):
         for flag, given in (
             ("--structure", args.structure != "full"),
             ("--bounds", args.bounds is not None),
-            ("--objective", args.objective != "gamma"),
+            ("--objective", objective != "gamma"),
         ):
             if given:
                 raise InputError(f"{flag}: not used by --method lmi (it synthesises a full K minimising gamma)")
     out = check_output_path(args.out, "--out")
     png = check_figure_path(args.plot, "--plot")
     plant = load_plant(args.plant)
-    region = parse_region(args.region, plant, parse_samples(args.samples))
+    region = certificate_region(args, plant)
     bounds = None
     if args.bounds is not None:
         lo, hi = parse_intervals(args.bounds, "--bounds")
@@ -120,7 +139,7 @@ def run(args):
             region,
             method=_method(args, bounds),
             level=args.level,
-            objective=args.objective,
+            objective=objective,
             structure=args.structure,
             limits=None if args.no_limits else "plant",
             seed=args.seed,
@@ -138,13 +157,49 @@ def run(args):
         text = result.to_json(out)  # writes FILE too when --out is given
     except InputError as exc:  # the disk or device said no
         raise InputError(_renamed(exc, {"output": "--out"})) from None
-    if png:
+    if png and result.objective_bound is not None:  # two panels: the convergence and the plant-scope front
+        save(result.plot(), png)
+    elif png:
         save_plot(png, result.plot, (6.5, 4))
     print(text if args.json else result.summary(), file=sys.stderr if args.out == "-" else sys.stdout)
     if result.interrupted:  # the best gains so far are written, but the run did not finish: as for every command
         print("mimopi: interrupted", file=sys.stderr)
         return interrupted_exit_code()
     return 0
+
+
+def _objective(args, model_objectives):
+    """The objective of ``--objective``/``--scope``/``--gamma-max``/``--budget`` (checked before any work)."""
+    from .._tuning._objectives import PLANT_OBJECTIVES, MaxDisturbanceBudget, MinPlantGamma
+    from .certify import check_scope
+
+    plant_scope = args.scope == "plant" or args.objective in PLANT_OBJECTIVES
+    name = args.objective or ("budget" if plant_scope else "gamma")
+    check_choice(name, "--objective", (*model_objectives, *PLANT_OBJECTIVES))
+    for flag, value, wanted in (("--gamma-max", args.gamma_max, "budget"), ("--budget", args.budget, "plant-gamma")):
+        if value is not None and name != wanted:
+            raise InputError(f"{flag}: only for --objective {wanted} (with --scope plant)")
+        if value is not None:
+            as_positive_float(value, flag)
+    if not plant_scope:
+        if args.w_box is not None or args.scope is not None:
+            raise InputError(
+                f"{'--scope' if args.scope else '--w-box'}: tune for the plant with --scope plant and --objective "
+                "budget | plant-gamma (the model-scope objectives gamma | R | I take no --w-box)"
+            )
+        return name
+    if name not in PLANT_OBJECTIVES:
+        raise InputError(f"--objective: --scope plant tunes budget or plant-gamma, got {name!r}")
+    if args.scope is None:
+        args.scope = "plant"
+    check_scope(args, sound=args.convention == "theorem")
+    if name == "budget":
+        if args.gamma_max is None:
+            raise InputError("--gamma-max: --objective budget needs the gamma bound (e.g. --gamma-max 4)")
+        return MaxDisturbanceBudget(args.gamma_max)
+    if args.budget is None:
+        raise InputError("--budget: --objective plant-gamma needs the energy to admit (e.g. --budget 1e-4)")
+    return MinPlantGamma(args.budget)
 
 
 def _method(args, bounds):
