@@ -4,10 +4,12 @@ The engineer's problem on the UAV (issue 15 part 3): gains certified for the pla
 (``certify(..., scope="plant")``) on Omega1 at the lmi level, with the input box of docs/levels.md
 (phi +-15 deg, n_z in [0.8, 1.2], inside Table 1's magnitude limits) and a wind-like disturbance amplitude
 |d_i| <= 0.02 rad/s (docs/levels.md's amplitude; the w_box). K*, the eps-perturbed gains of Table 3
-(K* - eps [I, I]) and the gains tuned by DE (coupled structure as K*, started from K*, ||K||_2 <= 8) for
+(K* - eps [I, I]), the model-scope optima of docs/tuning.md and the gains tuned for the plant by DE (coupled
+structure as K*, ||K||_2 <= 8, started from the model-scope paper-level optimum, so never worse than it) for
 MaxDisturbanceBudget(gamma_max) at several gamma bounds and MinPlantGamma(budget) at K*'s budget, each
 re-certified with plant_scope_front; the Pareto front gamma against the energy admitted from rest.
-Writes docs/tuning_plant_results.json and docs/tuning_plant_front.png; progress on stderr.
+Writes docs/tuning_plant_results.json, docs/tuning_plant_front.png and the plant-scope rows of the report's
+src/mimopi/_report/data/tuned_gains.json (the report re-certifies them); progress on stderr.
 ``--print`` prints the table from the JSON without recomputing.
 """
 
@@ -29,7 +31,9 @@ U_BOX = ([-15 * DEG, 0.8], [15 * DEG, 1.2])
 AMPLITUDE = 0.02
 LEVEL = "lmi"
 GAIN_BOUND = 8.0
-GAMMA_BOUNDS = (1.0, 2.0, 3.86)  # 3.86: K*'s plant-scope gamma at this level
+GAMMA_BOUNDS = (0.7, 1.0, 3.86)  # 3.86: K*'s plant-scope gamma at this level
+REPORT_DATA = os.path.join(HERE, "..", "src", "mimopi", "_report", "data", "tuned_gains.json")
+START = "search, coupled, ‖K‖₂ ≤ 8"  # the model-scope paper-level optimum (docs/tuning.md)
 JSON = os.path.join(HERE, "tuning_plant_results.json")
 PNG = os.path.join(HERE, "tuning_plant_front.png")
 
@@ -42,8 +46,19 @@ def region():
     return REGIONS["Omega1"].with_u_box(U_BOX).with_w_box(([-AMPLITUDE] * 2, [AMPLITUDE] * 2))
 
 
-def tuned(uav, omega, objective):
-    method = mimopi.DESearch(maxiter=3, popsize=2, local=mimopi.NelderMead(maxfev=30), start=K_STAR,
+def report_gains():
+    with open(REPORT_DATA, encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+def model_gains():
+    """The model-scope optima the report lists (label -> PIGains)."""
+    rows = [r for r in report_gains()["gains"] if r["problem"].startswith("model scope")]
+    return {r["label"]: mimopi.PIGains(r["KP"], r["KI"]) for r in rows}
+
+
+def tuned(uav, omega, objective, start):
+    method = mimopi.DESearch(maxiter=3, popsize=2, local=mimopi.NelderMead(maxfev=40), start=start,
                              gain_bound=GAIN_BOUND)  # fmt: skip
     t0 = time.perf_counter()
     r = mimopi.tune(uav, omega, method, level=LEVEL, objective=objective, structure="coupled", seed=0,
@@ -58,12 +73,15 @@ def compute():
     k_star = mimopi.certify(uav, K_STAR, omega, level=LEVEL, scope="plant")
     gains = {"K*": K_STAR}
     gains.update({f"eps={e:g}": K_STAR.perturbed(e) for e in PAPER_EPSILONS if e != 0.0})
+    gains.update(model_gains())
+    start = gains[START]
     runs = {}
     for g in GAMMA_BOUNDS:
-        runs[f"max budget, gamma <= {g:g}"] = tuned(uav, omega, mimopi.MaxDisturbanceBudget(g))
+        runs[f"plant: max budget, γ ≤ {g:g}"] = tuned(uav, omega, mimopi.MaxDisturbanceBudget(g), start)
     budget = k_star.validity.max_energy
-    runs[f"min gamma, budget >= {budget:.3g} (K*'s)"] = tuned(uav, omega, mimopi.MinPlantGamma(budget))
+    runs[f"plant: min γ, budget ≥ {budget:.3g} (K*'s)"] = tuned(uav, omega, mimopi.MinPlantGamma(budget), start)
     gains.update({name: r.K for name, r in runs.items()})
+    write_report_rows(runs)
     t0 = time.perf_counter()
     front = mimopi.plant_scope_front(uav, omega, gains, level=LEVEL)
     log(f"front of {len(gains)} gains re-certified in {time.perf_counter() - t0:.1f} s")
@@ -89,6 +107,21 @@ def compute():
     fig = front.plot(title="UAV, Omega1, lmi level, |d| <= 0.02, phi +-15 deg, n_z in [0.8, 1.2]")
     fig.savefig(PNG, dpi=110)
     return out
+
+
+def write_report_rows(runs):
+    """The plant-scope tuned gains into the report's data file (its model-scope rows kept)."""
+    data = report_gains()
+    rows = [r for r in data["gains"] if r["problem"].startswith("model scope")]
+    for name, r in runs.items():
+        bound = ", ".join(f"{k} {v:g}" for k, v in r.objective_bound.items())
+        what = "largest energy admitted from rest" if r.objective == "budget" else "smallest plant-scope gamma"
+        rows.append({"label": name, "problem": f"plant scope, lmi level: {what} ({bound}), |d_i| <= {AMPLITUDE:g}",
+                     "KP": r.K.KP.tolist(), "KI": r.K.KI.tolist()})  # fmt: skip
+    data["gains"] = rows
+    with open(REPORT_DATA, "w", encoding="utf-8") as fh:
+        json.dump(data, fh, indent=2, ensure_ascii=False)
+        fh.write("\n")
 
 
 def table(out):

@@ -10,6 +10,7 @@ from mimopi._report._paper import REGION_NAMES
 from mimopi._report._reproduce import ReproduceResult
 from mimopi._report._table3 import table3
 from mimopi.cli import main
+from mimopi.examples import K_STAR, uav_guidance
 from mimopi.exceptions import PlantCodeError, SolverError
 
 
@@ -103,6 +104,9 @@ def test_quick_run_writes_every_file_and_they_parse(quick_run):
         "fig4_time_curves.csv",
         "fig5_rk.png",
         "fig5_rk.csv",
+        "fig6_plant_front.png",
+        "fig6_plant_front.json",
+        "tuned_gains.csv",
         "run.json",
     }
     assert names == expected  # and nothing else: no temporary file left either
@@ -171,3 +175,16 @@ def test_library_names_its_own_argument(tmp_path):
     with pytest.raises(ValueError, match=r"^out_dir: .* exists and is not a directory$"):
         run(str(target), quick=True, progress=False)
     assert target.read_text() == "x" and sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def test_tuned_gains_table_is_the_plant_scope_certificate(quick_run):
+    from mimopi._report.fig6_tuned_gains import plant_region
+
+    rows = {r["label"]: r for r in csv.DictReader((quick_run / "tuned_gains.csv").open())}
+    k_star = mimopi.certify(uav_guidance(), K_STAR, plant_region(), level="lmi", scope="plant")
+    assert float(rows["K* (eq. K2)"]["gamma_lmi_plant"]) == pytest.approx(k_star.gamma, rel=1e-9)
+    assert float(rows["K* (eq. K2)"]["energy_from_rest_plant"]) == pytest.approx(k_star.validity.max_energy, rel=1e-9)
+    front = json.loads((quick_run / "fig6_plant_front.json").read_text())["rows"]
+    plant_tuned = [r for r in front if r["label"].startswith("plant:")]
+    assert plant_tuned and all(r["certified"] and r["energy"] > k_star.validity.max_energy for r in plant_tuned)
+    assert "problem it solves" in (quick_run / "report.md").read_text()

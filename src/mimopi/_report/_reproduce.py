@@ -18,6 +18,7 @@ from .fig2_field import FieldWithRuns
 from .fig3_performance import WidthVsPerformance
 from .fig4_time_curves import TimeCurves
 from .fig5_rate_index import RateIndex
+from .fig6_tuned_gains import TunedGains
 
 
 @dataclass(frozen=True)
@@ -35,8 +36,10 @@ def reproduce(out_dir, quick=False, progress=True, stream=None):
 
     The experiments of the paper's Section 4 on the UAV guidance plant: Table 3
     three ways (published, ours under the paper's conventions, ours under the
-    sound reading of its text) and Figs. 1-5, each figure's data beside it as
-    CSV or JSON, put together in ``report.md`` and ``report.html``.
+    sound reading of its text) and Figs. 1-5, then K* against mimopi's tuned
+    gains (Fig. 6: certified for the plant; the paper's experiment with
+    Table 1's actuators), each figure's data beside it as CSV or JSON, put
+    together in ``report.md`` and ``report.html``.
 
     Parameters
     ----------
@@ -74,7 +77,7 @@ def reproduce(out_dir, quick=False, progress=True, stream=None):
     >>> import mimopi as mp
     >>> result = mp.reproduce("mimopi-report", quick=True, progress=False)  # doctest: +SKIP
     >>> len(result.files), result.files[-2:]  # doctest: +SKIP
-    (17, ('report.md', 'report.html'))
+    (20, ('report.md', 'report.html'))
 
     A directory that cannot be made is refused before any work:
 
@@ -105,8 +108,11 @@ def reproduce(out_dir, quick=False, progress=True, stream=None):
         with stages.stage("Fig. 5 (R_K against gamma and W_K)"):
             fig5 = RateIndex.compute(table.rows)
             fig5.write(out)
+        with stages.stage("Fig. 6 and the tuned gains (K* against tuned gains, model and plant scope)"):
+            fig6 = TunedGains.compute(plant, quick)
+            fig6.write(out)
         run_info = RunInfo({**stages.timings, "total": time.perf_counter() - t_start}, versions(), quick)
         run_info.write(out)
         with stages.stage("report"):
-            write_report(out, report_document(table, (fig1, fig2, fig4, fig3, fig5), run_info))
+            write_report(out, report_document(table, (fig1, fig2, fig4, fig3, fig5, fig6), run_info))
     return ReproduceResult(out_dir=out.path, files=tuple(out.files), timings=run_info.timings, rows=table.rows)

@@ -345,15 +345,15 @@ class PlantFront:
         ok = self.feasible & np.isfinite(self.energy)
         styles = styles or {}
         for i in np.nonzero(ok)[0]:
-            fmt = styles.get(self.labels[i], "o" if self.front[i] else ".")
-            ax.plot(self.energy[i], self.gamma[i], fmt, color=None if self.labels[i] in styles else "0.5", ms=6)
-            ax.annotate(self.labels[i], (self.energy[i], self.gamma[i]), textcoords="offset points", xytext=(4, 3),
-                        fontsize=7)  # fmt: skip
+            fmt = styles.get(self.labels[i], "o")
+            color = None if self.labels[i] in styles else ("tab:red" if self.front[i] else "0.45")
+            ax.plot(self.energy[i], self.gamma[i], fmt, color=color, ms=6 if self.front[i] else 4)
+        _annotate(ax, self.energy[ok], self.gamma[ok], [lab for lab, o in zip(self.labels, ok) if o])
         idx = np.nonzero(self.front)[0]
         idx = idx[np.argsort(self.energy[idx])]
         if idx.size:
-            ax.plot(self.energy[idx], self.gamma[idx], "-", color="tab:red", lw=1.2, label="Pareto front")
-            ax.legend(loc="best", fontsize=8)
+            ax.plot(self.energy[idx], self.gamma[idx], "-o", color="tab:red", lw=1.2, ms=6, label="Pareto front")
+            ax.legend(loc="upper right", fontsize=8)
         if ok.any():
             ax.set_xscale("log")
             ax.set_yscale("log")
@@ -367,6 +367,17 @@ class PlantFront:
         ax.set_title(title or f"{self.plant}, level {self.level}, w in [{w[0].min():g}, {w[1].max():g}]", fontsize=9)
         ax.grid(alpha=0.3, which="both")
         return ax.figure
+
+
+def _annotate(ax, x, y, labels):
+    """Label points, alternating above and below where neighbours (in log x) are close."""
+    order = np.argsort(x)
+    last = None
+    for k, i in enumerate(order):
+        close = last is not None and abs(np.log10(x[i]) - np.log10(x[last])) < 0.08
+        offset = (4, -10) if close and k % 2 else (4, 3)
+        ax.annotate(labels[i], (x[i], y[i]), textcoords="offset points", xytext=offset, fontsize=6.5)
+        last = i
 
 
 def plant_scope_front(plant, region, gains, level="lmi", **options):
