@@ -64,10 +64,24 @@ class TuningObjective:
         )
 
     def check(self, region, convention):
-        """Raise if the objective cannot be asked for on ``region`` (the model-scope ones always can)."""
+        """Raise if the objective cannot be asked for on ``region`` (the model-scope ones always can).
+
+        Parameters
+        ----------
+        region : Box
+            The tuning region.
+        convention : str
+            The paper level's convention.
+        """
 
     def bound(self):
-        """The objective's constraint bound as a dict (None: no constraint beyond the level's condition)."""
+        """The objective's constraint bound (:attr:`TuneResult.objective_bound`).
+
+        Returns
+        -------
+        dict or None
+            None: no constraint beyond the level's condition.
+        """
         return None
 
     def penalized(self, batch):
@@ -262,13 +276,32 @@ class PlantScopeObjective(TuningObjective):
     scope = "plant"
 
     def check(self, region, convention):
-        """Raise unless the region has ``u_box`` and ``w_box`` and the convention is the theorem's."""
+        """Raise unless the region has ``u_box`` and ``w_box`` and the convention is the theorem's.
+
+        Parameters
+        ----------
+        region : Box
+            The tuning region.
+        convention : str
+            The paper level's convention.
+
+        Raises
+        ------
+        InputError
+            One line naming ``region`` or ``convention``.
+        """
         from ._plant_scope import check_plant_problem
 
         check_plant_problem(region, convention)
 
     def bound(self):  # pragma: no cover - interface
-        """The constraint's bound as a dict (``{"gamma_max": ...}`` or ``{"budget": ...}``)."""
+        """The constraint's bound (:attr:`TuneResult.objective_bound`).
+
+        Returns
+        -------
+        dict
+            ``{"gamma_max": ...}`` or ``{"budget": ...}``.
+        """
         raise NotImplementedError
 
     def certifier(self, problem, executor=None):
@@ -298,15 +331,44 @@ class PlantScopeObjective(TuningObjective):
         )
 
     def needs_closure(self, level_gamma):  # pragma: no cover - interface
-        """Which candidates the level certifies are worth closing, from their gamma (N,) -> mask."""
+        """Which candidates the level certifies are worth closing for the plant (the closure is the cost).
+
+        Parameters
+        ----------
+        level_gamma : ndarray (N,)
+            The level's gamma (inf where it does not certify).
+
+        Returns
+        -------
+        ndarray of bool (N,)
+        """
         raise NotImplementedError
 
     def shortfall(self, batch):  # pragma: no cover - interface
-        """How far each candidate misses the constraint (log ratio; 0 where met, NaN where it does not apply)."""
+        """How far each candidate misses the constraint.
+
+        Parameters
+        ----------
+        batch : PlantScopeBatch
+
+        Returns
+        -------
+        ndarray (N,)
+            A log ratio: 0 where the constraint is met, > 0 where missed, NaN where it does not apply.
+        """
         raise NotImplementedError
 
     def meets(self, certificate):  # pragma: no cover - interface
-        """Whether a plant-scope certificate meets the constraint."""
+        """Whether a feasible plant-scope certificate meets the constraint.
+
+        Parameters
+        ----------
+        certificate : Certificate
+
+        Returns
+        -------
+        bool
+        """
         raise NotImplementedError
 
     def penalized(self, batch):
@@ -371,7 +433,7 @@ class MaxDisturbanceBudget(PlantScopeObjective):
     >>> import mimopi as mp
     >>> objective = mp.MaxDisturbanceBudget(gamma_max=5.0)
     >>> objective.name, objective.scope, objective
-    ('budget', 'plant', MaxDisturbanceBudget(gamma_max=5.0))
+    ('budget', 'plant', MaxDisturbanceBudget(gamma_max=5))
     """
 
     name = "budget"

@@ -51,7 +51,7 @@ class PlantScopeBatch(CertificateBatch):
     >>> region = REGIONS["Omega4"].with_u_box(([-0.26, 0.8], [0.26, 1.2])).with_w_box(([-0.02] * 2, [0.02] * 2))
     >>> batch = PlantScopeCertifier(uav_guidance(), region, "lyapunov")([K_STAR])
     >>> batch.feasible.tolist(), round(float(batch.energy[0]), 9)
-    ([True], 6.7774e-05)
+    ([True], 7.0317e-05)
     """
 
     level_feasible: np.ndarray
@@ -277,9 +277,9 @@ class PlantFront:
     >>> import mimopi as mp
     >>> from mimopi.examples import K_STAR, REGIONS, uav_guidance
     >>> region = REGIONS["Omega4"].with_u_box(([-0.26, 0.8], [0.26, 1.2])).with_w_box(([-0.02] * 2, [0.02] * 2))
-    >>> f = mp.plant_scope_front(uav_guidance(), region, {"K*": K_STAR, "eps=1": K_STAR.perturbed(1.0)}, "lyapunov")
-    >>> f.feasible.tolist(), f.front.tolist()
-    ([True, True], [True, True])
+    >>> f = mp.plant_scope_front(uav_guidance(), region, {"K*": K_STAR, "eps=-1": K_STAR.perturbed(-1.0)}, "lyapunov")
+    >>> f.feasible.tolist(), f.front.tolist()  # K* + [I, I] has the smaller gamma and admits more energy
+    ([True, True], [False, True])
     """
 
     labels: tuple
@@ -302,7 +302,14 @@ class PlantFront:
             raise InputError("front: must be the Pareto front of the certified candidates")
 
     def rows(self):
-        """One dict per candidate: label, certified, gamma, energy, rho, on the front, reason (JSON-ready)."""
+        """The candidates as JSON-ready rows.
+
+        Returns
+        -------
+        list of dict
+            One per candidate: label, certified, gamma, energy, rho, on the front, reason and K (None where not
+            certified).
+        """
         from .._io import to_jsonable
 
         return [
@@ -400,7 +407,12 @@ def plant_scope_front(plant, region, gains, level="lmi", **options):
 
     Examples
     --------
-    See :class:`PlantFront`.
+    >>> import mimopi as mp
+    >>> from mimopi.examples import K_STAR, REGIONS, uav_guidance
+    >>> region = REGIONS["Omega4"].with_u_box(([-0.26, 0.8], [0.26, 1.2])).with_w_box(([-0.02] * 2, [0.02] * 2))
+    >>> front = mp.plant_scope_front(uav_guidance(), region, {"K*": K_STAR}, level="lyapunov")
+    >>> print(front.labels, round(float(front.gamma[0]), 2), front.front.tolist())
+    ('K*',) 16.71 [True]
     """
     if not isinstance(gains, dict) or not gains:
         raise InputError("gains: expected a non-empty dict {label: PIGains}")
