@@ -104,8 +104,6 @@ def compute():
     }
     with open(JSON, "w") as fh:
         json.dump(to_jsonable(out), fh, indent=1)
-    fig = front.plot(title="UAV, Omega1, lmi level, |d| <= 0.02, phi +-15 deg, n_z in [0.8, 1.2]")
-    fig.savefig(PNG, dpi=110)
     return out
 
 
@@ -142,8 +140,27 @@ def table(out):
     return "\n".join(lines)
 
 
+def figure(out):
+    """The front's figure from the JSON (the numbers as computed)."""
+    rows = out["rows"]
+
+    def col(name, missing):
+        return np.array([missing if r[name] is None else r[name] for r in rows], dtype=float)
+
+    gamma, energy, feasible = col("gamma", np.inf), col("energy", np.nan), np.array([r["certified"] for r in rows])
+    front = mimopi.PlantFront(
+        labels=tuple(r["label"] for r in rows), K=np.array([r["K"] for r in rows]), gamma=gamma, energy=energy,
+        rho=col("rho", np.nan), feasible=feasible, reasons=tuple(r["reason"] for r in rows),
+        front=np.array([r["front"] for r in rows]), level=out["level"], region=mimopi.Box.from_dict(out["region"]),
+        plant="uav",
+    )  # fmt: skip
+    fig = front.plot(title="UAV, Omega1, lmi level, |d| <= 0.02, phi +-15 deg, n_z in [0.8, 1.2]")
+    fig.savefig(PNG, dpi=110)
+
+
 def main():
     out = json.load(open(JSON)) if "--print" in sys.argv else compute()
+    figure(out)
     print(table(out))
     for name, run in out["runs"].items():
         print(

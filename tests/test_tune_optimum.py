@@ -225,7 +225,7 @@ def test_cli_tune_lmi_headline_and_json_agree(capsys):
     assert d["certificates"]["paper"]["closed_form_gamma"] is None  # negative there: no gamma of anything
     code, out, err = run(capsys, "tune", "--method", "lmi", "--no-progress")
     assert code == 0, err
-    head = dict(line.split(None, 1) for line in out.splitlines()[:4])
+    head = dict(line.split(None, 1) for line in out.splitlines()[:5])  # plant, scope, method, level, gamma
     assert head["level"].startswith("lmi") and head["gamma"].startswith("3.713")
 
 

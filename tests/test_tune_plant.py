@@ -52,11 +52,13 @@ def test_objective_is_the_plant_scope_certificate(uav, region):
             else:
                 assert np.isinf(batch.gamma[i]) and np.isnan(batch.energy[i])
         assert batch.feasible[0]
-    values = objective.penalized(batch_lyapunov := PlantScopeCertifier(uav, region, "lyapunov")(gains))
-    # K* (gamma 17.3) is scored by its energy; K* - 0.2 [I, I] (gamma 42.6) is above the bound: infeasible, never a gamma
+        if level == "lyapunov":
+            values = objective.penalized(batch)
+    # K* (gamma 17.3) is scored by its energy; K* - 0.2 [I, I] (gamma 42.6) is above the bound: infeasible, never a
+    # gamma; -K* is not Hurwitz: the last band
     assert values[0] == pytest.approx(-np.log(mp.certify(uav, K_STAR, region, level="lyapunov").validity.max_energy))
-    assert values[1] >= mp._tuning.PENALTY_UNCERTIFIED and values[2] >= mp._tuning.PENALTY_UNSTABLE  # -K*: unstable
-    assert objective.from_score(values[1]) is None and batch_lyapunov.feasible[1]
+    assert values[1] >= mp._tuning.PENALTY_UNCERTIFIED and values[2] >= mp._tuning.PENALTY_UNSTABLE
+    assert values[1] < values[2] and objective.from_score(values[1]) is None
 
 
 def test_tuned_gains_are_certified_for_the_plant_and_beat_k_star(uav, region, tuned):
@@ -116,14 +118,14 @@ def test_min_plant_gamma_scores_the_gamma_of_the_gains_meeting_the_budget(tuned)
 
 
 def test_plant_scope_front_of_named_gains(uav, region):
-    gains = {"K*": K_STAR, "eps=-0.5": K_STAR.perturbed(-0.5), "eps=0.9": K_STAR.perturbed(0.9)}
+    gains = {"K*": K_STAR, "eps=0.8": K_STAR.perturbed(0.8)}  # eps = 0.8 is not certified for the plant here
     f = mp.plant_scope_front(uav, region, gains, level="lyapunov")
     for lab, row in zip(f.labels, f.rows()):
         c = mp.certify(uav, gains[lab], region, level="lyapunov", scope="plant")
         assert row["certified"] == c.feasible
         if c.feasible:
             assert row["energy"] == pytest.approx(c.validity.max_energy, rel=1e-12)
-    assert f.front.sum() >= 1 and not f.front[~f.feasible].any()
+    assert f.feasible.tolist() == [True, False] and f.front.tolist() == [True, False]
 
 
 def test_bad_input(uav, region):

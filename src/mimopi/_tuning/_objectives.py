@@ -386,12 +386,7 @@ class PlantScopeObjective(TuningObjective):
         with np.errstate(divide="ignore", invalid="ignore"):
             miss = self.shortfall(batch)
             good = self.score(batch)
-            L = np.where(np.isfinite(batch.L), np.maximum(batch.L, 0.0), np.inf)
-            level_fail = np.where(
-                batch.alpha0 < 0,
-                PENALTY_UNCERTIFIED + 2 * _BAND + np.minimum(np.log1p(L), _BAND),
-                PENALTY_UNSTABLE + np.minimum(np.log1p(np.maximum(batch.alpha0, 0.0)), _PENALTY_SPAN),
-            )
+        level_fail = level_penalty(batch, PENALTY_UNCERTIFIED + 2 * _BAND, _BAND)
         out = np.where(batch.level_feasible, PENALTY_UNCERTIFIED + 1.5 * _BAND, level_fail)
         violated = np.isfinite(miss) & (miss > 0)
         out = np.where(violated, PENALTY_UNCERTIFIED + np.minimum(miss, _BAND), out)
@@ -564,13 +559,18 @@ def penalized_objective(batch, objective="gamma"):
     2.3567 True
     """
     good = make_objective(objective).score(batch)
+    good = np.where(np.isfinite(good), good, PENALTY_UNCERTIFIED - 1.0)
+    return np.where(batch.feasible, good, level_penalty(batch, PENALTY_UNCERTIFIED, _PENALTY_SPAN))
+
+
+def level_penalty(batch, base, span):
+    """The penalty of a candidate the level does not certify: ``base + log(1 + max(L, 0))`` (capped at ``span``)
+    where ``A_K(0)`` is Hurwitz, else ``PENALTY_UNSTABLE + log(1 + alpha(A_K(0)))`` (capped)."""
     with np.errstate(divide="ignore", invalid="ignore"):
         L = np.where(np.isfinite(batch.L), np.maximum(batch.L, 0.0), np.inf)
-        uncert = PENALTY_UNCERTIFIED + np.minimum(np.log1p(L), _PENALTY_SPAN)
+        uncert = base + np.minimum(np.log1p(L), span)
         unstable = PENALTY_UNSTABLE + np.minimum(np.log1p(np.maximum(batch.alpha0, 0.0)), _PENALTY_SPAN)
-    hurwitz = batch.alpha0 < 0
-    good = np.where(np.isfinite(good), good, PENALTY_UNCERTIFIED - 1.0)
-    return np.where(batch.feasible, good, np.where(hurwitz, uncert, unstable))
+    return np.where(batch.alpha0 < 0, uncert, unstable)
 
 
 __all__ = [

@@ -330,15 +330,14 @@ class PlantFront:
             )
         ]
 
-    def plot(self, ax=None, title=None, styles=None):
-        """gamma against the energy admitted from rest (log axes), the front joined, each candidate labelled.
+    def plot(self, ax=None, title=None):
+        """gamma against the energy admitted from rest (log axes): one marker per candidate, the front in red.
 
         Parameters
         ----------
         ax : matplotlib Axes, optional
+            Draw here; default a new figure (constrained layout, the legend beside the axes).
         title : str, optional
-        styles : dict, optional
-            ``{label: matplotlib format}`` for some candidates (default grey dots, the front in red).
 
         Returns
         -------
@@ -348,19 +347,17 @@ class PlantFront:
 
         plt = pyplot()
         if ax is None:
-            _, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
+            _, ax = plt.subplots(figsize=(9.5, 4.8), layout="constrained")
         ok = self.feasible & np.isfinite(self.energy)
-        styles = styles or {}
-        for i in np.nonzero(ok)[0]:
-            fmt = styles.get(self.labels[i], "o")
-            color = None if self.labels[i] in styles else ("tab:red" if self.front[i] else "0.45")
-            ax.plot(self.energy[i], self.gamma[i], fmt, color=color, ms=6 if self.front[i] else 4)
-        _annotate(ax, self.energy[ok], self.gamma[ok], [lab for lab, o in zip(self.labels, ok) if o])
+        markers = "osD^v<>phX*P8"
+        for k, i in enumerate(np.nonzero(ok)[0]):
+            ax.plot(self.energy[i], self.gamma[i], markers[k % len(markers)], color=f"C{k % 10}", ms=7, alpha=0.85,
+                    label=f"{self.labels[i]} (γ {self.gamma[i]:.3g}, {self.energy[i]:.2g})")  # fmt: skip
         idx = np.nonzero(self.front)[0]
         idx = idx[np.argsort(self.energy[idx])]
         if idx.size:
-            ax.plot(self.energy[idx], self.gamma[idx], "-o", color="tab:red", lw=1.2, ms=6, label="Pareto front")
-            ax.legend(loc="upper right", fontsize=8)
+            ax.plot(self.energy[idx], self.gamma[idx], "o-", mfc="none", mec="tab:red", color="tab:red", ms=14,
+                    lw=1.2, label="Pareto front (not dominated)")  # fmt: skip
         if ok.any():
             ax.set_xscale("log")
             ax.set_yscale("log")
@@ -369,22 +366,12 @@ class PlantFront:
         missing = [lab for lab, f in zip(self.labels, self.feasible) if not f]
         if missing:
             ax.text(0.01, 0.01, "not certified for the plant: " + ", ".join(missing), transform=ax.transAxes,
-                    fontsize=7, va="bottom", wrap=True)  # fmt: skip
+                    fontsize=7, va="bottom")  # fmt: skip
         w = self.region.w_box
         ax.set_title(title or f"{self.plant}, level {self.level}, w in [{w[0].min():g}, {w[1].max():g}]", fontsize=9)
         ax.grid(alpha=0.3, which="both")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
         return ax.figure
-
-
-def _annotate(ax, x, y, labels):
-    """Label points, alternating above and below where neighbours (in log x) are close."""
-    order = np.argsort(x)
-    last = None
-    for k, i in enumerate(order):
-        close = last is not None and abs(np.log10(x[i]) - np.log10(x[last])) < 0.08
-        offset = (4, -10) if close and k % 2 else (4, 3)
-        ax.annotate(labels[i], (x[i], y[i]), textcoords="offset points", xytext=offset, fontsize=6.5)
-        last = i
 
 
 def plant_scope_front(plant, region, gains, level="lmi", **options):
