@@ -114,7 +114,7 @@ def write_report_rows(runs):
     for name, r in runs.items():
         bound = ", ".join(f"{k} {v:g}" for k, v in r.objective_bound.items())
         what = "largest energy admitted from rest" if r.objective == "budget" else "smallest plant-scope gamma"
-        rows.append({"label": name, "problem": f"plant scope, lmi level: {what} ({bound}), |d_i| <= {AMPLITUDE:g}",
+        rows.append({"label": name, "problem": f"plant scope, lmi level: {what} ({bound}), disturbance amplitude {AMPLITUDE:g}",
                      "KP": r.K.KP.tolist(), "KI": r.K.KI.tolist()})  # fmt: skip
     data["gains"] = rows
     with open(REPORT_DATA, "w", encoding="utf-8") as fh:
