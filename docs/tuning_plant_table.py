@@ -108,10 +108,12 @@ def compute():
 
 
 def write_report_rows(runs):
-    """The plant-scope tuned gains into the report's data file (its model-scope rows kept)."""
+    """The plant-scope tuned gains of the tightest gamma bound and of the budget into the report's data file (its
+    model-scope rows kept; the report re-certifies and simulates each, so it lists two)."""
     data = report_gains()
     rows = [r for r in data["gains"] if r["problem"].startswith("model scope")]
-    for name, r in runs.items():
+    report_runs = [f"plant: max budget, γ ≤ {min(GAMMA_BOUNDS):g}"] + [n for n in runs if "min γ" in n]
+    for name, r in ((n, runs[n]) for n in report_runs):
         bound = ", ".join(f"{k} {v:g}" for k, v in r.objective_bound.items())
         what = "largest energy admitted from rest" if r.objective == "budget" else "smallest plant-scope gamma"
         rows.append({"label": name, "problem": f"plant scope, lmi level: {what} ({bound}), disturbance amplitude {AMPLITUDE:g}",
