@@ -50,7 +50,7 @@ from ._falsification import (
 from ._gains import PIGains
 from ._indices import Field, attractor_index, dissipativity_width, pointwise_index, robust_rate
 from ._jacobian_parameters import JacobianParameters
-from ._levels import BatchColumns, BatchKernel, CertificateLevel, LMILevel, LyapunovLevel, PaperLevel
+from ._levels import BatchColumns, BatchKernel, CertificateLevel, LMILevel, LMIPDLevel, LyapunovLevel, PaperLevel
 from ._limits import Limits
 from ._linalg import get_kernels, set_kernels, spectral_abscissa, transient_constant
 from ._plant import Plant
@@ -137,6 +137,7 @@ __all__ = [
     "PaperLevel",
     "LyapunovLevel",
     "LMILevel",
+    "LMIPDLevel",
     "certify",
     "Certificate",
     "ValidityRegion",

@@ -4,6 +4,7 @@ from ._base import CertificateLevel, LoopKernel
 from ._kernel import ARRAY_FIELDS, BatchColumns, BatchKernel
 from ._registry import LEVELS, make_level, register_level
 from .lmi import LMILevel
+from .lmi_pd import LMIPDLevel
 from .lyapunov import LyapunovLevel
 from .paper import PaperLevel
 
@@ -12,6 +13,7 @@ __all__ = [
     "PaperLevel",
     "LyapunovLevel",
     "LMILevel",
+    "LMIPDLevel",
     "LEVELS",
     "make_level",
     "register_level",

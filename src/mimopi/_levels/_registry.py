@@ -5,10 +5,11 @@ from __future__ import annotations
 from ..exceptions import InputError, InputTypeError
 from ._base import CertificateLevel
 from .lmi import LMILevel
+from .lmi_pd import LMIPDLevel
 from .lyapunov import LyapunovLevel
 from .paper import PaperLevel
 
-LEVELS = {"paper": PaperLevel, "lyapunov": LyapunovLevel, "lmi": LMILevel}
+LEVELS = {"paper": PaperLevel, "lyapunov": LyapunovLevel, "lmi": LMILevel, "lmi-pd": LMIPDLevel}
 
 
 def register_level(name, cls):
