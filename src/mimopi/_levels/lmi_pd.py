@@ -69,8 +69,9 @@ class LMIPDLevel(_SoundLevel):
     --------
     >>> import mimopi as mp
     >>> tank = mp.examples.quadruple_tank()
-    >>> c = mp.LMIPDLevel().certify(tank, tank.reference_gains, tank.default_region)
-    >>> q = mp.certify(tank, None, None, level="lmi", polytope=mp.ParameterPolytope())
+    >>> box = mp.Box(-0.25 * tank.default_region.hi, 0.25 * tank.default_region.hi, samples=3)
+    >>> c = mp.LMIPDLevel(budget=256).certify(tank, tank.reference_gains, box)
+    >>> q = mp.certify(tank, None, box, level="lmi", polytope=mp.ParameterPolytope(budget=256))
     >>> c.feasible, c.gamma <= q.gamma
     (True, True)
     """
@@ -180,6 +181,27 @@ class LMIPDLevel(_SoundLevel):
         )
         store, info = min_pd_storage(boxes, nu, solver=self.solver, candidates=candidates, **self.solver_params)
         details["pd_sdp"] = info
+        if quad.feasible and (store is None or not store.gamma < quad.gamma):
+            # P_k = 0: the quadratic storage is a parameter-dependent one whose rates do not matter.
+            self._rate_note = None
+            return self._result(
+                plant,
+                gains,
+                region,
+                setup,
+                feasible=True,
+                P=quad.P,
+                gamma=quad.gamma,
+                validity=quad.validity,
+                reason=(
+                    f"the quadratic storage of level lmi (P_k = 0) is the best verified one: {quad.reason}; "
+                    f"the parameter-dependent SDP ({info['solver']}: {info['status']}) gives no smaller gamma"
+                ),
+                closed_form_gamma=quad.gamma,
+                solver=info,
+                details=details,
+                **fields,
+            )
         if store is None:
             why = info.get("check") or f"solver status '{info['status']}'"
             return self._infeasible(

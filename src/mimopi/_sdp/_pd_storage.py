@@ -299,8 +299,8 @@ def min_pd_storage(boxes, rates, *, solver=None, candidates=(), **solver_params)
     ``||A||``); only an ``"optimal"`` solve is used, and its answer (scaled by ``1 + eta`` for
     ``eta`` in :data:`REPAIR_SCALINGS`, the smallest verified gamma kept) must pass
     :func:`check_pd_storage`. ``candidates`` (``(P0, Pk, Qk)`` triples, e.g. a quadratic storage with
-    ``Pk = Qk = 0``) are checked alongside; the smallest verified gamma wins, but only when the solve
-    itself was accepted.
+    ``Pk = Qk = 0``) are checked alongside, also when the solve fails (the same check decides); the
+    smallest verified gamma wins.
 
     Parameters
     ----------
@@ -328,10 +328,8 @@ def min_pd_storage(boxes, rates, *, solver=None, candidates=(), **solver_params)
         "seconds": seconds,
         "n_lmis": int(boxes.corners.shape[0] * boxes.corners.shape[1]),
     }
-    if P0 is None:
-        return None, info
     best, source = None, None
-    for eta in REPAIR_SCALINGS:
+    for eta in REPAIR_SCALINGS if P0 is not None else ():
         found = check_pd_storage((1 + eta) * P0, (1 + eta) * Pk, (1 + eta) * Qk, boxes, rates)
         if found.ok and (best is None or found.gamma < best.gamma):
             best, source = found, f"solver (scaled by 1 + {eta:g})"
