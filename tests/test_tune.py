@@ -66,7 +66,9 @@ def test_search_is_seeded(uav, searched):
 
 
 def test_search_certificates_at_every_level(searched):
-    assert set(LEVELS) <= set(searched.certificates) and "paper-code" in searched.certificates
+    assert {k for k, c in LEVELS.items() if c.compared} <= set(
+        searched.certificates
+    ) and "paper-code" in searched.certificates
     assert searched.certificates["paper"] is searched.certificate
     for name, c in searched.certificates.items():
         assert c.K == searched.K, name
@@ -261,7 +263,7 @@ def test_lmi_constraints_hold(uav, synthesised):
     assert np.all(np.sqrt(np.diag(X)[2:]) <= np.minimum(-REGIONS["Omega1"].lo, REGIONS["Omega1"].hi))
     assert synthesised.rate_check["holds"] and syn["rate_check_on_ellipsoid"]["holds"]
     np.testing.assert_allclose(synthesised.K.K, np.linalg.solve(X, np.asarray(syn["Y"]).T).T, atol=1e-9)
-    assert set(LEVELS) <= set(synthesised.certificates)
+    assert {k for k, c in LEVELS.items() if c.compared} <= set(synthesised.certificates)
 
 
 def test_lmi_gain_bound(uav):

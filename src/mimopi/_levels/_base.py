@@ -38,6 +38,9 @@ class CertificateLevel:
     name = "base"
     #: The conventions the level takes (``make_level`` passes ``convention`` only to levels with several).
     conventions = ("theorem",)
+    #: Whether tuning re-certifies its result at this level too (its table of every level); False for a
+    #: level that solves other levels' problems first and costs several of them.
+    compared = True
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

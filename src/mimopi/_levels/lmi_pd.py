@@ -77,6 +77,8 @@ class LMIPDLevel(_SoundLevel):
     """
 
     name = "lmi-pd"
+    #: It solves level lmi first, then a larger SDP: tuning's table of every level leaves it out.
+    compared = False
 
     def __init__(
         self,

@@ -106,7 +106,8 @@ def _recertify(plant, K, region, level, convention, level_options):
     """
     main = certify(plant, K, region, level=level, convention=convention, **level_options)
     certs, notes = {}, []
-    keys = [(name, "theorem") for name in LEVELS] + ([("paper", "paper-code")] if "paper" in LEVELS else [])
+    keys = [(name, "theorem") for name, cls in LEVELS.items() if cls.compared or name == level]
+    keys += [("paper", "paper-code")] if "paper" in LEVELS else []
     for name, conv in keys:
         key = name if conv == "theorem" else "paper-code"
         if name == level and conv == convention:
