@@ -300,7 +300,9 @@ def _boxes(family, K, G, plant):
     rho = np.nextafter(rho + rounding.max(axis=0), np.inf)
     E = _residual_matrix(K[None], np.ones(rho.size, dtype=bool), rho, Je, Ju, C.shape[0])
     residual = float(_spectral_bound(np.nextafter(E, np.inf))[0])
-    return ParameterBoxes(corners, A, directions, lo, hi, np.asarray(G, dtype=float), residual)
+    return ParameterBoxes(
+        corners, A, directions, lo, hi, np.asarray(G, dtype=float), residual, np.nextafter(E[0], np.inf)
+    )
 
 
 def _rate_rows(plant, jb, K):

@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._solver import ACCEPTED_STATUSES, DEFAULT_SOLVER, solve_sdp
+from ._check import _entrywise_bound
+from ._storage import BADLY_SCALED, _vertex_balancing
 
 _EPS = np.finfo(float).eps
 
@@ -41,7 +43,8 @@ class ParameterBoxes:
     ``corners`` (n_cells, nc, r) the boxes' corners, ``A`` (n_cells, nc, q, q) the closed-loop
     matrices there, ``directions`` (r, q, q) the ``A_k``, ``lo``/``hi`` (n_cells, r) the boxes,
     ``G`` (q, l), ``residual`` a spectral-norm bound of everything between ``A_K(e, u)`` and the
-    family (Weyl's bound ``2 residual ||P||`` covers it).
+    family (Weyl's bound ``2 residual ||P||`` covers it), ``residual_matrix`` (q, q) an entry-wise
+    bound of the same (optional; see :func:`~mimopi._sdp.perturbation_bound`).
     """
 
     corners: np.ndarray
@@ -51,6 +54,7 @@ class ParameterBoxes:
     hi: np.ndarray
     G: np.ndarray
     residual: float
+    residual_matrix: np.ndarray | None = None
 
     @property
     def r(self):
@@ -156,6 +160,21 @@ def _corner_ok(P, A, N, N_err, G, extra, t):
     return bool(eig[-1] <= -tol)
 
 
+def _perturbation(absP, norms, boxes):
+    """``w`` with ``dA^T P(theta) + P(theta) dA <= w I`` on a cell, from its corners' ``|P|`` (nc, q, q) and norms.
+
+    ``|P(theta)|`` is entry by entry convex in ``theta``, so on the cell it is at most the corners' entry-wise
+    largest ``P_bar``; ``||P(theta)||`` is convex, so at most the corners' largest. Weyl's ``2 r ||P||`` and the
+    entry-wise ``lambda_max(P_bar E + E^T P_bar)`` (monotone in the entries of a nonnegative matrix) both bound
+    the term; the smaller is taken.
+    """
+    weyl = 2.0 * boxes.residual * float(norms.max())
+    if boxes.residual_matrix is None:
+        return weyl
+    P_bar = absP.max(axis=0)
+    return min(weyl, float(_entrywise_bound(P_bar[None], boxes.residual_matrix[None])[0]))
+
+
 def check_pd_storage(P0, Pk, Qk, boxes, rates):
     """The verified gamma of ``P(theta) = P0 + sum_k theta_k Pk`` on ``boxes`` for rates ``|d theta/dt| <= rates``.
 
@@ -164,8 +183,8 @@ def check_pd_storage(P0, Pk, Qk, boxes, rates):
     dominates ``+-Pk``, a negative curvature ``A_k^T P_k + P_k A_k >= -c_k I`` adds ``c_k w_k^2 / 4``
     per cell (the largest excess over the corners' chord of a function with second derivative
     ``>= -2 c_k`` on an interval of width ``w_k``), and the corners' dissipation LMI must then hold with
-    these margins, the rate term, the residual (Weyl's bound with the largest ``||P||`` of the cell's
-    corners, since ``||P(theta)||`` is convex) and the rounding of forming ``P`` at the corners.
+    these margins, the rate term, the residual (:func:`_perturbation`) and the rounding of forming ``P``
+    at the corners.
 
     Parameters
     ----------
@@ -214,11 +233,11 @@ def check_pd_storage(P0, Pk, Qk, boxes, rates):
         dP = (r + 2) * _EPS * (np.abs(P0)[None] + np.tensordot(np.abs(theta), np.abs(Pk), axes=(1, 0)))
         dp = np.linalg.norm(dP, axis=(1, 2))
         norms = np.abs(np.linalg.eigvalsh(Pv)).max(axis=1) * (1 + 8 * q * _EPS)
-        p_bar = float((norms + dp).max())  # ||P(theta)|| is convex in theta: at most its largest at the corners
         margins.append(curvature)
+        perturbation = _perturbation(np.abs(Pv) + dP, norms + dp, boxes)
         for v in range(theta.shape[0]):
             offdiag = dp[v] * g_norm
-            extra = curvature + 2.0 * boxes.residual * p_bar + 2.0 * _fro(boxes.A[c, v]) * dp[v] + offdiag
+            extra = curvature + perturbation + 2.0 * _fro(boxes.A[c, v]) * dp[v] + offdiag
             corners.append((Pv[v], boxes.A[c, v], extra * (1 + 1e-12), offdiag, (c, v, theta[v])))
     need = 0.0
     for P, A, extra, offdiag, where in corners:
@@ -251,29 +270,38 @@ def check_pd_storage(P0, Pk, Qk, boxes, rates):
     return PDStorage(P0, Pk, Qh, gamma, P_lo, P_hi, rates, details)
 
 
-def _solve_pd(cp, boxes, rates, solver, solver_params, scale):
-    """One cvxpy solve of the conditions of the module docstring; ``(status, P0, Pk, Qk, seconds)``."""
+def _solve_pd(cp, boxes, rates, solver, solver_params, d, normalise):
+    """One cvxpy solve of the conditions of the module docstring; ``(status, P0, Pk, Qk, seconds)``.
+
+    Posed in the state coordinates ``s = D s^`` (``D = diag(d)``, a similarity that balances the corners'
+    magnitudes; ``d = 1`` for the raw problem), with ``normalise`` ``P`` scaled by the corners' norm: a congruence of every
+    condition, so a feasible point maps to a feasible point exactly (``P = D^-1 P^ D^-1 / scale``); the
+    residual's Weyl term ``2 r ||P|| I`` becomes ``2 r kappa D^2`` with ``P^ <= kappa D^2``.
+    """
     q, r, l = boxes.q, boxes.r, boxes.G.shape[1]
-    G = boxes.G
+    inv = 1.0 / d
+    A_all = inv[:, None] * boxes.A * d[None, :]
+    dirs = inv[:, None] * boxes.directions * d[None, :]
+    G = inv[:, None] * boxes.G
+    scale = max(float(np.linalg.norm(A_all, 2, axis=(-2, -1)).max()), 1e-300) if normalise else 1.0
+    W = scale * np.diag(d * d)
     P0 = cp.Variable((q, q), symmetric=True)
     Pk = [cp.Variable((q, q), symmetric=True) for _ in range(r)]
     Qk = [cp.Variable((q, q), symmetric=True) for _ in range(r)]
     t = cp.Variable(nonneg=True)
     cons = []
     for k in range(r):
-        Ak = boxes.directions[k]
-        cons += [Qk[k] - Pk[k] >> 0, Qk[k] + Pk[k] >> 0, Ak.T @ Pk[k] + Pk[k] @ Ak >> 0]
+        cons += [Qk[k] - Pk[k] >> 0, Qk[k] + Pk[k] >> 0, dirs[k].T @ Pk[k] + Pk[k] @ dirs[k] >> 0]
     rate_term = sum((float(rates[k]) * Qk[k] for k in range(r)), start=np.zeros((q, q)))
     kappa = cp.Variable(nonneg=True) if boxes.residual > 0 else None
-    W = scale * np.eye(q)
     for c in range(boxes.corners.shape[0]):
         for v, theta in enumerate(boxes.corners[c]):
             Pv = P0 + sum((float(theta[k]) * Pk[k] for k in range(r)), start=np.zeros((q, q)))
-            A = boxes.A[c, v]
+            A = A_all[c, v]
             top = A.T @ Pv + Pv @ A + rate_term + W
             if kappa is not None:
-                cons.append(Pv << kappa * np.eye(q))
-                top = top + 2.0 * boxes.residual * kappa * np.eye(q)
+                cons.append(Pv << kappa * np.diag(d * d))
+                top = top + 2.0 * boxes.residual * kappa * np.diag(d * d)
             blk = cp.bmat([[top, Pv @ G], [G.T @ Pv, -t * np.eye(l)]])
             cons.append(0.5 * (blk + blk.T) << 0)
     center, half = boxes.center, boxes.half
@@ -283,11 +311,15 @@ def _solve_pd(cp, boxes, rates, solver, solver_params, scale):
     out = solve_sdp(prob, solver, solver_params)
     if out.status not in ACCEPTED_STATUSES or P0.value is None:
         return out.status, None, None, None, out.seconds
+
+    def back(X):
+        return inv[:, None] * np.asarray(X) * inv[None, :] / scale
+
     return (
         out.status,
-        np.asarray(P0.value) / scale,
-        np.array([X.value for X in Pk]) / scale,
-        np.array([X.value for X in Qk]) / scale,
+        back(P0.value),
+        np.array([back(X.value) for X in Pk]),
+        np.array([back(X.value) for X in Qk]),
         out.seconds,
     )
 
@@ -295,8 +327,9 @@ def _solve_pd(cp, boxes, rates, solver, solver_params, scale):
 def min_pd_storage(boxes, rates, *, solver=None, candidates=(), **solver_params):
     """Minimise gamma over parameter-dependent storages for ``boxes`` and ``rates`` (module docstring).
 
-    The problem is posed with the top-left weight normalised to the vertices' scale (``P`` scaled by
-    ``||A||``); only an ``"optimal"`` solve is used, and its answer (scaled by ``1 + eta`` for
+    The problem is posed raw, then normalised, then (when the corners are badly scaled, balancing spread
+    above ``BADLY_SCALED``) in state coordinates that balance them (:func:`_solve_pd`), until one's answer
+    verifies; only an ``"optimal"`` solve is used, and its answer (scaled by ``1 + eta`` for
     ``eta`` in :data:`REPAIR_SCALINGS`, the smallest verified gamma kept) must pass
     :func:`check_pd_storage`. ``candidates`` (``(P0, Pk, Qk)`` triples, e.g. a quadratic storage with
     ``Pk = Qk = 0``) are checked alongside, also when the solve fails (the same check decides); the
@@ -320,21 +353,27 @@ def min_pd_storage(boxes, rates, *, solver=None, candidates=(), **solver_params)
     import cvxpy as cp
 
     solver = solver or DEFAULT_SOLVER
-    scale = max(float(np.linalg.norm(boxes.A, 2, axis=(-2, -1)).max()), 1e-300)
-    status, P0, Pk, Qk, seconds = _solve_pd(cp, boxes, rates, solver, solver_params, scale)
-    info = {
-        "status": status,
-        "solver": solver,
-        "seconds": seconds,
-        "n_lmis": int(boxes.corners.shape[0] * boxes.corners.shape[1]),
-    }
+    q = boxes.q
+    d_bal = _vertex_balancing(boxes.A.reshape(-1, q, q))
+    formulations = [("raw", np.ones(q), False), ("normalised", np.ones(q), True)]
+    if float(d_bal.max() / d_bal.min()) > BADLY_SCALED:
+        formulations.append(("balanced", d_bal, True))
+    info = {"solver": solver, "n_lmis": int(boxes.corners.shape[0] * boxes.corners.shape[1]), "attempts": []}
     best, source = None, None
-    for eta in REPAIR_SCALINGS if P0 is not None else ():
-        found = check_pd_storage((1 + eta) * P0, (1 + eta) * Pk, (1 + eta) * Qk, boxes, rates)
-        if found.ok and (best is None or found.gamma < best.gamma):
-            best, source = found, f"solver (scaled by 1 + {eta:g})"
-        elif not found.ok and best is None:
-            info["check"] = found.details.get("failure", "")
+    for name, d, normalise in formulations:
+        if best is not None:
+            break  # the first formulation whose answer verifies is kept
+        status, P0, Pk, Qk, seconds = _solve_pd(cp, boxes, rates, solver, solver_params, d, normalise)
+        info["attempts"].append({"scaling": name, "status": status, "seconds": seconds})
+        for eta in REPAIR_SCALINGS if P0 is not None else ():
+            found = check_pd_storage((1 + eta) * P0, (1 + eta) * Pk, (1 + eta) * Qk, boxes, rates)
+            if found.ok and (best is None or found.gamma < best.gamma):
+                best, source = found, f"solver ({name}, scaled by 1 + {eta:g})"
+            elif not found.ok and best is None:
+                info["check"] = found.details.get("failure", "")
+    accepted = [a["status"] for a in info["attempts"] if a["status"] in ACCEPTED_STATUSES]
+    info["status"] = accepted[0] if accepted else info["attempts"][-1]["status"]
+    info["seconds"] = float(sum(a["seconds"] for a in info["attempts"]))
     for i, (C0, Ck, Dk) in enumerate(candidates):
         found = check_pd_storage(C0, Ck, Dk, boxes, rates)
         if found.ok and (best is None or found.gamma < best.gamma):
