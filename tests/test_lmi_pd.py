@@ -135,6 +135,8 @@ def test_level_on_the_tank_against_lmi():
         ({"rate_bound": "fast"}, "rate_bound"),
         ({"rate_bound": [np.nan]}, "rate_bound"),
         ({"rate_budget": 0}, "rate_budget"),
+        ({"rate_fraction": 0.0}, "rate_fraction"),
+        ({"rate_bound": 1.0, "rate_fraction": 0.5}, "rate_fraction"),
         ({"parameters": "magic"}, "parameters"),
         ({"solver_params": 3}, "solver_params"),
     ],

@@ -17,7 +17,7 @@ from .._gains import as_gains
 from .._interval import IntervalError
 from .._sdp._pd_storage import ParameterBoxes, min_pd_storage
 from .._solver import check_solver
-from .._validation import as_float_array, as_positive_int
+from .._validation import as_float_array, as_positive_float, as_positive_int
 from .._validity import validity_region
 from ..exceptions import InputError, InputTypeError
 from ._common import _bound_word, _grid_failed_reason, _lyapunov_at_origin, _not_hurwitz_reason
@@ -58,6 +58,9 @@ class LMIPDLevel(_SoundLevel):
         The parameterisation, as in :class:`~mimopi.ParameterPolytope`.
     rate_budget : int
         Sub-boxes of the interval differentiation of the parameters.
+    rate_fraction : float
+        With ``rate_bound="auto"``: the fraction of the quadratic storage's rates solved for (below 1 a
+        smaller gamma on a smaller validity region, which is capped where the rates could exceed it).
     solver, solver_params, bounds, include_rates, partition, u_samples, safety, interval_budget
         As in :class:`LMILevel`.
 
@@ -87,6 +90,7 @@ class LMIPDLevel(_SoundLevel):
         max_parameters=DEFAULT_MAX_PARAMETERS,
         budget=DEFAULT_AFFINE_BUDGET,
         rate_budget=DEFAULT_RATE_BUDGET,
+        rate_fraction=1.0,
         solver=None,
         solver_params=None,
         bounds="auto",
@@ -116,6 +120,9 @@ class LMIPDLevel(_SoundLevel):
                 raise InputError("rate_bound: expected 'auto', a nonnegative number or one per parameter")
         self.rate_bound = rate_bound
         self.rate_budget = as_positive_int(rate_budget, "rate_budget")
+        self.rate_fraction = as_positive_float(rate_fraction, "rate_fraction")
+        if not isinstance(rate_bound, str) and rate_fraction != 1.0:
+            raise InputError("rate_fraction: it scales rate_bound='auto' only; give the rates instead")
         if solver is not None:
             solver = check_solver(solver)
         if solver_params is not None and not isinstance(solver_params, dict):
@@ -172,8 +179,10 @@ class LMIPDLevel(_SoundLevel):
             if not quad.feasible:
                 reason = "rate_bound='auto' needs the quadratic storage (level lmi), which fails: " + quad.reason
                 return self._infeasible(plant, gains, region, setup, reason, details=details, **fields)
-            nu = np.sqrt(quad.validity.rho) * _rate_gains(family["slopes"], T, quad.P)
+            nu = self.rate_fraction * np.sqrt(quad.validity.rho) * _rate_gains(family["slopes"], T, quad.P)
             nu_from = f"the rates on the quadratic storage's validity region (rho = {quad.validity.rho:.6g})"
+            if self.rate_fraction != 1.0:
+                nu_from = f"{self.rate_fraction:g} x " + nu_from
         else:
             nu = np.broadcast_to(self.rate_bound, (boxes.r,)).astype(float)
             nu_from = "given (rate_bound)"
@@ -196,7 +205,7 @@ class LMIPDLevel(_SoundLevel):
                 gamma=quad.gamma,
                 validity=quad.validity,
                 reason=(
-                    f"the quadratic storage of level lmi (P_k = 0) is the best verified one: {quad.reason}; "
+                    f"the quadratic storage of level lmi (P_k = 0) is the best verified one: {_own(quad.reason, setup)}; "
                     f"the parameter-dependent SDP ({info['solver']}: {info['status']}) gives no smaller gamma"
                 ),
                 closed_form_gamma=quad.gamma,
@@ -274,6 +283,12 @@ class LMIPDLevel(_SoundLevel):
             return {"basis": basis, "ranges": ranges, "slopes": parameter_slopes(plant, jb, basis, self.rate_budget)}
 
         return _cached(plant, jb, ("lmi-pd", self.polytope, self.rate_budget), compute)
+
+
+def _own(reason, setup):
+    """A reason without the polytope's norm note (``_result`` appends it once)."""
+    note = setup.polytope.norm_note()
+    return reason[: -len(note)] if note and reason.endswith(note) else reason
 
 
 def _num(x):

@@ -32,6 +32,9 @@ from ._storage import BADLY_SCALED, _vertex_balancing
 
 _EPS = np.finfo(float).eps
 
+#: CLARABEL settings of the last formulation tried (looser than its 1e-8 defaults; the answer is re-verified).
+RELAXED_CLARABEL = {"tol_feas": 1e-7, "tol_gap_rel": 1e-7, "tol_gap_abs": 1e-7, "max_iter": 400}
+
 #: Scalings ``(1 + eta)`` of the solver's storage tried by the repair (margin in the top-left block).
 REPAIR_SCALINGS = (0.0, 1e-9, 1e-7, 1e-5, 1e-3)
 
@@ -328,9 +331,10 @@ def min_pd_storage(boxes, rates, *, solver=None, candidates=(), **solver_params)
     """Minimise gamma over parameter-dependent storages for ``boxes`` and ``rates`` (module docstring).
 
     The problem is posed raw, then normalised, then (when the corners are badly scaled, balancing spread
-    above ``BADLY_SCALED``) in state coordinates that balance them (:func:`_solve_pd`), until one's answer
-    verifies; only an ``"optimal"`` solve is used, and its answer (scaled by ``1 + eta`` for
-    ``eta`` in :data:`REPAIR_SCALINGS`, the smallest verified gamma kept) must pass
+    above ``BADLY_SCALED``) in state coordinates that balance them (:func:`_solve_pd`), and with CLARABEL's
+    defaults last raw to the looser :data:`RELAXED_CLARABEL`, until one's answer verifies; only an
+    ``"optimal"`` solve is used, and its answer (scaled by ``1 + eta`` for ``eta`` in
+    :data:`REPAIR_SCALINGS`, the smallest verified gamma kept) must pass
     :func:`check_pd_storage`. ``candidates`` (``(P0, Pk, Qk)`` triples, e.g. a quadratic storage with
     ``Pk = Qk = 0``) are checked alongside, also when the solve fails (the same check decides); the
     smallest verified gamma wins.
@@ -355,15 +359,19 @@ def min_pd_storage(boxes, rates, *, solver=None, candidates=(), **solver_params)
     solver = solver or DEFAULT_SOLVER
     q = boxes.q
     d_bal = _vertex_balancing(boxes.A.reshape(-1, q, q))
-    formulations = [("raw", np.ones(q), False), ("normalised", np.ones(q), True)]
+    formulations = [("raw", np.ones(q), False, solver_params), ("normalised", np.ones(q), True, solver_params)]
     if float(d_bal.max() / d_bal.min()) > BADLY_SCALED:
-        formulations.append(("balanced", d_bal, True))
+        formulations.append(("balanced", d_bal, True, solver_params))
+    if solver == "CLARABEL" and not solver_params:
+        # Larger problems (many parameters, a wide residual) stall short of CLARABEL's default 1e-8 gap and
+        # feasibility tolerances; a solve to 1e-7 is tried last. Its answer is re-verified like any other.
+        formulations.append(("raw, tolerances 1e-7", np.ones(q), False, RELAXED_CLARABEL))
     info = {"solver": solver, "n_lmis": int(boxes.corners.shape[0] * boxes.corners.shape[1]), "attempts": []}
     best, source = None, None
-    for name, d, normalise in formulations:
+    for name, d, normalise, params in formulations:
         if best is not None:
             break  # the first formulation whose answer verifies is kept
-        status, P0, Pk, Qk, seconds = _solve_pd(cp, boxes, rates, solver, solver_params, d, normalise)
+        status, P0, Pk, Qk, seconds = _solve_pd(cp, boxes, rates, solver, params, d, normalise)
         info["attempts"].append({"scaling": name, "status": status, "seconds": seconds})
         for eta in REPAIR_SCALINGS if P0 is not None else ():
             found = check_pd_storage((1 + eta) * P0, (1 + eta) * Pk, (1 + eta) * Qk, boxes, rates)
