@@ -43,11 +43,16 @@ def box_of(plant, scale):
     return mp.Box(-hw, hw, samples=5)
 
 
-def sampled_lmi(plant, K, region, n_random=200, seed=0):
+def sample_points(plant, region, n_random=200, seed=0):
+    """The box's corners, ``n_random`` uniform points and the origin (N, n)."""
     lo, hi = np.asarray(region.lo, float), np.asarray(region.hi, float)
     corners = np.array(list(itertools.product(*zip(lo, hi))))
     rand = lo + (hi - lo) * np.random.default_rng(seed).random((n_random, plant.n))
-    e = np.concatenate([corners, rand, np.zeros((1, plant.n))])
+    return np.concatenate([corners, rand, np.zeros((1, plant.n))])
+
+
+def sampled_lmi(plant, K, region, n_random=200, seed=0):
+    e = sample_points(plant, region, n_random, seed)
     Je, Ju = plant.jacobians(e, np.tile(plant.u_ref, (e.shape[0], 1)))
     res = min_gain_storage(compose(Je, Ju, plant.integral_outputs, K), disturbance_matrix(plant), 0.0)
     return res.gamma if res.ok else None
