@@ -42,7 +42,8 @@ class LMIPDLevel(_SoundLevel):
     corner of every cell's box with the rate term ``sum_k nu_k Q_k`` (``Q_k >= +-P_k``), the
     multi-convexity conditions ``A_k^T P_k + P_k A_k >= 0`` (Gahinet, Apkarian and Chilali 1996) and
     ``P(theta) >= P_lo > 0``; its answer is re-checked in numpy. The rate bound ``nu`` is fixed
-    before the solve (by default the rates on the quadratic ``lmi`` storage's validity region); the
+    before the solve (by default the rates on the quadratic ``lmi`` storage's validity region, else
+    on that of the storage for frozen parameters); the
     certificate's level is then capped where the rates could leave it, so the bound is guaranteed,
     not assumed. The validity region is stated with ``P_hi >= P(theta)`` for the initial states
     (:attr:`Certificate.P`) and ``P_lo <= P(theta)`` for what the level set contains. Since
@@ -53,7 +54,8 @@ class LMIPDLevel(_SoundLevel):
     ----------
     rate_bound : "auto" or float or array_like (r,)
         ``nu_k >= 0``, the bound of ``|d theta_k/dt|`` the SDP is solved for; "auto" takes the rates on
-        the quadratic storage's validity region (that level must then certify).
+        the quadratic storage's validity region, or where that level fails, on the validity region of
+        the parameter-dependent storage for frozen parameters (rates 0).
     parameters, max_parameters, budget
         The parameterisation, as in :class:`~mimopi.ParameterPolytope`.
     rate_budget : int
@@ -176,11 +178,16 @@ class LMIPDLevel(_SoundLevel):
         quad = self._quadratic().certify(plant, gains, region)
         details = {"quadratic": {"feasible": quad.feasible, "gamma": quad.gamma}}
         if isinstance(self.rate_bound, str):
-            if not quad.feasible:
-                reason = "rate_bound='auto' needs the quadratic storage (level lmi), which fails: " + quad.reason
+            start = self._starting_storage(plant, gains, region, boxes, quad)
+            if start is None:
+                reason = (
+                    "rate_bound='auto': neither the quadratic storage (level lmi) nor a parameter-dependent one for "
+                    f"frozen parameters (rates 0) is verified, so no level set bounds the rates ({_own(quad.reason, setup)})"
+                )
                 return self._infeasible(plant, gains, region, setup, reason, details=details, **fields)
-            nu = self.rate_fraction * np.sqrt(quad.validity.rho) * _rate_gains(family["slopes"], T, quad.P)
-            nu_from = f"the rates on the quadratic storage's validity region (rho = {quad.validity.rho:.6g})"
+            P_start, rho_start, what = start
+            nu = self.rate_fraction * np.sqrt(rho_start) * _rate_gains(family["slopes"], T, P_start)
+            nu_from = f"the rates on the validity region of {what} (rho = {rho_start:.6g})"
             if self.rate_fraction != 1.0:
                 nu_from = f"{self.rate_fraction:g} x " + nu_from
         else:
@@ -261,6 +268,22 @@ class LMIPDLevel(_SoundLevel):
             details=details,
             **fields,
         )
+
+    def _starting_storage(self, plant, gains, region, boxes, quad):
+        """``(P, rho, what)`` whose level set ``s^T P s < rho`` fixes the rates of ``rate_bound="auto"``, or None.
+
+        The quadratic storage where it certifies; else the parameter-dependent one for frozen parameters
+        (rates 0), whose level set is bounded with ``P_lo`` (the rates it then has are solved for next).
+        """
+        if quad.feasible:
+            return quad.P, float(quad.validity.rho), "the quadratic storage"
+        frozen, _ = min_pd_storage(boxes, np.zeros(boxes.r), solver=self.solver, **self.solver_params)
+        if frozen is None:
+            return None
+        v = validity_region(plant, gains, region, frozen.P_lo, frozen.gamma, include_rates=self.include_rates)
+        if not (v.rho > 0 and np.isfinite(v.rho)):
+            return None
+        return frozen.P_lo, float(v.rho), "the storage for frozen parameters (P_lo)"
 
     def _infeasible(self, plant, gains, region, setup, reason, **fields):
         self._rate_note = None

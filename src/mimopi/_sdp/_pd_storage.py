@@ -381,7 +381,7 @@ def min_pd_storage(boxes, rates, *, solver=None, candidates=(), **solver_params)
                 info["check"] = found.details.get("failure", "")
     accepted = [a["status"] for a in info["attempts"] if a["status"] in ACCEPTED_STATUSES]
     info["status"] = accepted[0] if accepted else info["attempts"][-1]["status"]
-    info["seconds"] = float(sum(a["seconds"] for a in info["attempts"]))
+    info["seconds"] = info["solve_time"] = float(sum(a["seconds"] for a in info["attempts"]))
     for i, (C0, Ck, Dk) in enumerate(candidates):
         found = check_pd_storage(C0, Ck, Dk, boxes, rates)
         if found.ok and (best is None or found.gamma < best.gamma):
