@@ -150,3 +150,38 @@ def test_grid_bounds_refused():
     tank = mp.examples.quadruple_tank()
     with pytest.raises(InputError, match="bounds"):
         mp.LMIPDLevel(bounds="grid").certify(tank, tank.reference_gains, tank.default_region)
+
+
+def test_auto_rates_without_a_quadratic_storage_start_from_frozen_parameters():
+    class _Fails:
+        def certify(self, plant, K, region):
+            return mp.Certificate(
+                feasible=False,
+                gamma=None,
+                L=np.nan,
+                S=np.nan,
+                M=np.nan,
+                R=np.nan,
+                P=None,
+                eps=None,
+                level="lmi",
+                convention="theorem",
+                reason="no quadratic storage (stand-in)",
+                alpha0=-1.0,
+                M_method="",
+                K=None,
+                region=None,
+                plant=plant.name,
+                u_ref=(),
+                n_points=0,
+            )
+
+    tank = mp.examples.quadruple_tank()
+    region = mp.Box(-0.25 * tank.default_region.hi, 0.25 * tank.default_region.hi, samples=3)
+    level = mp.LMIPDLevel(budget=256)
+    level._quadratic = _Fails
+    c = level.certify(tank, tank.reference_gains, region)
+    assert c.feasible and c.validity.rho > 0
+    assert any("frozen parameters" in a for a in c.assumptions)
+    # The linearised H-infinity norm (18.355) bounds every certificate of the plant from below.
+    assert c.gamma >= 18.35
