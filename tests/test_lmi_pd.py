@@ -2,10 +2,12 @@
 
 import numpy as np
 import pytest
+from _hinf import hinf_lower_bound
 
 import mimopi as mp
 from mimopi._bounds import ParameterPolytope
 from mimopi._bounds._parameter_rates import parameter_slopes
+from mimopi._closedloop import disturbance_matrix
 from mimopi._sdp import min_gain_storage
 from mimopi._sdp._pd_storage import ParameterBoxes, check_pd_storage, min_pd_storage
 from mimopi.exceptions import InputError
@@ -109,13 +111,12 @@ def test_slopes_bound_finite_differences_on_the_tank():
     assert np.count_nonzero(S) == 4
 
 
-def test_level_on_the_tank_against_lmi():
-    tank = mp.examples.quadruple_tank()
-    region = mp.Box(-0.25 * tank.default_region.hi, 0.25 * tank.default_region.hi, samples=3)
-    c = mp.certify(tank, None, region, level="lmi-pd", budget=256)
-    q = mp.LMILevel(polytope=ParameterPolytope(budget=256)).certify(tank, tank.reference_gains, region)
+def test_level_against_lmi_on_the_cubic_plant():
+    plant, K, region = _cubic(), [[-1.0, -1.0]], mp.Box([-2.0], [2.0])
+    c = mp.certify(plant, K, region, level="lmi-pd")
+    q = mp.LMILevel(polytope=ParameterPolytope()).certify(plant, K, region)
     assert c.feasible and q.feasible
-    assert c.gamma <= q.gamma * (1 + 1e-8)
+    assert c.gamma <= q.gamma
     assert np.allclose(c.P, c.validity.P) and c.validity.rho > 0
     if "pd_storage" in c.details:
         # The validity region: P_hi for the initial states (the certificate's P), P_lo inside the level set.
@@ -123,7 +124,7 @@ def test_level_on_the_tank_against_lmi():
         assert np.linalg.eigvalsh(c.P - np.array(pd["P_lo"]))[0] >= 0
         assert c.validity.rho <= pd["rho_rates"]
         assert any("parameter rates" in a for a in c.assumptions)
-    else:  # on this box the quadratic storage already meets the sampled lower bound: P_k = 0 is kept
+    else:  # the least damping is at e = 0, where the quadratic storage is already optimal: P_k = 0 is kept
         assert "quadratic storage of level lmi" in c.reason and c.gamma == q.gamma
     assert mp.Certificate.from_dict(c.to_dict()).storage_problems() == ""
 
@@ -176,12 +177,28 @@ def test_auto_rates_without_a_quadratic_storage_start_from_frozen_parameters():
                 n_points=0,
             )
 
-    tank = mp.examples.quadruple_tank()
-    region = mp.Box(-0.25 * tank.default_region.hi, 0.25 * tank.default_region.hi, samples=3)
-    level = mp.LMIPDLevel(budget=256)
+    plant = _cubic()
+    level = mp.LMIPDLevel()
     level._quadratic = _Fails
-    c = level.certify(tank, tank.reference_gains, region)
+    c = level.certify(plant, [[-1.0, -1.0]], mp.Box([-1.0], [1.0]))
     assert c.feasible and c.validity.rho > 0
     assert any("frozen parameters" in a for a in c.assumptions)
-    # The linearised H-infinity norm (18.355) bounds every certificate of the plant from below.
-    assert c.gamma >= 18.35
+    pd = c.details["pd_storage"]
+    assert c.validity.rho <= pd["rho_rates"] and np.linalg.eigvalsh(c.P - np.array(pd["P_lo"]))[0] >= 0
+    # Never below the H-infinity norm of the loop linearised at the origin.
+    A = np.array([[-2.0, -1.0], [1.0, 0.0]])
+    G = disturbance_matrix(plant)
+    assert c.gamma >= hinf_lower_bound(A, G) * (1 - 1e-9)
+
+
+def _cubic():
+    params = mp.JacobianParameters(lambda e, u: e**2, E_e=[[[-3.0]]], names=["e^2"])
+    return mp.Plant(
+        lambda e, u: -e - e**3 + u,
+        1,
+        1,
+        [[1.0]],
+        jac_e=lambda e, u: (-1 - 3 * e**2)[:, :, None],
+        jac_u=lambda e, u: np.ones((e.shape[0], 1, 1)),
+        parameters=params,
+    )

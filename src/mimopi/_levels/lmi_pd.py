@@ -72,12 +72,16 @@ class LMIPDLevel(_SoundLevel):
 
     Examples
     --------
+    ``de/dt = -e - e^3 + u`` with the declared parameter ``theta = e^2`` (the Jacobian is ``-1 - 3 theta``):
+
+    >>> import numpy as np
     >>> import mimopi as mp
-    >>> tank = mp.examples.quadruple_tank()
-    >>> box = mp.Box(-0.25 * tank.default_region.hi, 0.25 * tank.default_region.hi, samples=3)
-    >>> c = mp.LMIPDLevel(budget=256).certify(tank, tank.reference_gains, box)
-    >>> q = mp.certify(tank, None, box, level="lmi", polytope=mp.ParameterPolytope(budget=256))
-    >>> c.feasible, c.gamma <= q.gamma
+    >>> params = mp.JacobianParameters(lambda e, u: e**2, E_e=[[[-3.0]]], names=["e^2"])
+    >>> plant = mp.Plant(lambda e, u: -e - e**3 + u, 1, 1, [[1.0]], jac_e=lambda e, u: (-1 - 3 * e**2)[:, :, None],
+    ...                  jac_u=lambda e, u: np.ones((e.shape[0], 1, 1)), parameters=params)
+    >>> c = mp.certify(plant, [[-1.0, -1.0]], mp.Box([-1.0], [1.0]), level="lmi-pd")
+    >>> q = mp.certify(plant, [[-1.0, -1.0]], mp.Box([-1.0], [1.0]), level="lmi", polytope=mp.ParameterPolytope())
+    >>> c.feasible, bool(c.gamma <= q.gamma)
     (True, True)
     """
 
