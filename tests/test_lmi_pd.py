@@ -137,6 +137,7 @@ def test_level_against_lmi_on_the_cubic_plant():
         ({"rate_bound": [np.nan]}, "rate_bound"),
         ({"rate_budget": 0}, "rate_budget"),
         ({"rate_fraction": 0.0}, "rate_fraction"),
+        ({"level_fraction": 1.0}, "level_fraction"),
         ({"rate_bound": 1.0, "rate_fraction": 0.5}, "rate_fraction"),
         ({"parameters": "magic"}, "parameters"),
         ({"solver_params": 3}, "solver_params"),

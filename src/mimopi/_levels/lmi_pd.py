@@ -63,6 +63,10 @@ class LMIPDLevel(_SoundLevel):
     rate_fraction : float
         With ``rate_bound="auto"``: the fraction of the quadratic storage's rates solved for (below 1 a
         smaller gamma on a smaller validity region, which is capped where the rates could exceed it).
+    level_fraction : float in [0, 1)
+        With ``rate_bound="auto"``, the SDP asks ``P_lo >= level_fraction P_start`` (``P_start`` the storage
+        the rates come from), so the validity level is at least about that fraction of the starting
+        storage's; 0 lets the storage's level sets grow freely (the gamma can only drop, the region shrink).
     solver, solver_params, bounds, include_rates, partition, u_samples, safety, interval_budget
         As in :class:`LMILevel`.
 
@@ -97,6 +101,7 @@ class LMIPDLevel(_SoundLevel):
         budget=DEFAULT_AFFINE_BUDGET,
         rate_budget=DEFAULT_RATE_BUDGET,
         rate_fraction=1.0,
+        level_fraction=0.5,
         solver=None,
         solver_params=None,
         bounds="auto",
@@ -127,6 +132,9 @@ class LMIPDLevel(_SoundLevel):
         self.rate_bound = rate_bound
         self.rate_budget = as_positive_int(rate_budget, "rate_budget")
         self.rate_fraction = as_positive_float(rate_fraction, "rate_fraction")
+        self.level_fraction = as_positive_float(level_fraction, "level_fraction", strict=False)
+        if self.level_fraction >= 1.0:
+            raise InputError(f"level_fraction: expected a number in [0, 1), got {level_fraction!r}")
         if not isinstance(rate_bound, str) and rate_fraction != 1.0:
             raise InputError("rate_fraction: it scales rate_bound='auto' only; give the rates instead")
         if solver is not None:
@@ -190,6 +198,7 @@ class LMIPDLevel(_SoundLevel):
                 )
                 return self._infeasible(plant, gains, region, setup, reason, details=details, **fields)
             P_start, rho_start, what = start
+            floor = self.level_fraction * P_start
             nu = self.rate_fraction * np.sqrt(rho_start) * _rate_gains(family["slopes"], T, P_start)
             nu_from = f"the rates on the validity region of {what} (rho = {rho_start:.6g})"
             if self.rate_fraction != 1.0:
@@ -197,11 +206,14 @@ class LMIPDLevel(_SoundLevel):
         else:
             nu = np.broadcast_to(self.rate_bound, (boxes.r,)).astype(float)
             nu_from = "given (rate_bound)"
+            floor = None
         r = boxes.r
         candidates = (
             [] if not quad.feasible else [(quad.P, np.zeros((r,) + quad.P.shape), np.zeros((r,) + quad.P.shape))]
         )
-        store, info = min_pd_storage(boxes, nu, solver=self.solver, candidates=candidates, **self.solver_params)
+        store, info = min_pd_storage(
+            boxes, nu, solver=self.solver, candidates=candidates, floor=floor, **self.solver_params
+        )
         details["pd_sdp"] = info
         if quad.feasible and (store is None or not store.gamma < quad.gamma):
             # P_k = 0: the quadratic storage is a parameter-dependent one whose rates do not matter.

@@ -273,7 +273,7 @@ def check_pd_storage(P0, Pk, Qk, boxes, rates):
     return PDStorage(P0, Pk, Qh, gamma, P_lo, P_hi, rates, details)
 
 
-def _solve_pd(cp, boxes, rates, solver, solver_params, d, normalise):
+def _solve_pd(cp, boxes, rates, solver, solver_params, d, normalise, floor=None):
     """One cvxpy solve of the conditions of the module docstring; ``(status, P0, Pk, Qk, seconds)``.
 
     Posed in the state coordinates ``s = D s^`` (``D = diag(d)``, a similarity that balances the corners'
@@ -309,7 +309,9 @@ def _solve_pd(cp, boxes, rates, solver, solver_params, d, normalise):
             cons.append(0.5 * (blk + blk.T) << 0)
     center, half = boxes.center, boxes.half
     Pc = P0 + sum((float(center[k]) * Pk[k] for k in range(r)), start=np.zeros((q, q)))
-    cons.append(Pc - sum((float(half[k]) * Qk[k] for k in range(r)), start=np.zeros((q, q))) >> 0)
+    # P_lo >= floor (>= 0): the storage's level sets stay comparable to the floor's (its validity region).
+    F = np.zeros((q, q)) if floor is None else scale * d[:, None] * _sym(floor) * d[None, :]
+    cons.append(Pc - sum((float(half[k]) * Qk[k] for k in range(r)), start=np.zeros((q, q))) >> F)
     prob = cp.Problem(cp.Minimize(t), cons)
     out = solve_sdp(prob, solver, solver_params)
     if out.status not in ACCEPTED_STATUSES or P0.value is None:
@@ -327,7 +329,7 @@ def _solve_pd(cp, boxes, rates, solver, solver_params, d, normalise):
     )
 
 
-def min_pd_storage(boxes, rates, *, solver=None, candidates=(), **solver_params):
+def min_pd_storage(boxes, rates, *, solver=None, candidates=(), floor=None, **solver_params):
     """Minimise gamma over parameter-dependent storages for ``boxes`` and ``rates`` (module docstring).
 
     The problem is posed raw, then normalised, then (when the corners are badly scaled, balancing spread
@@ -345,6 +347,9 @@ def min_pd_storage(boxes, rates, *, solver=None, candidates=(), **solver_params)
     rates : array (r,)
     solver : str, optional
         cvxpy solver (default CLARABEL).
+    floor : array (q, q), optional
+        The SDP asks ``P_lo >= floor`` (default 0): with ``floor = c P_ref`` the level sets of ``P_lo``
+        are at most ``1/c`` times those of ``P_ref``'s in ``s^T P s`` (a design choice, not part of the check).
     candidates : sequence of (P0, Pk, Qk)
     **solver_params
         Passed to ``problem.solve``.
@@ -371,7 +376,7 @@ def min_pd_storage(boxes, rates, *, solver=None, candidates=(), **solver_params)
     for name, d, normalise, params in formulations:
         if best is not None:
             break  # the first formulation whose answer verifies is kept
-        status, P0, Pk, Qk, seconds = _solve_pd(cp, boxes, rates, solver, params, d, normalise)
+        status, P0, Pk, Qk, seconds = _solve_pd(cp, boxes, rates, solver, params, d, normalise, floor)
         info["attempts"].append({"scaling": name, "status": status, "seconds": seconds})
         for eta in REPAIR_SCALINGS if P0 is not None else ():
             found = check_pd_storage((1 + eta) * P0, (1 + eta) * Pk, (1 + eta) * Qk, boxes, rates)
