@@ -24,7 +24,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from polytope_table import box_of, hinf_lower_bound, log, sample_points, sampled_lmi  # noqa: E402
 
-CASES = {"quadruple-tank": (0.25, 1.0, 2.0, 3.0, 3.5), "two-link-arm": (0.1, 0.2, 0.3)}
+CASES = {"quadruple-tank": (0.25, 1.0, 3.0, 3.5), "two-link-arm": (0.1, 0.2, 0.3, 0.38)}
 
 
 def frozen_hinf(plant, K, region, n_random=40, seed=0):

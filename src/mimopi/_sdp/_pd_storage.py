@@ -10,7 +10,9 @@ boxes and every admissible rate. Three sufficient conditions make it finitely ma
 * multi-convexity (Gahinet, Apkarian and Chilali 1996, IEEE TAC 41(3)): the matrix is quadratic in
   ``theta`` with the constant second derivative ``2 (A_k^T P_k + P_k A_k)`` along ``theta_k``, so
   with ``A_k^T P_k + P_k A_k >= 0`` it is convex along every coordinate and its largest eigenvalue
-  on a box is attained at a corner;
+  on a box is attained at a corner; relaxed to ``A_k^T P_k + P_k A_k >= -tau_k I`` with the margin
+  ``sum_k tau_k w_k^2 / 4`` in each cell's corner LMIs (``w`` the cell's widths), which covers the
+  inside as well (the same bound the check uses) and costs less on a finer partition;
 * positivity: ``P_lo = P(theta_c) - sum_k h_k Q_k >= 0`` (``theta_c`` and ``h`` the centre and half
   widths of the boxes' hull) bounds ``P(theta) >= P_lo`` on the hull.
 
@@ -292,16 +294,22 @@ def _solve_pd(cp, boxes, rates, solver, solver_params, d, normalise, floor=None)
     Pk = [cp.Variable((q, q), symmetric=True) for _ in range(r)]
     Qk = [cp.Variable((q, q), symmetric=True) for _ in range(r)]
     t = cp.Variable(nonneg=True)
+    # Curvature slack: A_k^T P_k + P_k A_k >= -tau_k I costs tau_k w_k^2 / 4 in each cell's corner LMIs
+    # (the check's margin); tau = 0 is the multi-convexity condition.
+    tau = cp.Variable(r, nonneg=True)
+    D2 = np.diag(d * d)
     cons = []
     for k in range(r):
-        cons += [Qk[k] - Pk[k] >> 0, Qk[k] + Pk[k] >> 0, dirs[k].T @ Pk[k] + Pk[k] @ dirs[k] >> 0]
+        cons += [Qk[k] - Pk[k] >> 0, Qk[k] + Pk[k] >> 0, dirs[k].T @ Pk[k] + Pk[k] @ dirs[k] + tau[k] * D2 >> 0]
     rate_term = sum((float(rates[k]) * Qk[k] for k in range(r)), start=np.zeros((q, q)))
     kappa = cp.Variable(nonneg=True) if boxes.residual > 0 else None
     for c in range(boxes.corners.shape[0]):
+        width = boxes.hi[c] - boxes.lo[c]
+        curvature = (tau @ (width * width / 4.0)) * D2
         for v, theta in enumerate(boxes.corners[c]):
             Pv = P0 + sum((float(theta[k]) * Pk[k] for k in range(r)), start=np.zeros((q, q)))
             A = A_all[c, v]
-            top = A.T @ Pv + Pv @ A + rate_term + W
+            top = A.T @ Pv + Pv @ A + rate_term + W + curvature
             if kappa is not None:
                 cons.append(Pv << kappa * np.diag(d * d))
                 top = top + 2.0 * boxes.residual * kappa * np.diag(d * d)
