@@ -289,6 +289,12 @@ CASES = [
     ("PaperLevel", lambda: mp.PaperLevel(m_method="x").certify(UAV, K_STAR, BOX), ValueError, "m_method:"),
     ("LyapunovLevel", lambda: mp.LyapunovLevel(bounds="x"), ValueError, "bounds:"),
     ("LyapunovLevel", lambda: mp.LyapunovLevel(safety="x"), TypeError, "safety:"),
+    ("LMIPDLevel", lambda: mp.LMIPDLevel(rate_fraction=-1), ValueError, "rate_fraction:"),
+    ("LMIPDLevel", lambda: mp.LMIPDLevel(rate_bound="x"), ValueError, "rate_bound:"),
+    ("MaxDisturbanceBudget", lambda: mp.MaxDisturbanceBudget(gamma_max=-1), ValueError, "gamma_max:"),
+    ("MaxDisturbanceBudget", lambda: mp.MaxDisturbanceBudget(gamma_max="a"), TypeError, "gamma_max:"),
+    ("MinPlantGamma", lambda: mp.MinPlantGamma(budget=0), ValueError, "budget:"),
+    ("plant_scope_front", lambda: mp.plant_scope_front(UAV, BOX, {}), ValueError, "gains:"),
     ("LMILevel", lambda: mp.LMILevel(max_vertices=-1), ValueError, "max_vertices:"),
     ("LMILevel", lambda: mp.LMILevel(solver="NOPE"), ValueError, "solver:"),
     ("LMILevel", lambda: mp.LMILevel(solver=3), TypeError, "solver:"),
@@ -675,6 +681,7 @@ def test_table_covers_every_public_name():
     skip = {"__version__", "FalsificationResult", "FalsificationRun", "get_kernels"}
     skip |= {"CertificateVerification"}  # built by verify_certificate (row above)
     skip |= {"TrajectoryBatch", "BatchIntegrator"}  # built by simulate_many; the batched integrators' base class
+    skip |= {"PlantFront"}  # built by plant_scope_front (row above)
     skip |= {n for n in mp.__all__ if isinstance(getattr(mp, n), type) and issubclass(getattr(mp, n), Exception)}
     skip |= {"disturbances", "examples", "exceptions", "plots"}
     missing = [n for n in mp.__all__ if n not in covered and n not in skip]
