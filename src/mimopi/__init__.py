@@ -57,6 +57,9 @@ from ._plant import Plant
 from ._region import Box
 from ._report import reproduce
 
+# the lmi level's vertex selection (issue 16): every vertex LMI in one solve, or an active set grown to all that bind
+from ._sdp._vertices import ActiveSet, AllVertices, VertexSelection
+
 # simulation and falsification: integrators (batched ones too), anti-windup schemes, falsification families
 from ._simulation import (
     RK4,
@@ -162,6 +165,9 @@ __all__ = [
     "Polytope",
     "BatchKernel",
     "BatchColumns",
+    "VertexSelection",
+    "AllVertices",
+    "ActiveSet",
     # polytopes that keep the coupling of the Jacobian entries (issue 13)
     "AutoPolytope",
     "ParameterPolytope",

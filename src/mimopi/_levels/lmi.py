@@ -9,6 +9,7 @@ from .._gains import as_gains
 from .._linalg import spectral_abscissa, spectral_norm
 from .._sdp import min_gain_storage, verified_gamma
 from .._sdp._storage import _check_assembly
+from .._sdp._vertices import AllVertices, as_vertex_selection
 from .._solver import ACCEPTED_STATUSES, DEFAULT_SOLVER, check_solver
 from .._validity import validity_region
 from ..exceptions import InputError, InputTypeError
@@ -51,6 +52,12 @@ class LMILevel(_SoundLevel):
         classified and verified alike; the direct one skips cvxpy's compilation.
     bounds, max_vertices, include_rates, partition, u_samples, safety, interval_budget, polytope
         The bounds and the polytope, as in :class:`LyapunovLevel`.
+    vertices : VertexSelection, optional
+        Which vertex LMIs the SDP is solved on: :class:`AllVertices` (the default,
+        one solve) or :class:`ActiveSet` (a few, then the violated ones added until
+        every vertex passes the numpy check). A storage is a certificate only when
+        it passes the check at every vertex, whichever is used;
+        ``details["vertex_selection"]`` records the rounds and the vertices used.
     **extra_solver_params
         Added to ``solver_params``.
 
@@ -82,6 +89,7 @@ class LMILevel(_SoundLevel):
         interval_budget=DEFAULT_INTERVAL_BUDGET,
         polytope=None,
         assembly=None,
+        vertices=None,
         **extra_solver_params,
     ):
         super().__init__(
@@ -101,11 +109,12 @@ class LMILevel(_SoundLevel):
         self.solver = solver
         self.assembly = _check_assembly(assembly, solver or DEFAULT_SOLVER)
         self.solver_params = {**(solver_params or {}), **extra_solver_params}
+        self.vertices = AllVertices() if vertices is None else as_vertex_selection(vertices)
 
     def __repr__(self):
         return (
             f"LMILevel(solver={self.solver or DEFAULT_SOLVER!r}, assembly={self.assembly!r}, "
-            f"bounds={self.bound_method!r}, max_vertices={self.max_vertices})"
+            f"bounds={self.bound_method!r}, max_vertices={self.max_vertices}, vertices={self.vertices!r})"
         )
 
     def certify(self, plant, K, region):
@@ -160,19 +169,25 @@ class LMILevel(_SoundLevel):
             )
             if g_y is not None:
                 lyap = (g_y, P_y)
-        res = min_gain_storage(
-            V,
-            G,
-            poly.residual,
-            solver=self.solver,
-            P_guess=2.0 * P_tilde,
-            candidates=candidates,
-            residual_matrix=poly.residual_matrix,
-            assembly=self.assembly,
-            **self.solver_params,
+
+        def solve(idx):
+            return min_gain_storage(
+                V[idx],
+                G,
+                poly.residual,
+                solver=self.solver,
+                P_guess=2.0 * P_tilde,
+                candidates=candidates,
+                residual_matrix=poly.residual_matrix,
+                assembly=self.assembly,
+                **self.solver_params,
+            )
+
+        res, selection = self.vertices.solve(
+            solve, V, G, poly.residual, residual_matrix=poly.residual_matrix, start=2.0 * P_tilde
         )
         solver_info = res.to_dict()
-        details = {"lmi": solver_info, "mu_lyapunov": mu}
+        details = {"lmi": solver_info, "mu_lyapunov": mu, "vertex_selection": selection}
         if res.ok and (lyap is None or res.gamma <= lyap[0]):
             validity = validity_region(plant, gains, region, res.P, res.gamma, include_rates=self.include_rates)
             return self._result(
@@ -185,8 +200,8 @@ class LMILevel(_SoundLevel):
                 gamma=res.gamma,
                 validity=validity,
                 reason=(
-                    f"LMI feasible at all {poly.n_vertices} vertices ({res.solver}: {res.status}, verified in "
-                    f"numpy; {_bound_word(setup.bounds)})"
+                    f"LMI feasible at all {poly.n_vertices} vertices ({res.solver}: {res.status}"
+                    f"{_solved_on(selection)}, verified in numpy; {_bound_word(setup.bounds)})"
                 ),
                 closed_form_gamma=res.gamma,
                 solver=solver_info,
@@ -235,3 +250,11 @@ class LMILevel(_SoundLevel):
             details=details,
             **fields,
         )
+
+
+def _solved_on(selection):
+    """``", solved on k of the vertices in r rounds"`` when the SDP did not take them all."""
+    if selection["used"] == selection["total"]:
+        return ""
+    rounds = selection["rounds"]
+    return f", solved on {selection['used']} of them in {rounds} round{'s' if rounds > 1 else ''}"

@@ -152,8 +152,8 @@ class _Prepared:
         self.jacobi = np.concatenate([j, np.ones(j.shape[:-1] + (self.l,))], axis=-1)  # (N, nv, q + l)
 
 
-def _check_rung(prep, idx, g):
-    """Largest eigenvalue of the LMI matrices and its rounding tolerance, for candidates ``idx`` at gamma ``g``.
+def _rung(prep, idx, g):
+    """The congruent LMI matrices' eigenvalues (k, nv, q + l) and their rounding bounds' Frobenius norms (k, nv).
 
     The matrix is the congruent form ``[[A^T P + P A + D^2 + W, P G / g], [G^T P / g, -I]]``
     (balanced coordinates, see :class:`_Prepared`; ``diag(I, I / gamma)`` keeps the
@@ -184,12 +184,24 @@ def _check_rung(prep, idx, g):
     JJ = J[..., :, None] * J[..., None, :]
     M = M * JJ
     F = F * JJ
-    eig = np.linalg.eigvalsh(M)
-    worst = eig[..., -1].max(axis=-1)
-    tolerance = 2.0 * np.linalg.norm(F, axis=(-2, -1)).max(axis=-1) + 8.0 * (q + l) * _EPS * np.abs(eig).max(
-        axis=(-2, -1)
-    )
-    return worst, tolerance
+    return np.linalg.eigvalsh(M), np.linalg.norm(F, axis=(-2, -1))
+
+
+def _check_rung(prep, idx, g):
+    """Largest eigenvalue of the LMI matrices and its rounding tolerance, for candidates ``idx`` at gamma ``g``.
+
+    ``ok`` means ``worst <= -tolerance`` (see :func:`_rung`); the exact matrices are then negative definite.
+    """
+    worst, tolerance = _vertex_rung(prep, idx, g)
+    return worst.max(axis=-1), tolerance
+
+
+def _vertex_rung(prep, idx, g):
+    """Per vertex: the largest eigenvalue (k, nv) of :func:`_rung`'s matrices, and the tolerance (k,) of the check."""
+    eig, fnorm = _rung(prep, idx, g)
+    q, l = prep.q, prep.l
+    tolerance = 2.0 * fnorm.max(axis=-1) + 8.0 * (q + l) * _EPS * np.abs(eig).max(axis=(-2, -1))
+    return eig[..., -1], tolerance
 
 
 def _as_stack(P, vertices, G):
@@ -256,6 +268,41 @@ def _storage_checker(P, vertices, G, residual, residual_matrix):
         return StorageCheck(ok=bool(worst <= -tol and prep.p_ok[0]), worst_eig=worst, tolerance=tol, p_min_eig=p_min)
 
     return check
+
+
+def vertex_margins(P, gamma, vertices, G, residual=0.0, residual_matrix=None):
+    """Vertex by vertex, the quantity :func:`verify_storage` bounds: where ``(P, gamma)`` fails its check.
+
+    Parameters
+    ----------
+    P : array (q, q)
+    gamma : float
+    vertices : array (nv, q, q)
+    G : array (q, l)
+    residual, residual_matrix
+        As in :func:`verify_storage`.
+
+    Returns
+    -------
+    worst : ndarray (nv,)
+        The largest eigenvalue of each vertex's (balanced, congruent) LMI matrix.
+    tolerance : float
+        The check's rounding tolerance: ``verify_storage(...).ok`` is ``(worst <= -tolerance).all()``
+        together with ``P > 0``, so the vertices with ``worst > -tolerance`` are the ones that fail.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> V = np.stack([-np.eye(2), -2.0 * np.eye(2)])
+    >>> worst, tol = vertex_margins(np.eye(2), 1.0, V, np.eye(2))
+    >>> bool(worst[0] > -tol), bool(worst[1] <= -tol)  # gamma = 1 is the least for A = -I, enough for A = -2I
+    (True, True)
+    """
+    P, V, G = _as_stack(P, vertices, G)
+    E = None if residual_matrix is None else np.asarray(residual_matrix, dtype=float)[None]
+    prep = _Prepared(P[None], V[None], G, np.array([float(residual)]), E)
+    worst, tol = _vertex_rung(prep, np.array([0]), np.array([float(gamma)]))
+    return worst[0], float(tol[0])
 
 
 #: Relative enlargements of a closed-form gamma tried by :func:`verified_gamma`, in order.
@@ -338,5 +385,6 @@ __all__ = [
     "verify_storage",
     "verified_gamma",
     "verified_gamma_many",
+    "vertex_margins",
     "GAMMA_BUMPS",
 ]

@@ -1,0 +1,193 @@
+"""Which vertex LMIs enter the storage SDP: all of them, or an active set grown until every vertex passes.
+
+The storage SDP on a subset ``S`` of the vertices is a relaxation of the one on
+all of them (fewer constraints, the same objective), so its optimum is a lower
+bound of the full one; when its storage ``(P, gamma)`` passes the floating-point
+check of :func:`mimopi._sdp.verify_storage` at *every* vertex, it is a feasible
+point of the full problem too, hence (to solver accuracy) its optimum. The
+active-set strategy solves on a few vertices, checks them all in numpy, adds
+the violated ones worst first and solves again (a cutting-plane method over
+the finite set of vertex constraints).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .._validation import as_positive_int
+from ._check import verify_storage, vertex_margins
+
+
+class VertexSelection:
+    """How the lmi level chooses the vertices whose LMIs its storage SDP is solved on.
+
+    :meth:`solve` gets ``solve(indices)``, the storage SDP on ``vertices[indices]``
+    (an :class:`~mimopi._sdp.LMIResult`), and returns the result and a record of
+    the rounds (``details["vertex_selection"]`` of the certificate). Whatever the
+    strategy, a returned storage has passed the check at every vertex.
+
+    Examples
+    --------
+    >>> import mimopi as mp
+    >>> from mimopi.examples import K_STAR, REGIONS, uav_guidance
+    >>> c = mp.LMILevel(vertices=mp.AllVertices()).certify(uav_guidance(), K_STAR, REGIONS["Omega1"])
+    >>> c.details["vertex_selection"]["used"], c.details["vertex_selection"]["total"]
+    (4, 4)
+    """
+
+    name = "base"
+
+    def solve(self, solve, vertices, G, residual=0.0, residual_matrix=None, start=None):  # pragma: no cover
+        """The storage SDP over ``vertices``, solved through ``solve(indices)``.
+
+        Parameters
+        ----------
+        solve : callable
+            ``solve(indices)``: the storage SDP on ``vertices[indices]`` (an LMIResult).
+        vertices : array (nv, q, q)
+        G : array (q, l)
+        residual, residual_matrix
+            The perturbations around the hull, as in :func:`mimopi._sdp.verify_storage`.
+        start : array (q, q), optional
+            A storage to rank the vertices by before any solve (the level passes ``2 P~`` of ``A_K(0)``).
+
+        Returns
+        -------
+        result : LMIResult
+            Its storage (when ``ok``) verified at every vertex.
+        record : dict
+            ``selection``, ``rounds``, ``used`` (vertices in the last solve), ``total``.
+        """
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class AllVertices(VertexSelection):
+    """Every vertex's LMI in one solve (the default).
+
+    Examples
+    --------
+    >>> import mimopi as mp
+    >>> mp.LMILevel().vertices
+    AllVertices()
+    """
+
+    name = "all"
+
+    def solve(self, solve, vertices, G, residual=0.0, residual_matrix=None, start=None):
+        nv = int(np.shape(vertices)[0])
+        return solve(np.arange(nv)), _record(self.name, 1, nv, nv)
+
+
+@dataclass(frozen=True)
+class ActiveSet(VertexSelection):
+    """Solve on a few vertices, add the ones the storage violates, repeat until every vertex passes.
+
+    The first solve takes the ``initial`` vertices at which the starting
+    storage ``P0`` decays least (largest ``lambda_max(A_i^T P0 + P0 A_i)``). Each
+    round checks every vertex's LMI at the returned ``(P, gamma)`` in numpy
+    (:func:`mimopi._sdp.vertex_margins`, the quantity the certificate's check
+    bounds) and adds up to ``per_round`` of the violated ones, worst first. The
+    answer is accepted only when :func:`mimopi._sdp.verify_storage` passes at
+    all vertices. A subset found infeasible proves the full problem infeasible
+    (it is a relaxation); any other failure of a subset solve, a violated
+    vertex already in the subset, or ``max_rounds`` reached: the SDP is solved
+    on all vertices, as by :class:`AllVertices`.
+
+    Parameters
+    ----------
+    initial : int, optional
+        Vertices in the first solve (default 16).
+    per_round : int, optional
+        Violated vertices added per round, at most (default 16).
+    max_rounds : int, optional
+        Subset solves before falling back to all vertices (default 10).
+
+    Examples
+    --------
+    >>> import mimopi as mp
+    >>> plant = mp.examples.quadruple_tank()
+    >>> level = mp.LMILevel(polytope=mp.BoxPolytope(), vertices=mp.ActiveSet(initial=8))
+    >>> c = level.certify(plant, plant.reference_gains, plant.default_region)
+    >>> sel = c.details["vertex_selection"]
+    >>> c.feasible, sel["total"], sel["used"] < sel["total"]
+    (True, 64, True)
+    """
+
+    initial: int = 16
+    per_round: int = 16
+    max_rounds: int = 10
+
+    name = "active-set"
+
+    def __post_init__(self):
+        for name in ("initial", "per_round", "max_rounds"):
+            as_positive_int(getattr(self, name), name)
+
+    def solve(self, solve, vertices, G, residual=0.0, residual_matrix=None, start=None):
+        V = np.asarray(vertices, dtype=float)
+        nv = V.shape[0]
+        chosen = _least_decay(V, start)[: self.initial]
+        added = []
+        why = f"max_rounds={self.max_rounds} reached"
+        for rounds in range(1, self.max_rounds + 1):
+            res = solve(np.sort(chosen))
+            if chosen.size == nv or (not res.ok and res.status == "infeasible"):
+                # All vertices (the full problem itself), or a relaxation proved infeasible.
+                return res, _record(self.name, rounds, chosen.size, nv, added)
+            if not res.ok:
+                why = f"a subset solve failed ({res.status})"
+                break
+            worst, tol = vertex_margins(res.P, res.gamma, V, G, residual, residual_matrix)
+            violated = np.nonzero(worst > -tol)[0]
+            if violated.size == 0:
+                check = verify_storage(res.P, res.gamma, V, G, residual, residual_matrix)
+                if check.ok:
+                    return _widened(res, check, nv), _record(self.name, rounds, chosen.size, nv, added)
+            new = np.setdiff1d(violated, chosen)
+            if new.size == 0:
+                why = "a vertex of the subset fails the check over all vertices"
+                break
+            new = new[np.argsort(-worst[new], kind="stable")][: self.per_round]
+            added.append(int(new.size))
+            chosen = np.concatenate([chosen, new])
+        res = solve(np.arange(nv))
+        record = _record(self.name, rounds + 1, nv, nv, added)
+        record["fallback"] = f"solved on all vertices: {why}"
+        return res, record
+
+
+def _least_decay(V, P0):
+    """Vertex indices, the ones where ``P0`` decays least first (all in order when there is no ``P0``)."""
+    if P0 is None:
+        return np.arange(V.shape[0])
+    P0 = 0.5 * (P0 + P0.T)
+    lam = np.linalg.eigvalsh(np.swapaxes(V, 1, 2) @ P0 + P0 @ V)[:, -1]
+    return np.argsort(-lam, kind="stable")
+
+
+def _widened(res, check, nv):
+    """The subset's result with the check over all ``nv`` vertices in place of the subset's."""
+    details = {**res.details, "n_vertices": int(nv), "verification": res.details.get("verification", "")}
+    details["verification"] += f"; checked at all {nv} vertices"
+    return replace(res, check=check, details=details)
+
+
+def _record(name, rounds, used, total, added=()):
+    return {"selection": name, "rounds": int(rounds), "used": int(used), "total": int(total), "added": list(added)}
+
+
+def as_vertex_selection(value, name="vertices"):
+    """``value`` if it is a :class:`VertexSelection`, else a one-line error naming the argument."""
+    if not isinstance(value, VertexSelection):
+        from ..exceptions import InputTypeError
+
+        raise InputTypeError(
+            f"{name}: expected a VertexSelection (mimopi.AllVertices() or mimopi.ActiveSet()), got {type(value).__name__}"
+        )
+    return value
+
+
+__all__ = ["VertexSelection", "AllVertices", "ActiveSet", "as_vertex_selection"]
