@@ -40,17 +40,24 @@ def _assert_same_optimum(full, active, poly, G, rel):
     V, P, q, l = poly.vertices, active.P, G.shape[0], G.shape[1]
     top = np.swapaxes(V, 1, 2) @ P + P @ V + np.eye(q)
     PG = np.broadcast_to(P @ G, (V.shape[0], q, l))
-    B = np.block([[top, PG], [np.swapaxes(PG, 1, 2), np.broadcast_to(-active.gamma**2 * np.eye(l), (V.shape[0], l, l))]])
+    B = np.block(
+        [[top, PG], [np.swapaxes(PG, 1, 2), np.broadcast_to(-(active.gamma**2) * np.eye(l), (V.shape[0], l, l))]]
+    )
     assert np.linalg.eigvalsh(B)[:, -1].max() < 0.0
     return sel
 
 
-def test_vertex_margins_are_the_check_vertex_by_vertex():
+@pytest.fixture(scope="module")
+def tank_box():
+    """The four-tank's per-entry box (64 vertices): its polytope, and the certificates of both selections."""
     plant = mp.examples.quadruple_tank()
-    poly, G = _setup(plant, plant.reference_gains, plant.default_region, polytope=mp.BoxPolytope())
-    full = mp.LMILevel(polytope=mp.BoxPolytope(max_vertices=64)).certify(
-        plant, plant.reference_gains, plant.default_region
-    )
+    K, region = plant.reference_gains, plant.default_region
+    poly, G = _setup(plant, K, region, polytope=mp.BoxPolytope())
+    return poly, G, *_both(plant, K, region, mp.ActiveSet(initial=8, per_round=8), polytope=mp.BoxPolytope())
+
+
+def test_vertex_margins_are_the_check_vertex_by_vertex(tank_box):
+    poly, G, full, _ = tank_box
     args = (poly.vertices, G, poly.residual, poly.residual_matrix)
     for gamma in (full.gamma, full.gamma * (1 - 1e-3), full.gamma * 0.5):
         worst, tol = vertex_margins(full.P, gamma, *args)
@@ -71,11 +78,8 @@ def test_uav_with_cells_equals_all_vertices():
     assert round(active.gamma, 4) == 2.3334  # the published lmi-level value on Omega1 (README)
 
 
-def test_four_tank_box_equals_all_vertices():
-    plant = mp.examples.quadruple_tank()
-    K, region = plant.reference_gains, plant.default_region
-    poly, G = _setup(plant, K, region, polytope=mp.BoxPolytope())
-    full, active = _both(plant, K, region, mp.ActiveSet(initial=8, per_round=8), polytope=mp.BoxPolytope())
+def test_four_tank_box_equals_all_vertices(tank_box):
+    poly, G, full, active = tank_box
     sel = _assert_same_optimum(full, active, poly, G, rel=1e-6)
     assert sel["total"] == 64 and sel["used"] < 64
     assert f"solved on {sel['used']} of them in {sel['rounds']} rounds" in active.reason
@@ -88,8 +92,7 @@ def test_attitude_equals_all_vertices():
     poly, G = _setup(plant, K, region)
     assert poly.n_vertices == 64 and poly.residual > 0  # with the norm-bounded residual
     full, active = _both(plant, K, region, mp.ActiveSet())
-    # The subset problem is better conditioned; both are verified, and within CLARABEL's accuracy here.
-    sel = _assert_same_optimum(full, active, poly, G, rel=1e-5)
+    sel = _assert_same_optimum(full, active, poly, G, rel=1e-6)
     assert sel["used"] < 64
 
 
@@ -100,6 +103,7 @@ def test_not_certified_with_all_vertices_is_not_certified_with_the_same_reason()
     full, active = _both(uav, K_STAR, region, mp.ActiveSet(initial=1, per_round=1), partition=2)
     assert not full.feasible and not active.feasible and active.gamma is None and active.P is None
     assert "infeasible" in full.reason and active.reason == full.reason
+    assert active.details["vertex_selection"]["used"] < full.details["vertex_selection"]["total"] == 128
     # A solve cut short: the subset's failure falls back to all vertices, the outcome is the full solve's.
     region = REGIONS["Omega4"].with_u_box(([-np.pi / 12, 0.8], [np.pi / 12, 1.2]))
     K = mp.examples.K0.perturbed(0.8)
@@ -116,5 +120,9 @@ def test_options_are_validated():
         mp.ActiveSet(per_round=0)
     with pytest.raises(InputTypeError, match="^initial: expected an integer"):
         mp.ActiveSet(initial=2.5)
-    assert mp.LMILevel().vertices == mp.AllVertices()
+    assert mp.LMILevel().vertices == mp.AutoVertices()
+    with pytest.raises(InputTypeError, match="^active: expected an ActiveSet"):
+        mp.AutoVertices(active=mp.AllVertices())
+    # The default: one solve up to 64 vertices, the active set beyond.
+    assert mp.AutoVertices().choose(64) == mp.AllVertices() and mp.AutoVertices().choose(65) == mp.ActiveSet()
     assert "ActiveSet(initial=4" in repr(mp.LMILevel(vertices=mp.ActiveSet(initial=4)))

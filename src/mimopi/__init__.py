@@ -58,7 +58,7 @@ from ._region import Box
 from ._report import reproduce
 
 # the lmi level's vertex selection (issue 16): every vertex LMI in one solve, or an active set grown to all that bind
-from ._sdp._vertices import ActiveSet, AllVertices, VertexSelection
+from ._sdp._vertices import ActiveSet, AllVertices, AutoVertices, VertexSelection
 
 # simulation and falsification: integrators (batched ones too), anti-windup schemes, falsification families
 from ._simulation import (
@@ -168,6 +168,7 @@ __all__ = [
     "VertexSelection",
     "AllVertices",
     "ActiveSet",
+    "AutoVertices",
     # polytopes that keep the coupling of the Jacobian entries (issue 13)
     "AutoPolytope",
     "ParameterPolytope",

@@ -9,7 +9,7 @@ from .._gains import as_gains
 from .._linalg import spectral_abscissa, spectral_norm
 from .._sdp import min_gain_storage, verified_gamma
 from .._sdp._storage import _check_assembly
-from .._sdp._vertices import AllVertices, as_vertex_selection
+from .._sdp._vertices import AutoVertices, as_vertex_selection
 from .._solver import ACCEPTED_STATUSES, DEFAULT_SOLVER, check_solver
 from .._validity import validity_region
 from ..exceptions import InputError, InputTypeError
@@ -53,10 +53,11 @@ class LMILevel(_SoundLevel):
     bounds, max_vertices, include_rates, partition, u_samples, safety, interval_budget, polytope
         The bounds and the polytope, as in :class:`LyapunovLevel`.
     vertices : VertexSelection, optional
-        Which vertex LMIs the SDP is solved on: :class:`AllVertices` (the default,
-        one solve) or :class:`ActiveSet` (a few, then the violated ones added until
-        every vertex passes the numpy check). A storage is a certificate only when
-        it passes the check at every vertex, whichever is used;
+        Which vertex LMIs the SDP is solved on: :class:`AllVertices` (one solve),
+        :class:`ActiveSet` (a few, then the violated ones added until every vertex
+        passes the numpy check) or the default :class:`AutoVertices` (all up to 64
+        vertices, the active set beyond). A storage is a certificate only when it
+        passes the check at every vertex, whichever is used;
         ``details["vertex_selection"]`` records the rounds and the vertices used.
     **extra_solver_params
         Added to ``solver_params``.
@@ -109,7 +110,7 @@ class LMILevel(_SoundLevel):
         self.solver = solver
         self.assembly = _check_assembly(assembly, solver or DEFAULT_SOLVER)
         self.solver_params = {**(solver_params or {}), **extra_solver_params}
-        self.vertices = AllVertices() if vertices is None else as_vertex_selection(vertices)
+        self.vertices = AutoVertices() if vertices is None else as_vertex_selection(vertices)
 
     def __repr__(self):
         return (

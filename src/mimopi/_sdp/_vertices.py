@@ -65,12 +65,12 @@ class VertexSelection:
 
 @dataclass(frozen=True)
 class AllVertices(VertexSelection):
-    """Every vertex's LMI in one solve (the default).
+    """Every vertex's LMI in one solve (what the default :class:`AutoVertices` does up to 64 vertices).
 
     Examples
     --------
     >>> import mimopi as mp
-    >>> mp.LMILevel().vertices
+    >>> mp.LMILevel(vertices=mp.AllVertices()).vertices
     AllVertices()
     """
 
@@ -159,6 +159,51 @@ class ActiveSet(VertexSelection):
         return res, record
 
 
+@dataclass(frozen=True)
+class AutoVertices(VertexSelection):
+    """The lmi level's default: :class:`AllVertices` up to ``above`` vertices, :class:`ActiveSet` beyond.
+
+    Where measured (docs/performance.md) the active set was faster at 64 vertices already
+    (1.5-1.7x) and by far at 1024 (45x); up to 64 the default keeps the single solve, so
+    the results published for those polytopes are unchanged bit for bit.
+
+    Parameters
+    ----------
+    above : int, optional
+        Vertex count above which the active set is used (default 64).
+    active : ActiveSet, optional
+        The active set used then (default ``ActiveSet()``).
+
+    Examples
+    --------
+    >>> import mimopi as mp
+    >>> mp.AutoVertices().choose(1024)
+    ActiveSet(initial=16, per_round=16, max_rounds=10)
+    >>> mp.AutoVertices().choose(64)
+    AllVertices()
+    """
+
+    above: int = 64
+    active: ActiveSet = ActiveSet()
+
+    name = "auto"
+
+    def __post_init__(self):
+        as_positive_int(self.above, "above")
+        if not isinstance(self.active, ActiveSet):
+            from ..exceptions import InputTypeError
+
+            raise InputTypeError(f"active: expected an ActiveSet, got {type(self.active).__name__}")
+
+    def choose(self, n_vertices):
+        """The strategy used for ``n_vertices`` vertices."""
+        return self.active if n_vertices > self.above else AllVertices()
+
+    def solve(self, solve, vertices, G, residual=0.0, residual_matrix=None, start=None):
+        chosen = self.choose(int(np.shape(vertices)[0]))
+        return chosen.solve(solve, vertices, G, residual, residual_matrix, start)
+
+
 def _least_decay(V, P0):
     """Vertex indices, the ones where ``P0`` decays least first (all in order when there is no ``P0``)."""
     if P0 is None:
@@ -185,9 +230,9 @@ def as_vertex_selection(value, name="vertices"):
         from ..exceptions import InputTypeError
 
         raise InputTypeError(
-            f"{name}: expected a VertexSelection (mimopi.AllVertices() or mimopi.ActiveSet()), got {type(value).__name__}"
+            f"{name}: expected a VertexSelection (e.g. mimopi.ActiveSet()), got {type(value).__name__}"
         )
     return value
 
 
-__all__ = ["VertexSelection", "AllVertices", "ActiveSet", "as_vertex_selection"]
+__all__ = ["VertexSelection", "AllVertices", "ActiveSet", "AutoVertices", "as_vertex_selection"]
