@@ -387,9 +387,10 @@ def lmi_direct_vs_cvxpy(quick=False):
     attitude = mp.examples.rigid_body_attitude()
     tank = mp.examples.quadruple_tank()
     n10 = scalable_plant(10)
+    every = {"vertices": mp.AllVertices()}  # the assembly compared on the full SDP (not the default's active set)
     cases = [
         ("attitude (n = 6), default polytope", attitude, {}, 3),
-        ("attitude (n = 6), per-entry BoxPolytope", attitude, {"polytope": mp.BoxPolytope()}, 1),
+        ("attitude (n = 6), per-entry BoxPolytope", attitude, {"polytope": mp.BoxPolytope(), **every}, 1),
         ("four-tank (n = 4)", tank, {}, 3),
         # 1024 vertices of 30 x 30 blocks are beyond CLARABEL's KKT system (dense PSD scaling blocks); 16 here.
         ("scalable n = 10, max_vertices = 16", n10, {"max_vertices": 16}, 1),
@@ -416,6 +417,45 @@ def lmi_direct_vs_cvxpy(quick=False):
         row["ratio"] = row["cvxpy_s"] / row["direct_s"]
         rows.append(row)
     return {"fast_s": rows[0]["direct_s"], "naive_s": rows[0]["cvxpy_s"], "rows": rows}
+
+
+@benchmark
+def lmi_active_set(quick=False):
+    """level lmi: the storage SDP on an active set of vertices grown until all pass vs on every vertex (same run)."""
+    import mimopi as mp
+    from mimopi._gains import as_gains
+
+    attitude = mp.examples.rigid_body_attitude()
+    tank = mp.examples.quadruple_tank()
+    box = {"polytope": mp.BoxPolytope()}
+    cases = [
+        ("attitude (n = 6), per-entry BoxPolytope", attitude, box),
+        ("attitude (n = 6), default polytope", attitude, {}),
+        ("four-tank (n = 4), per-entry BoxPolytope", tank, box),
+        ("four-tank (n = 4), default polytope", tank, {}),
+    ]
+    if quick:
+        cases = cases[1:]
+    rows = []
+    for label, plant, options in cases:
+        K, region = plant.reference_gains, plant.default_region
+        mp.LMILevel(**options)._prepare(plant, as_gains(K, plant), region)  # the bounds, cached, outside the timing
+        row = {"case": label}
+        for key, selection in (("all", mp.AllVertices()), ("active", mp.ActiveSet())):
+            print(f"  {label}: {key} ...", file=sys.stderr, flush=True)
+            level = mp.LMILevel(vertices=selection, **options)
+            c0 = time.process_time()
+            row[f"{key}_s"] = best_of(lambda: level.certify(plant, K, region), repeat=1, min_time=0.0)
+            row[f"{key}_cpu_s"] = time.process_time() - c0
+            cert = level.certify(plant, K, region)
+            sel = cert.details["vertex_selection"]
+            row[f"{key}_gamma"] = cert.gamma
+            row[f"{key}_used"], row[f"{key}_rounds"] = sel["used"], sel["rounds"]
+        row["vertices"] = sel["total"]
+        row["ratio"] = row["all_s"] / row["active_s"]
+        row["load_average"] = _load()
+        rows.append(row)
+    return {"fast_s": rows[0]["active_s"], "naive_s": rows[0]["all_s"], "rows": rows}
 
 
 def _uav_runs(N, seed=0):
@@ -698,6 +738,19 @@ def markdown(results):
                 f"| {r['case']} | {r['vertices']} | {r['direct_s']:.3g} s | {r['cvxpy_s']:.3g} s | {r['ratio']:.1f}x | "
                 f"{r['direct_sdp_s']:.3g} s / {r['cvxpy_sdp_s']:.3g} s | {_f(r['direct_gamma'], '{:.8g}')} | "
                 f"{_f(r['cvxpy_gamma'], '{:.8g}')} |"
+            )
+        out.append("")
+    if "lmi_active_set" in results:
+        out += [
+            "| case | vertices | all vertices | active set | ratio | vertices used (rounds) | gamma, all | "
+            "gamma, active set | load |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for r in results["lmi_active_set"]["rows"]:
+            out.append(
+                f"| {r['case']} | {r['vertices']} | {r['all_s']:.3g} s | {r['active_s']:.3g} s | {r['ratio']:.1f}x | "
+                f"{r['active_used']} ({r['active_rounds']}) | {_f(r['all_gamma'], '{:.8g}')} | "
+                f"{_f(r['active_gamma'], '{:.8g}')} | {_f(r['load_average'], '{:.2f}')} |"
             )
         out.append("")
     if "scaling_plant_size" in results:
