@@ -76,6 +76,12 @@ def test_uav_with_cells_equals_all_vertices():
     sel = _assert_same_optimum(full, active, poly, G, rel=1e-6)
     assert sel["rounds"] >= 2 and sel["added"] == [1] * (sel["rounds"] - 1)
     assert round(active.gamma, 4) == 2.3334  # the published lmi-level value on Omega1 (README)
+    # Out of rounds: the SDP is solved on all vertices, exactly as AllVertices solves it.
+    capped = mp.LMILevel(vertices=mp.ActiveSet(initial=1, max_rounds=1), partition=4)
+    c = capped.certify(plant, K_STAR, REGIONS["Omega1"])
+    sel = c.details["vertex_selection"]
+    assert sel["fallback"] == "solved on all vertices: max_rounds=1 reached" and sel["rounds"] == 2
+    assert c.gamma == full.gamma and np.array_equal(c.P, full.P)
 
 
 def test_four_tank_box_equals_all_vertices(tank_box):
