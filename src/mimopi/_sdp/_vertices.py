@@ -34,7 +34,7 @@ class VertexSelection:
     >>> from mimopi.examples import K_STAR, REGIONS, uav_guidance
     >>> c = mp.LMILevel(vertices=mp.AllVertices()).certify(uav_guidance(), K_STAR, REGIONS["Omega1"])
     >>> c.details["vertex_selection"]["used"], c.details["vertex_selection"]["total"]
-    (4, 4)
+    (2, 2)
     """
 
     name = "base"
@@ -196,7 +196,17 @@ class AutoVertices(VertexSelection):
             raise InputTypeError(f"active: expected an ActiveSet, got {type(self.active).__name__}")
 
     def choose(self, n_vertices):
-        """The strategy used for ``n_vertices`` vertices."""
+        """The strategy used for ``n_vertices`` vertices.
+
+        Parameters
+        ----------
+        n_vertices : int
+
+        Returns
+        -------
+        VertexSelection
+            ``active`` above ``above`` vertices, else :class:`AllVertices`.
+        """
         return self.active if n_vertices > self.above else AllVertices()
 
     def solve(self, solve, vertices, G, residual=0.0, residual_matrix=None, start=None):
