@@ -91,10 +91,11 @@ class ActiveSet(VertexSelection):
     (:func:`mimopi._sdp.vertex_margins`, the quantity the certificate's check
     bounds) and adds up to ``per_round`` of the violated ones, worst first. The
     answer is accepted only when :func:`mimopi._sdp.verify_storage` passes at
-    all vertices. A subset found infeasible proves the full problem infeasible
-    (it is a relaxation); any other failure of a subset solve, a violated
-    vertex already in the subset, or ``max_rounds`` reached: the SDP is solved
-    on all vertices, as by :class:`AllVertices`.
+    all vertices. A subset the solver reports infeasible ends the rounds (the
+    full problem has its constraints and more), with the status a full solve
+    reporting infeasibility gives; any other failure of a subset solve, a
+    violated vertex already in the subset, or ``max_rounds`` reached: the SDP
+    is solved on all vertices, as by :class:`AllVertices`.
 
     Parameters
     ----------
@@ -135,7 +136,7 @@ class ActiveSet(VertexSelection):
         for rounds in range(1, self.max_rounds + 1):
             res = solve(np.sort(chosen))
             if chosen.size == nv or (not res.ok and res.status == "infeasible"):
-                # All vertices (the full problem itself), or a relaxation proved infeasible.
+                # All vertices (the full problem itself), or a relaxation the solver reports infeasible.
                 return res, _record(self.name, rounds, chosen.size, nv, added)
             if not res.ok:
                 why = f"a subset solve failed ({res.status})"
