@@ -32,7 +32,7 @@ def _assert_same_optimum(full, active, poly, G, rel):
     assert active.gamma == pytest.approx(full.gamma, rel=rel)
     sel = active.details["vertex_selection"]
     assert sel["selection"] == "active-set" and sel["total"] == poly.n_vertices
-    assert sel["rounds"] == 1 + len(sel["added"]) and "fallback" not in sel
+    assert sel["rounds"] == 1 + len(sel["added"]) == len(sel["seconds"]) and "fallback" not in sel
     # The storage passes the check at every vertex, not only the ones it was solved on ...
     args = (poly.vertices, G, poly.residual, poly.residual_matrix)
     assert verify_storage(active.P, active.gamma, *args).ok

@@ -58,7 +58,8 @@ class VertexSelection:
         result : LMIResult
             Its storage (when ``ok``) verified at every vertex.
         record : dict
-            ``selection``, ``rounds``, ``used`` (vertices in the last solve), ``total``.
+            ``selection``, ``rounds``, ``used`` (vertices in the last solve), ``total``, ``added``
+            (vertices added per round), ``seconds`` (each round's SDP time) and, for a fallback, why.
         """
         raise NotImplementedError
 
@@ -78,7 +79,8 @@ class AllVertices(VertexSelection):
 
     def solve(self, solve, vertices, G, residual=0.0, residual_matrix=None, start=None):
         nv = int(np.shape(vertices)[0])
-        return solve(np.arange(nv)), _record(self.name, 1, nv, nv)
+        res = solve(np.arange(nv))
+        return res, _record(self.name, 1, nv, nv, seconds=[res.solve_time])
 
 
 @dataclass(frozen=True)
@@ -131,13 +133,14 @@ class ActiveSet(VertexSelection):
         V = np.asarray(vertices, dtype=float)
         nv = V.shape[0]
         chosen = _least_decay(V, start)[: self.initial]
-        added = []
+        added, seconds = [], []
         why = f"max_rounds={self.max_rounds} reached"
         for rounds in range(1, self.max_rounds + 1):
             res = solve(np.sort(chosen))
+            seconds.append(res.solve_time)
             if chosen.size == nv or (not res.ok and res.status == "infeasible"):
                 # All vertices (the full problem itself), or a relaxation the solver reports infeasible.
-                return res, _record(self.name, rounds, chosen.size, nv, added)
+                return res, _record(self.name, rounds, chosen.size, nv, added, seconds)
             if not res.ok:
                 why = f"a subset solve failed ({res.status})"
                 break
@@ -146,7 +149,7 @@ class ActiveSet(VertexSelection):
             if violated.size == 0:
                 check = verify_storage(res.P, res.gamma, V, G, residual, residual_matrix)
                 if check.ok:
-                    return _widened(res, check, nv), _record(self.name, rounds, chosen.size, nv, added)
+                    return _widened(res, check, nv), _record(self.name, rounds, chosen.size, nv, added, seconds)
             new = np.setdiff1d(violated, chosen)
             if new.size == 0:
                 why = "a vertex of the subset fails the check over all vertices"
@@ -155,7 +158,8 @@ class ActiveSet(VertexSelection):
             added.append(int(new.size))
             chosen = np.concatenate([chosen, new])
         res = solve(np.arange(nv))
-        record = _record(self.name, rounds + 1, nv, nv, added)
+        seconds.append(res.solve_time)
+        record = _record(self.name, rounds + 1, nv, nv, added, seconds)
         record["fallback"] = f"solved on all vertices: {why}"
         return res, record
 
@@ -231,8 +235,16 @@ def _widened(res, check, nv):
     return replace(res, check=check, details=details)
 
 
-def _record(name, rounds, used, total, added=()):
-    return {"selection": name, "rounds": int(rounds), "used": int(used), "total": int(total), "added": list(added)}
+def _record(name, rounds, used, total, added=(), seconds=()):
+    """The rounds of a selection; ``seconds``: each round's SDP time (all its formulations, as ``LMIResult.solve_time``)."""
+    return {
+        "selection": name,
+        "rounds": int(rounds),
+        "used": int(used),
+        "total": int(total),
+        "added": list(added),
+        "seconds": [float(t) for t in seconds],
+    }
 
 
 def as_vertex_selection(value, name="vertices"):
