@@ -152,7 +152,7 @@ class ActiveSet(VertexSelection):
                     return _widened(res, check, nv), _record(self.name, rounds, chosen.size, nv, added, seconds)
             new = np.setdiff1d(violated, chosen)
             if new.size == 0:
-                why = "a vertex of the subset fails the check over all vertices"
+                why = "the check over all vertices fails at vertices already in the subset"
                 break
             new = new[np.argsort(-worst[new], kind="stable")][: self.per_round]
             added.append(int(new.size))
@@ -168,9 +168,9 @@ class ActiveSet(VertexSelection):
 class AutoVertices(VertexSelection):
     """The lmi level's default: :class:`AllVertices` up to ``above`` vertices, :class:`ActiveSet` beyond.
 
-    Where measured (docs/performance.md) the active set was faster at 64 vertices already
-    (1.5-1.7x) and by far at 1024 (45x); up to 64 the default keeps the single solve, so
-    the results published for those polytopes are unchanged bit for bit.
+    Where measured (docs/performance.md, row ``lmi_active_set``) the active set was faster at
+    64 vertices already (1.1-1.9x) and by far at 1024 (92x); up to 64 the default keeps the
+    single solve, so the results published for those polytopes are unchanged bit for bit.
 
     Parameters
     ----------
