@@ -57,6 +57,9 @@ from ._plant import Plant
 from ._region import Box
 from ._report import reproduce
 
+# the lmi level's vertex selection (issue 16): every vertex LMI in one solve, or an active set grown to all that bind
+from ._sdp._vertices import ActiveSet, AllVertices, AutoVertices, VertexSelection
+
 # simulation and falsification: integrators (batched ones too), anti-windup schemes, falsification families
 from ._simulation import (
     RK4,
@@ -162,6 +165,10 @@ __all__ = [
     "Polytope",
     "BatchKernel",
     "BatchColumns",
+    "VertexSelection",
+    "AllVertices",
+    "ActiveSet",
+    "AutoVertices",
     # polytopes that keep the coupling of the Jacobian entries (issue 13)
     "AutoPolytope",
     "ParameterPolytope",
