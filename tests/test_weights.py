@@ -155,3 +155,29 @@ def test_weights_that_do_not_fit_the_plant():
         mp.certify(plant, K, BOX, weights=mp.Weights(s=[2.0, 1.0, 1.0, 1.0]))
     with pytest.raises(InputTypeError, match=r"^weights: expected a mimopi.Weights, got list"):
         mp.certify(plant, K, BOX, weights=[1.0, 2.0])
+
+
+@pytest.mark.parametrize("level", ["paper", "lyapunov", "lmi"])
+def test_certify_many_with_weights_equals_weighted_certify_one_by_one(level):
+    from mimopi.examples import K_STAR, REGIONS, uav_guidance
+
+    uav = uav_guidance()
+    # the paper level's M_K is not invariant under the change of integrator coordinates: it certifies a
+    # scalar W_z here, the sound levels a full one
+    W_z = [1.5, 1.5] if level == "paper" else [[2.0, 0.3], [0.3, 0.5]]
+    W = mp.Weights(s=W_z, w=[1.5, 0.4])
+    gains = [K_STAR.perturbed(eps) for eps in ((-1.0, 0.0, 0.6) if level != "lmi" else (-1.0, 0.6))]
+    batch = mp.certify_many(uav, gains, REGIONS["Omega1"], level=level, weights=W)
+    one = [mp.certify(uav, g, REGIONS["Omega1"], level=level, weights=W) for g in gains]
+    plain = mp.certify_many(uav, gains, REGIONS["Omega1"], level=level)
+    assert batch.weights is not None and np.array_equal(batch.weights.s, one[0].weights.s)
+    assert batch.feasible.tolist() == [c.feasible for c in one] and batch.feasible.any()
+    # bit for bit, as unweighted (tests/test_batch.py): the kernel runs on the same loop matrices
+    np.testing.assert_array_equal(batch.gamma, [c.gamma if c.feasible else np.inf for c in one])
+    for name in ("L", "S", "M", "R", "alpha0", "alpha_sup"):
+        np.testing.assert_array_equal(
+            getattr(batch, name), [np.nan if getattr(c, name) is None else getattr(c, name) for c in one], err_msg=name
+        )
+    np.testing.assert_array_equal(batch.K, np.stack([g.K for g in gains]))  # the physical gains, not the loop's
+    assert np.all(np.abs(batch.gamma[batch.feasible] / plain.gamma[batch.feasible] - 1) > 1e-3)
+    assert batch.to_dict()["weights"] == one[0].weights.to_dict() and "(weighted)" in batch.summary()

@@ -24,6 +24,7 @@ from ._executor import n_workers as _n_workers
 from ._gains import PIGains
 from ._levels import ARRAY_FIELDS, BatchColumns, make_level
 from ._validation import as_positive_int
+from ._weights import Weights, as_weights, loop_gain_stack, weighted_plant
 from .exceptions import InputError, InputTypeError
 
 #: Bytes the arrays of one chunk may occupy (the chunk size is derived from it).
@@ -75,6 +76,8 @@ class CertificateBatch(BatchColumns):
         Candidates per kernel call.
     executor : str
         Where the chunks ran.
+    weights : Weights or None
+        The weights every gamma is measured with (as ``Certificate.weights``); None: unweighted.
     notes : tuple of str
 
     See Also
@@ -100,6 +103,7 @@ class CertificateBatch(BatchColumns):
     route: str = "batched"
     chunk_size: int = 0
     executor: str = "in-process"
+    weights: Weights | None = None
     notes: tuple = field(default_factory=tuple)
 
     #: The per-candidate arrays (what :meth:`select` and a search's record of its candidates keep).
@@ -210,6 +214,7 @@ class CertificateBatch(BatchColumns):
             route=self.route,
             chunk_size=self.chunk_size,
             executor=self.executor,
+            weights=None if self.weights is None else self.weights.to_dict(),
             notes=list(self.notes),
         )
         return d
@@ -230,9 +235,10 @@ class CertificateBatch(BatchColumns):
         """
         i = self.best()
         best = "none certified" if i is None else f"{self.gamma[i]:.6g} (candidate {i})"
+        weighted = "" if self.weights is None else " (weighted)"
         return (
             f"{len(self)} candidates, {self.n_feasible} certified at level {self.level} ({self.convention}); "
-            f"best gamma {best}; {self.n_points} samples ({self.n_distinct} distinct), route {self.route}"
+            f"best gamma{weighted} {best}; {self.n_points} samples ({self.n_distinct} distinct), route {self.route}"
         )
 
     def __repr__(self):
@@ -318,6 +324,9 @@ class BatchCertifier:
         Size of the temporary pool for ``executor="process"``.
     memory_budget : int
         Bytes a chunk's arrays may occupy.
+    weights : Weights, optional
+        As in :func:`certify`: every candidate's gamma bounds the weighted gain (the kernel runs on the
+        same loop in the weighted coordinates, the gains given are the physical ones).
     **options
         Passed to the level.
 
@@ -351,6 +360,7 @@ class BatchCertifier:
         executor=None,
         max_workers=None,
         memory_budget=DEFAULT_MEMORY_BUDGET,
+        weights=None,
         **options,
     ):
         from ._plant import Plant
@@ -366,7 +376,11 @@ class BatchCertifier:
         self.executor = check_executor(executor)
         self.level_name = getattr(self.level, "name", type(self.level).__name__)
         self.convention = getattr(self.level, "convention", convention)
-        self.kernel = self.level.batch_kernel(plant, self.region)
+        self.weights = as_weights(weights, plant)
+        loop, loop_region = (
+            (plant, self.region) if self.weights is None else weighted_plant(self.weights, plant, self.region)
+        )
+        self.kernel = self.level.batch_kernel(loop, loop_region)
         self.batched = bool(self.kernel.portable)
 
     def __repr__(self):
@@ -408,7 +422,8 @@ class BatchCertifier:
         N = K.shape[0]
         size = self._chunk_size(N)
         executor = self.executor if self.batched else None
-        chunks = [K[i : i + size] for i in range(0, N, size)]
+        K_loop = K if self.weights is None else loop_gain_stack(self.weights, K, self.plant.n)
+        chunks = [K_loop[i : i + size] for i in range(0, N, size)]
         bar = progress_bar(N, f"certify_many ({self.level_name})", progress)
         try:
             cols = BatchColumns.concat(list(_map_chunks(self.kernel, chunks, executor, self.max_workers, bar)))
@@ -434,6 +449,7 @@ class BatchCertifier:
             route="batched" if self.batched else "loop",
             chunk_size=size,
             executor=_executor_name(executor),
+            weights=self.weights,
             notes=notes,
             **{name: getattr(cols, name) for name in ARRAY_FIELDS},
         )
@@ -453,6 +469,7 @@ def certify_many(
     max_workers=None,
     memory_budget=DEFAULT_MEMORY_BUDGET,
     progress=False,
+    weights=None,
     **options,
 ):
     """Certify N candidate gains on one region at once.
@@ -487,13 +504,16 @@ def certify_many(
         Bytes a chunk's arrays may occupy.
     progress : bool or None
         Progress bar on stderr (None: only when stderr is a terminal).
+    weights : Weights, optional
+        The same weights for every candidate, as in :func:`mimopi.certify` (gamma bounds the gain from
+        ``W_w dw/dt`` to ``diag(I, W_z) s``); the batch records them.
     **options
         Passed to the level (e.g. ``m_method``).
 
     Returns
     -------
     CertificateBatch
-        Arrays equal to what :func:`mimopi.certify` gives per candidate.
+        Arrays equal to what :func:`mimopi.certify` gives per candidate (with the same ``weights``).
 
     See Also
     --------
@@ -518,6 +538,7 @@ def certify_many(
         executor=executor,
         max_workers=max_workers,
         memory_budget=memory_budget,
+        weights=weights,
         **options,
     )
     return certifier.certify(gains, progress=progress)

@@ -179,17 +179,41 @@ def as_weights(weights, plant):
     return None if Wz is None and Ww is None else Weights(s=Wz, w=Ww)  # s as W_z (p, p): what a certificate records
 
 
-def weighted_loop(weights, plant, gains, region):
-    """The same loop in the weighted coordinates: ``(plant, gains, region)`` with ``C -> W_z C``,
-    ``K_I -> K_I W_z^-1``, ``Gamma -> Gamma W_w^-1`` and the region's ``w_box`` mapped to the box around
-    ``W_w w_box`` (exact for a diagonal ``W_w``, a sound enclosure otherwise)."""
-    Wz, Ww = weights.check_fits(plant)
+def loop_gain_stack(weights, K, n):
+    """Stacked physical gains ``[K_P, K_I]`` (N, m, n + p) as the weighted loop's ``[K_P, K_I W_z^-1]``.
+
+    One batched solve per call, the same arithmetic for one candidate (N = 1) as for many, so a batch and
+    one-by-one :func:`~mimopi.certify` give the same bits."""
+    Wz = weights.s
+    if Wz is None:
+        return K
+    KI = np.linalg.solve(np.broadcast_to(Wz.T, (K.shape[0],) + Wz.shape), K[:, :, n:].transpose(0, 2, 1))
+    return np.concatenate([K[:, :, :n], KI.transpose(0, 2, 1)], axis=2)
+
+
+def physical_gain_stack(weights, K, n):
+    """The inverse of :func:`loop_gain_stack`: the loop's ``[K_P, K_I~]`` as the physical ``[K_P, K_I~ W_z]``."""
+    return K if weights.s is None else np.concatenate([K[:, :, :n], K[:, :, n:] @ weights.s], axis=2)
+
+
+def storage_scaling(weights, plant):
+    """``T = diag(I_n, W_z)``: ``s~ = T s``, so a weighted storage ``s~' P s~`` is ``s' (T P T) s``."""
+    T = np.eye(plant.q)
+    if weights is not None and weights.s is not None:
+        T[plant.n :, plant.n :] = weights.s
+    return T
+
+
+def weighted_plant(weights, plant, region=None):
+    """``(plant, region)`` in the weighted coordinates: ``C -> W_z C``, ``Gamma -> Gamma W_w^-1``, the region's
+    ``w_box`` mapped to the box around ``W_w w_box`` (exact for a diagonal ``W_w``, a sound enclosure otherwise);
+    the reference gains, if any, as the loop's ``[K_P, K_I W_z^-1]``. ``weights`` as :func:`as_weights` gives."""
+    Wz, Ww = weights.s, weights.w
     loop = copy.copy(plant)
     if Wz is not None:
         C = Wz @ plant.integral_outputs
         C.setflags(write=False)
         loop.integral_outputs = C
-        gains = PIGains(gains.KP, np.linalg.solve(Wz.T, gains.KI.T).T)
     if Ww is not None:
         G = np.linalg.solve(Ww.T, plant.Gamma.T).T
         G.setflags(write=False)
@@ -198,8 +222,20 @@ def weighted_loop(weights, plant, gains, region):
             lo, hi = (np.asarray(x, dtype=float) for x in region.w_box)
             mid, half = Ww @ (0.5 * (lo + hi)), np.abs(Ww) @ (0.5 * (hi - lo))
             region = region.with_w_box((mid - half, mid + half))
-    loop.reference_gains = None  # physical gains: the weighted loop takes K_I W_z^-1
-    return loop, gains, region
+    if plant.reference_gains is not None:
+        ref = plant.reference_gains.check_fits(plant).K[None]
+        loop.reference_gains = PIGains.from_stacked(loop_gain_stack(weights, ref, plant.n)[0], plant.n)
+    return loop, region
+
+
+def weighted_loop(weights, plant, gains, region):
+    """The same loop in the weighted coordinates: :func:`weighted_plant` and the gains ``[K_P, K_I W_z^-1]``."""
+    weights = as_weights(weights, plant)
+    if weights is None:
+        return plant, gains, region
+    loop, region = weighted_plant(weights, plant, region)
+    K = loop_gain_stack(weights, gains.check_fits(plant).K[None], plant.n)[0]
+    return loop, PIGains.from_stacked(K, plant.n), region
 
 
 __all__ = ["Weights"]
