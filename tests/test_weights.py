@@ -6,6 +6,8 @@ certificates against the unweighted certificates of the hand-transformed plant (
 Gamma -> Gamma W_w^-1, w_box -> W_w w_box) at every level and in plant scope.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from _hinf import hinf_norm
@@ -118,15 +120,72 @@ def test_weighted_certificate_round_trips_and_verifies(tmp_path):
     np.testing.assert_allclose(sys.B, mp.disturbance_matrix(plant) @ np.linalg.inv(cert.weights.w) @ np.eye(2))
 
 
-def test_checks_of_unweighted_gains_refuse_a_weighted_certificate():
+def _sine(amplitude):
+    return mp.disturbances.Sinusoid(amplitude, 1.3)  # w(0) = 0: from rest, s(0) = 0
+
+
+RUN = dict(e0=[0.0, 0.0], t_end=3.0, limits=None, dt=0.05, rtol=1e-10, atol=1e-12)
+
+
+def test_check_dissipation_of_a_weighted_certificate_is_the_check_of_the_weighted_loop():
+    # Two routes to the same numbers: the physical run with the weighted sides from its Gram integrals, and the
+    # run of the loop in the weighted coordinates (C -> W_z C, K_I -> K_I W_z^-1, Gamma -> Gamma W_w^-1 driven by
+    # w~ = W_w w, a sinusoid of amplitude W_w a) checked as an unweighted loop with the same P and gamma.
     plant = linear_plant(A, B)
     K = lqr_gains(plant)
-    cert = mp.certify(plant, K, BOX, level="lmi", weights=mp.Weights(w=[2.0, 2.0]))
-    tr = mp.simulate(plant, K, e0=[0.1, 0.0], t_end=0.5, dt=0.05)
-    with pytest.raises(InputError, match="^certificate: it is weighted"):
-        mp.check_dissipation(tr, cert)
-    with pytest.raises(InputError, match="^certificate: it is weighted"):
-        mp.falsify(plant, K, cert, budget=1)
+    W_z, W_w = np.array([[2.0, 0.5], [0.5, 1.0]]), np.array([[1.5, 0.4], [0.4, 0.8]])
+    cert = mp.certify(plant, K, BOX, level="lmi", weights=mp.Weights(s=W_z, w=W_w))
+    a = np.array([0.3, -0.2])
+    tr = mp.simulate(plant, K, disturbance=_sine(a), **RUN)
+    chk = mp.check_dissipation(tr, cert)
+    hand, K_hand = _by_hand({}, W_z, W_w, K)
+    ref_cert = replace(cert, K=K_hand, weights=None)
+    ref = mp.check_dissipation(mp.simulate(hand, K_hand, disturbance=_sine(W_w @ a), **RUN), ref_cert)
+    assert chk.applies and chk.holds and ref.holds
+    np.testing.assert_allclose([chk.lhs, chk.rhs], [ref.lhs, ref.rhs], rtol=1e-8)
+    np.testing.assert_allclose(chk.details["lhs_t"], ref.details["lhs_t"], rtol=1e-7, atol=1e-12)
+    assert abs(chk.lhs / tr.integrals["s_sq"][-1] - 1) > 0.1  # the weights change the sides
+    assert "int ||W_s s||^2" in chk.summary() and chk.details["weights"] == cert.weights.to_dict()
+    # a false claim of the same certificate fails on the same run: gamma below what the run needs
+    energy = chk.rhs / cert.gamma**2  # s(0) = 0: rhs = gamma^2 int ||W_w dw/dt||^2
+    false = cert.with_gamma(0.9 * np.sqrt(chk.lhs / energy))
+    bad = mp.check_dissipation(tr, false)
+    assert bad.applies and bad.holds is False and bad.summary().startswith("dissipation inequality FAILS")
+
+
+def test_check_dissipation_of_a_scalar_integral_weight_is_the_loop_with_C_scaled():
+    # W_z = c I, W_w = I: the weighted inequality of a run is the unweighted one of the loop integrating c C e
+    # with K_I / c (the same run), with the same gamma and P
+    plant = linear_plant(A, B)
+    K = lqr_gains(plant)
+    c = 3.0
+    cert = mp.certify(plant, K, BOX, level="lmi", weights=mp.Weights(s=[c, c]))
+    K_c = mp.PIGains(K.KP, K.KI / c)
+    scaled = linear_plant(A, B, integral_outputs=c * np.eye(2))
+    ref_cert = replace(cert, K=K_c, weights=None)
+    run = dict(RUN, e0=[0.2, -0.1])  # from a non-zero start: the storage term counts, in the weighted s~(0)
+    chk = mp.check_dissipation(mp.simulate(plant, K, disturbance=_sine([0.2, 0.1]), **run), cert)
+    ref = mp.check_dissipation(mp.simulate(scaled, K_c, disturbance=_sine([0.2, 0.1]), **run), ref_cert)
+    assert chk.holds and ref.holds and chk.storage0 > 0
+    np.testing.assert_allclose([chk.lhs, chk.rhs, chk.storage0], [ref.lhs, ref.rhs, ref.storage0], rtol=1e-8)
+    # the falsifier on the weighted certificate is the falsifier of the scaled loop's certificate
+    opts = dict(budget=4, t_end=3.0, n_out=40, verify=1, seed=3, families=["linear-worst-case", "initial-state"])
+    res = mp.falsify(plant, K, cert, **opts)
+    res_ref = mp.falsify(scaled, K_c, ref_cert, **opts)
+    assert not res.violated and res.worst_ratio <= 1.0 and res.worst.check.holds
+    np.testing.assert_allclose(res.worst_ratio, res_ref.worst_ratio, rtol=1e-9)
+    assert res.settings["weights"] == cert.weights.to_dict() and res.settings["K"] == K.to_dict()
+    assert any(n.startswith("weighted certificate: the runs are of the same loop") for n in res.notes)
+
+
+def test_falsify_breaks_a_false_weighted_claim():
+    plant = linear_plant(A, B)
+    K = lqr_gains(plant)
+    cert = mp.certify(plant, K, BOX, level="lmi", weights=mp.Weights(s=[[2.0, 0.5], [0.5, 1.0]], w=[1.5, 0.5]))
+    opts = dict(budget=4, t_end=6.0, n_out=60, verify=1, seed=0, families=["linear-worst-case"])
+    res = mp.falsify(plant, K, cert, **opts)
+    assert not res.violated and 0.5 < res.worst_ratio <= 1.0  # the weighted worst case is found, not exceeded
+    assert mp.falsify(plant, K, cert.with_gamma(0.7 * cert.gamma), **opts).violated
 
 
 @pytest.mark.parametrize(

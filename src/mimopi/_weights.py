@@ -239,3 +239,31 @@ def weighted_loop(weights, plant, gains, region):
 
 
 __all__ = ["Weights"]
+
+
+def weighted_run(weights, s, integrals):
+    """A run's weighted signals: ``(s~, int ||W_s s||^2, int ||W_w dw/dt||^2)`` at its output times.
+
+    ``s`` (T, n + p) is the run's ``[de/dt; C e]``, ``integrals`` its running integrals with the Gram
+    quadratures ``ce_gram`` = int (C e)(C e)' and ``w_dot_gram`` = int (dw/dt)(dw/dt)'
+    (:attr:`Trajectory.integrals`): ``int ||W_s s||^2 = int ||s||^2 + tr((W_z' W_z - I) ce_gram)`` and
+    ``int ||W_w dw/dt||^2 = tr(W_w' W_w w_dot_gram)`` (inf where ``int ||dw/dt||^2`` is: after a jump of w).
+    ``weights`` as :func:`as_weights` gives (None: the unweighted signals)."""
+    lhs, w_sq = integrals["s_sq"], integrals["omega_dot_sq"]
+    if weights is None:
+        return s, lhs, w_sq
+    if "ce_gram" not in integrals or "w_dot_gram" not in integrals:
+        raise InputError(
+            "trajectory: it records no int (C e)(C e)' and int (dw/dt)(dw/dt)' (a run of simulate does; not a "
+            "batch's run or an older file): a weighted certificate's inequality needs them"
+        )
+    s = np.array(s, dtype=float)
+    if weights.s is not None:
+        p = weights.s.shape[0]
+        s[:, -p:] = s[:, -p:] @ weights.s.T
+        lhs = lhs + np.einsum("ij,tji->t", weights.s.T @ weights.s - np.eye(p), integrals["ce_gram"])
+    if weights.w is not None:
+        w_sq = np.where(
+            np.isinf(w_sq), np.inf, np.einsum("ij,tji->t", weights.w.T @ weights.w, integrals["w_dot_gram"])
+        )
+    return s, lhs, w_sq

@@ -12,6 +12,7 @@ from .._executor import Workers, check_executor
 from .._gains import as_gains
 from .._plant import check_plant
 from .._simulation import SOLVE_IVP_METHODS, as_integrator
+from .._weights import weighted_loop
 from .._validation import as_optional_bool, as_positive_float, as_positive_int, check_choice
 from ..exceptions import InputError, InputTypeError
 from . import _evolution as evolution
@@ -76,6 +77,10 @@ def falsify(
     actuator limit active (and, for a certificate over an input box, with u in that box),
 
         int_0^t ||s||^2  <=  gamma^2 int_0^t ||dw/dt||^2 + s(0)^T P s(0)   for every t,   s = [de/dt; C e].
+
+    A weighted certificate (``certify(..., weights=)``) promises it for ``||W_s s||``, ``||W_w dw/dt||`` and
+    the storage of ``s~ = [de/dt; W_z C e]``: it is falsified on the same loop in the weighted coordinates
+    (the runs' ``s``, ``dw/dt``, ``s0`` and disturbance are then the weighted ones; a note says so).
 
     The score of a run is the running ratio ``max_t lhs(t) / rhs(t)``; above 1 is a violation. Runs start
     in the validity region ``s^T P s <= rho`` with finite-energy disturbances from the ``families``;
@@ -165,6 +170,10 @@ def falsify(
     check_plant(plant)
     gains = as_gains(K, plant)
     cert = _checked_certificate(plant, gains, certificate)
+    weights, physical_gains = cert.weights, gains
+    if weights is not None:  # the same loop in the weighted coordinates: its s and dw/dt are W_s s and W_w dw/dt
+        plant, gains, region = weighted_loop(weights, plant, gains, cert.region)
+        cert = replace(cert, K=gains, region=region, weights=None)
     budget = as_positive_int(budget, "budget")
     seed = as_positive_int(seed, "seed", minimum=0)  # not as_seed: None would make the search unrepeatable
     if t_end is not None:
@@ -223,9 +232,18 @@ def falsify(
         "scope": cert.scope,
         "w_box": None if prob.w_box is None else [prob.w_box[0].tolist(), prob.w_box[1].tolist()],
         "plant": plant.name,
-        "K": gains.to_dict(),
+        "K": physical_gains.to_dict(),
+        "weights": None if weights is None else weights.to_dict(),
     }
-    return _result(prob, search, verified, seed, budget, settings, time.perf_counter() - t_start)
+    result = _result(prob, search, verified, seed, budget, settings, time.perf_counter() - t_start)
+    if weights is None:
+        return result
+    note = (
+        "weighted certificate: the runs are of the same loop in the weighted coordinates (integrated C e -> W_z C e, "
+        "K_I -> K_I W_z^-1, disturbance w~ = W_w w through Gamma W_w^-1): their s, dw/dt, s0, energy and "
+        "disturbance are the weighted ones (the physical w is W_w^-1 w~)"
+    )
+    return replace(result, notes=tuple(result.notes) + (note,))
 
 
 def _checked_certificate(plant, gains, cert):
@@ -235,8 +253,6 @@ def _checked_certificate(plant, gains, cert):
         raise InputTypeError(f"certificate: expected a mimopi.Certificate, got {type(cert).__name__}")
     if not cert.feasible or cert.gamma is None or cert.P is None:
         raise InputError(f"certificate: not certified ({cert.reason}): nothing to falsify")
-    if cert.weights is not None:  # its gamma and P measure W_s s against W_w dw/dt; the runs score s against dw/dt
-        raise InputError("certificate: it is weighted (certify(..., weights=)); falsify tests unweighted ones")
     if cert.K is not None and cert.K != gains:
         raise InputError("certificate: it was computed for other gains than K")
     if cert.region is None:

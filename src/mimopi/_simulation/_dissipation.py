@@ -8,6 +8,7 @@ import numpy as np
 
 from .._validation import as_positive_float
 from .._verify_certificate import verify_certificate
+from .._weights import weighted_run
 from ..exceptions import InputError, InputTypeError
 from ._trajectory import Trajectory
 
@@ -31,7 +32,8 @@ class DissipationCheck:
     relative_margin : float or None
         ``min_t (rhs - lhs) / rhs`` over the times t > 0 where the bound ``rhs`` is positive.
     lhs, rhs : float or None
-        ``int_0^T ||s||^2`` and ``gamma^2 int_0^T ||dw/dt||^2 + s(0)^T P s(0)`` at the end.
+        ``int_0^T ||s||^2`` and ``gamma^2 int_0^T ||dw/dt||^2 + s(0)^T P s(0)`` at the end (for a weighted
+        certificate ``||W_s s||``, ``||W_w dw/dt||`` and ``s~(0)``: ``details["weights"]`` records them).
     storage_margin : float or None
         The same minimum for the sharper form with the final storage,
         ``lhs(t) + s(t)^T P s(t) <= rhs(t)`` (informative; ``holds`` is about the
@@ -103,9 +105,11 @@ class DissipationCheck:
         """
         if not self.applies:
             return f"dissipation check does not apply: {self.reason}"
+        weighted = self.details.get("weights") is not None
+        s, w = ("W_s s", "W_w dw/dt") if weighted else ("s", "dw/dt")
         return (
             f"dissipation inequality {'holds' if self.holds else 'FAILS'} (gamma = {self.gamma:.6g}): at t_end "
-            f"int ||s||^2 = {self.lhs:.6g} vs gamma^2 int ||dw/dt||^2 + s0'Ps0 = {self.rhs:.6g}; "
+            f"int ||{s}||^2 = {self.lhs:.6g} vs gamma^2 int ||{w}||^2 + s0'Ps0 = {self.rhs:.6g}; "
             f"worst relative margin {_fmt_opt(self.relative_margin)}, worst margin {self.margin:.4g} "
             f"at t = {self.margin_time:.4g} s"
         )
@@ -138,7 +142,11 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
 
         int_0^T ||s||^2 dt  <=  gamma^2 int_0^T ||dw/dt||^2 dt + s(0)^T P s(0),   s = [de/dt; C e],
 
-    with the integrals from the simulation's quadrature states. The certificate promises this only
+    with the integrals from the simulation's quadrature states. For a weighted certificate
+    (``certify(..., weights=)``) the inequality it states: ``||W_s s||`` against ``||W_w dw/dt||`` and the
+    storage of ``s~ = [de/dt; W_z C e]``, from the run's Gram integrals ``int (C e)(C e)^T`` and
+    ``int (dw/dt)(dw/dt)^T`` (``Trajectory.integrals``; the plant-scope level and ``w_box`` are the weighted ones
+    too). The certificate promises this only
     for runs that stay in its region (and input box) with no actuator limit active: outside those
     conditions, or when the certificate is not feasible or ``dw/dt`` has an impulse, the check does
     not apply (``applies=False``, ``holds=None``: neither a pass nor a fail; docs/simulation.md).
@@ -190,10 +198,6 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
         raise InputTypeError(f"certificate: expected a mimopi.Certificate, got {type(certificate).__name__}")
     rtol = as_positive_float(rtol, "rtol", strict=False)
     cert = certificate
-    if cert.weights is not None:  # its gamma and P measure W_s s against W_w dw/dt; a trajectory records s, dw/dt
-        raise InputError(
-            "certificate: it is weighted (certify(..., weights=)); check_dissipation checks unweighted ones"
-        )
     if cert.K is not None and tr.gains is not None and cert.K != tr.gains:
         raise InputError("certificate: it was computed for other gains than the trajectory's")
     plant_name = tr.metadata.get("plant")
@@ -240,11 +244,13 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
         raise InputError(f"certificate: P has shape {P.shape}, the run's s = [de/dt; C e] has {s.shape[1]} entries")
     if region is None:
         return no("the certificate has no region")
-    breach = _plant_scope_breach(tr, cert, P)
+    sides = weighted_run(cert.weights, s, tr.integrals)  # (s~, int ||W_s s||^2, int ||W_w dw/dt||^2)
+    details["weights"] = None if cert.weights is None else cert.weights.to_dict()
+    breach = _plant_scope_breach(tr, cert, P, sides)
     details["plant_scope"] = breach is not None
     if breach:
         details["plant_scope_breach"] = breach
-        return _checked(tr, cert, P, details, inside, limit_active, rtol, broken=breach)
+        return _checked(tr, cert, P, sides, details, inside, limit_active, rtol, broken=breach)
     if not inside:
         k = int(np.nonzero(~contained)[0][0])
         return no(
@@ -265,17 +271,16 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
         )
     if not np.all(np.isfinite(tr.integrals["omega_dot_sq"])):
         return no("the disturbance jumps: int ||dw/dt||^2 is infinite and the inequality says nothing")
-    return _checked(tr, cert, P, details, inside, limit_active, rtol)
+    return _checked(tr, cert, P, sides, details, inside, limit_active, rtol)
 
 
-def _checked(tr, cert, P, details, inside, limit_active, rtol, broken=""):
-    """The inequality along the run (``broken``: the plant-scope box or limit it breaks, a failure either way)."""
-    s = tr.s
-    w_sq = tr.integrals["omega_dot_sq"]
+def _checked(tr, cert, P, sides, details, inside, limit_active, rtol, broken=""):
+    """The inequality along the run (``broken``: the plant-scope box or limit it breaks, a failure either way);
+    ``sides``: the run's (weighted) ``s``, ``int ||s||^2`` and ``int ||dw/dt||^2``."""
+    s, lhs, w_sq = sides
     gamma = float(cert.gamma)
     storage = np.einsum("ni,ij,nj->n", s, P, s)
     storage0 = float(storage[0])
-    lhs = tr.integrals["s_sq"]
     rhs = gamma**2 * w_sq + storage0
     gap = rhs - lhs
     ok = bool(np.all(lhs <= rhs * (1.0 + rtol))) and not broken
@@ -316,7 +321,7 @@ def _checked(tr, cert, P, details, inside, limit_active, rtol, broken=""):
     )
 
 
-def _plant_scope_breach(tr, cert, P, tol=1e-7):
+def _plant_scope_breach(tr, cert, P, sides, tol=1e-7):
     """For a plant-scope certificate and a run it speaks about (w in its w_box, a start in its validity region and
     in the closure's start box): the first box or limit the run breaks, else ""; None for the runs it does not
     speak about (those are judged as for a model-scope certificate, whose inequality the plant-scope one contains)."""
@@ -326,8 +331,7 @@ def _plant_scope_breach(tr, cert, P, tol=1e-7):
     pad_w = tol * (1 + np.maximum(np.abs(w_lo), np.abs(w_hi)))
     if tr.omega.size and not np.all((tr.omega >= w_lo - pad_w) & (tr.omega <= w_hi + pad_w)):
         return None
-    w_sq = tr.integrals["omega_dot_sq"]
-    s0 = tr.s[0]
+    s0, w_sq = sides[0][0], sides[2]
     level = float(s0 @ P @ s0) + float(cert.gamma) ** 2 * float(w_sq[-1])
     if not (np.isfinite(level) and level < cert.validity.rho):
         return None

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import IntegrationError
-from ._loop import Loop
+from ._loop import Loop, unpacked_gram
 from ._options import PRESET
 from ._setup import ProgressReporter, resolve
 from ._trajectory import Trajectory
@@ -141,6 +141,7 @@ def simulate(
         setup.anti_windup,
         setup.e_bound,
         ProgressReporter(setup.t_end) if setup.progress else None,
+        grams=True,
     )
     x0, modes = loop.initial_state(setup.e0, setup.u_int0, setup.u0)
     run = _integrate(loop, setup, x0, modes)
@@ -246,6 +247,9 @@ def _trajectory(loop, setup, x0, run):
         "magnitude_excess": X[:, lay.magnitude_excess],
         "rate_limited_time": X[:, lay.rate_limited_time],
     }
+    if lay.ce_gram.stop > lay.ce_gram.start:  # a single run's: what a weighted certificate's check needs
+        integrals["ce_gram"] = unpacked_gram(X[:, lay.ce_gram], plant.p)
+        integrals["w_dot_gram"] = unpacked_gram(X[:, lay.w_dot_gram], plant.l)
     if meta["disturbance_jumps"]:
         # A jump of w puts a Dirac impulse into dw/dt: its energy is infinite from the jump on.
         t_jump = min(tj for tj, _ in meta["disturbance_jumps"])

@@ -31,10 +31,14 @@ class StateLayout:
     omega_dot_sq: slice
     magnitude_excess: slice
     rate_limited_time: slice
+    ce_gram: slice
+    w_dot_gram: slice
     size: int
 
     @classmethod
-    def of(cls, n, m, p):
+    def of(cls, n, m, p, l=0, grams=False):
+        """The layout; ``grams``: with the packed upper triangles of ``int (C e)(C e)'`` and ``int w' w''``
+        (what a weighted certificate's inequality needs, :func:`mimopi.check_dissipation`)."""
         sizes = (
             ("e", n),
             ("u_int", m),
@@ -47,12 +51,29 @@ class StateLayout:
             ("omega_dot_sq", 1),
             ("magnitude_excess", m),
             ("rate_limited_time", m),
+            ("ce_gram", p * (p + 1) // 2 if grams else 0),
+            ("w_dot_gram", l * (l + 1) // 2 if grams else 0),
         )
         parts, start = {}, 0
         for name, k in sizes:
             parts[name] = slice(start, start + k)
             start += k
         return cls(**parts, size=start)
+
+
+def packed_gram(v):
+    """The upper triangles of ``v v'`` per row (N, k(k+1)/2), row-major (``np.triu_indices``)."""
+    i, j = np.triu_indices(v.shape[1])
+    return v[:, i] * v[:, j]
+
+
+def unpacked_gram(x, k):
+    """The symmetric (N, k, k) matrices of packed upper triangles ``x`` (N, k(k+1)/2)."""
+    i, j = np.triu_indices(k)
+    G = np.zeros((x.shape[0], k, k))
+    G[:, i, j] = x
+    G[:, j, i] = x
+    return G
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,7 +116,7 @@ class Loop:
     tracking channel's command is on (0 inside, +1 above, -1 below).
     """
 
-    def __init__(self, plant, gains, limits, disturbance, anti_windup, e_bound, progress=None):
+    def __init__(self, plant, gains, limits, disturbance, anti_windup, e_bound, progress=None, grams=False):
         self.plant = plant
         self.n, self.m, self.p = plant.n, plant.m, plant.p
         self.KP, self.KI = gains.KP, gains.KI
@@ -105,7 +126,7 @@ class Loop:
         self.anti_windup = anti_windup
         self.actuator = Actuator.from_limits(limits, self.m)
         self.rate_channels = self.actuator.rate_channels
-        self.layout = StateLayout.of(self.n, self.m, self.p)
+        self.layout = StateLayout.of(self.n, self.m, self.p, plant.l, grams)
         self.nx = self.layout.size
         self.diverged = Diverged(e_bound)
         self.progress = progress
@@ -117,6 +138,9 @@ class Loop:
         only matters while slewing, where its rate is constant (integrated exactly)."""
         mask = np.ones(self.nx, dtype=bool)
         mask[self.layout.y] = False
+        # the Gram quadratures feed nothing back and repeat s_sq, omega_dot_sq entry by entry: the step is
+        # chosen as without them
+        mask[self.layout.ce_gram] = mask[self.layout.w_dot_gram] = False
         return mask
 
     # ------------------------------------------------------------ the vector field
@@ -198,6 +222,9 @@ class Loop:
         out[:, lay.omega_dot_sq] = np.sum(sig.w_dot**2, axis=1)[:, None]
         out[:, lay.magnitude_excess] = np.abs(sig.u_cmd - sig.r)
         out[:, lay.rate_limited_time] = sig.slewing.astype(float)
+        if lay.ce_gram.stop > lay.ce_gram.start or lay.w_dot_gram.stop > lay.w_dot_gram.start:
+            out[:, lay.ce_gram] = packed_gram(sig.ce)
+            out[:, lay.w_dot_gram] = packed_gram(sig.w_dot)
         return out
 
     def rhs(self, t, x, modes):

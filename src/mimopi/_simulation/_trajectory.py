@@ -39,7 +39,9 @@ class Trajectory:
     integrals : dict of ndarray
         Running integrals from 0 to each output time: ``norm_e`` (int ||e||),
         ``abs_e``, ``abs_e_dot`` (``int |e_i|``, ``int |de_i/dt|``), ``s_sq`` (int ||s||^2),
-        ``omega_dot_sq`` (int ||dw/dt||^2; inf after a jump of w),
+        ``omega_dot_sq`` (int ||dw/dt||^2; inf after a jump of w), ``ce_gram`` and ``w_dot_gram``
+        (``int (C e)(C e)^T`` (T, p, p) and ``int (dw/dt)(dw/dt)^T`` (T, l, l) without the jumps' impulses: a
+        weighted certificate's two sides; runs of :func:`simulate` only),
         ``magnitude_excess`` (``int |u_cmd - sat(u_cmd)|`` per channel) and
         ``rate_limited_time`` (time spent slewing per channel).
     metadata : dict
