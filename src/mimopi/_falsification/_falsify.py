@@ -12,8 +12,8 @@ from .._executor import Workers, check_executor
 from .._gains import as_gains
 from .._plant import check_plant
 from .._simulation import SOLVE_IVP_METHODS, as_integrator
-from .._weights import weighted_loop
 from .._validation import as_optional_bool, as_positive_float, as_positive_int, check_choice
+from .._weights import weighted_loop
 from ..exceptions import InputError, InputTypeError
 from . import _evolution as evolution
 from ._candidates import prepare
