@@ -240,3 +240,63 @@ def test_certify_many_with_weights_equals_weighted_certify_one_by_one(level):
     np.testing.assert_array_equal(batch.K, np.stack([g.K for g in gains]))  # the physical gains, not the loop's
     assert np.all(np.abs(batch.gamma[batch.feasible] / plain.gamma[batch.feasible] - 1) > 1e-3)
     assert batch.to_dict()["weights"] == one[0].weights.to_dict() and "(weighted)" in batch.summary()
+
+
+# ----------------------------------------------------------------------------- tune(..., weights=)
+W_UAV = mp.Weights(s=[[1.5, 0.3], [0.3, 1.0]], w=[1.0, 2.0])
+
+
+def test_tune_search_minimises_the_weighted_gamma():
+    from mimopi.examples import K_STAR, REGIONS, uav_guidance
+
+    uav, omega1 = uav_guidance(), REGIONS["Omega1"]
+    opts = dict(structure="coupled", seed=0, maxiter=2, popsize=4, local_maxfev=20, progress=False)
+    r = mp.tune(uav, omega1, level="lyapunov", weights=W_UAV, **opts)
+    start = mp.certify(uav, K_STAR, omega1, level="lyapunov", weights=W_UAV)  # the search starts at K*
+    again = mp.certify(uav, r.K, omega1, level="lyapunov", weights=W_UAV)
+    assert r.certificate.weights is not None and r.certificate.gamma == again.gamma == r.gamma
+    assert r.gamma <= start.gamma and all(c.weights is not None for c in r.certificates.values())
+    plain = mp.tune(uav, omega1, level="lyapunov", **opts)
+    assert plain.K != r.K and plain.certificate.weights is None  # another optimum: another question
+    assert mp.tune(uav, omega1, level="lyapunov", weights=mp.Weights(), **opts).K == plain.K  # identity: none
+    with pytest.raises(InputError, match=r"^objective: 'R' takes no weights: R_K = 1/lambda_max"):
+        mp.tune(uav, omega1, objective="R", weights=W_UAV, **opts)
+
+
+def test_tune_lmi_methods_minimise_the_weighted_gamma():
+    from mimopi.examples import K_STAR, REGIONS, uav_guidance
+
+    uav, omega2 = uav_guidance(), REGIONS["Omega2"]
+    syn = mp.tune(uav, omega2, method=mp.LMISynthesis(gain_bound=5.0), limits=None, weights=W_UAV)
+    plain = mp.tune(uav, omega2, method=mp.LMISynthesis(gain_bound=5.0), limits=None)
+    weighted_of_plain = mp.certify(uav, plain.K, omega2, level="lmi", weights=W_UAV)
+    assert syn.certificate.weights is not None and syn.synthesis["bound_respected"]
+    assert syn.gamma <= syn.synthesis["gamma_bound"] and syn.gamma < 0.95 * weighted_of_plain.gamma
+    assert np.linalg.norm(syn.K.K, 2) <= 5.0 * (1 + 1e-6)  # the gain bound is on the physical gains
+    # the synthesis' own re-verified bound is the weighted one: vertex_gamma with S = diag(I, W_z), G W_w^-1
+    ref = mp.tune(uav, REGIONS["Omega1"], mp.IteratedLMI(start=K_STAR, gain_bound=8.0, max_steps=2), weights=W_UAV,
+                  progress=False)  # fmt: skip
+    start = mp.certify(uav, K_STAR, REGIONS["Omega1"], level="lmi", weights=W_UAV)
+    assert ref.refinement["start_gamma"] == pytest.approx(start.gamma, rel=1e-9)
+    assert ref.certificate.weights is not None and ref.gamma < start.gamma
+
+
+def test_plant_scope_certifier_with_weights_is_weighted_certify_for_the_plant():
+    from mimopi._tuning._plant_scope import PlantScopeCertifier
+    from mimopi.examples import K_STAR, REGIONS, uav_guidance
+
+    uav = uav_guidance()
+    deg = np.pi / 180
+    region = REGIONS["Omega4"].with_u_box(([-15 * deg, 0.8], [15 * deg, 1.2])).with_w_box(([-0.02] * 2, [0.02] * 2))
+    W = mp.Weights(s=[2.0, 1.0], w=[1.0, 0.5])
+    gains = [K_STAR, K_STAR.perturbed(0.1)]
+    batch = PlantScopeCertifier(uav, region, "lyapunov", weights=W)(gains)
+    for i, K in enumerate(gains):
+        c = mp.certify(uav, K, region, level="lyapunov", scope="plant", weights=W)
+        assert batch.feasible[i] == c.feasible
+        if c.feasible:
+            assert batch.gamma[i] == pytest.approx(c.gamma, rel=1e-12)
+            assert batch.energy[i] == pytest.approx(c.validity.max_energy, rel=1e-12)
+    assert batch.feasible[0] and batch.weights is not None
+    closed = PlantScopeCertifier(uav, region, "lyapunov", weights=W).close(K_STAR.K)
+    assert closed.weights is not None and closed.K == K_STAR and closed.region == region

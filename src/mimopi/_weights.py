@@ -267,3 +267,16 @@ def weighted_run(weights, s, integrals):
             np.isinf(w_sq), np.inf, np.einsum("ij,tji->t", weights.w.T @ weights.w, integrals["w_dot_gram"])
         )
     return s, lhs, w_sq
+
+
+def weighted_channels(weights, plant):
+    """``(S, G_w)`` of the velocity form ``ds/dt = A_K s + G dw/dt`` in the physical ``s``: the output ``S s = W_s s``
+    (``S = diag(I_n, W_z)``) and the input matrix ``G_w = G W_w^-1`` of the weighted ``W_w dw/dt`` -- the
+    bounded-real inequality of the weighted gain is ``A'P + PA + S'S + P G_w G_w' P / gamma^2 <= 0``.
+    ``weights`` as :func:`as_weights` gives (None: ``S = I``, ``G_w = G``)."""
+    from ._closedloop import disturbance_matrix
+
+    G = disturbance_matrix(plant)
+    if weights is not None and weights.w is not None:
+        G = np.linalg.solve(weights.w.T, G.T).T
+    return storage_scaling(weights, plant), G

@@ -16,6 +16,7 @@ from .._certify import certify, resolve_region
 from .._levels import LEVELS
 from .._limits import resolve_limits
 from .._validation import as_optional_bool, as_positive_float, as_positive_int, as_seed, check_choice
+from .._weights import as_weights
 from ..exceptions import InputError, InputTypeError
 from ._method import TuningMethod, TuningProblem
 from ._objectives import make_objective
@@ -98,13 +99,13 @@ def default_level(method, options):
     return cls.optimised_level or "paper"
 
 
-def _recertify(plant, K, region, level, convention, level_options, scope=None):
+def _recertify(plant, K, region, level, convention, level_options, scope=None, weights=None):
     """The certificate at the requested level (with the options the method's candidates had) and at every level.
 
     The other levels get the options they name too (e.g. ``bounds``, ``u_samples``), so the table compares like
-    with like; a level that cannot run on the region is noted, never fatal.
+    with like; a level that cannot run on the region is noted, never fatal. All with the same ``weights``.
     """
-    main = certify(plant, K, region, level=level, convention=convention, scope=scope, **level_options)
+    main = certify(plant, K, region, level=level, convention=convention, scope=scope, weights=weights, **level_options)
     certs, notes = {}, []
     keys = [(name, "theorem") for name, cls in LEVELS.items() if cls.compared or name == level]
     keys += [("paper", "paper-code")] if "paper" in LEVELS else []
@@ -116,7 +117,7 @@ def _recertify(plant, K, region, level, convention, level_options, scope=None):
         # paper-code is the published convention: its own defaults, nothing else.
         opts = {k: v for k, v in level_options.items() if k in _level_option_names(name)} if conv == "theorem" else {}
         try:
-            certs[key] = certify(plant, K, region, level=name, convention=conv, **opts)
+            certs[key] = certify(plant, K, region, level=name, convention=conv, weights=weights, **opts)
         except Exception as exc:  # a level that cannot run here must not lose the tuning result
             first = str(exc).splitlines()[0] if str(exc) else ""
             notes.append(f"level {key!r} could not certify the result: {type(exc).__name__}: {first}")
@@ -140,6 +141,7 @@ def _problem(
     level_options,
     t0,
     max_seconds,
+    weights=None,
 ):
     """The validated :class:`TuningProblem` (the method's options are checked by its constructor)."""
     if max_seconds is not None:
@@ -153,6 +155,9 @@ def _problem(
         chunk_size = as_positive_int(chunk_size, "chunk_size")
     check_executor(executor)  # before a search starts a pool or sets up the region
     objective.check(region, convention)
+    weights = as_weights(weights, plant)
+    if weights is not None and objective.unweighted_only:
+        raise InputError(f"objective: {objective.name!r} takes no weights: {objective.unweighted_only}")
     return TuningProblem(
         plant=plant,
         region=region,
@@ -170,6 +175,7 @@ def _problem(
         level_options=level_options,
         t0=t0,
         max_seconds=max_seconds,
+        weights=weights,
     )
 
 
@@ -190,6 +196,7 @@ def tune(
     progress=None,
     callback=None,
     max_seconds=None,
+    weights=None,
     **options,
 ):
     """Tune MIMO-PI gains for the smallest certified gamma on a region.
@@ -244,6 +251,13 @@ def tune(
     max_seconds : float, optional
         Time budget: the run stops after the evaluation that spends it and
         returns the best so far (``interrupted=True``, as with Ctrl-C).
+    weights : Weights, optional
+        What gamma measures, as in :func:`certify`: every method minimises the
+        weighted gamma (the gain from ``W_w dw/dt`` to ``diag(I, W_z) s``) and
+        the result's certificates carry the weights. The searches move the
+        physical gains; the LMI methods synthesise in the weighted coordinates
+        (``K_I W_z^-1``) and return the physical gains. The objectives "R" and
+        "I" (indices of the unweighted storage) refuse weights.
     **options
         With a string ``method``: the options of its class (e.g. ``maxiter``,
         ``popsize``, ``gain_bound``), ``strategy="de" | "multistart" | "grid"``
@@ -309,11 +323,14 @@ def tune(
         level_options,
         t0,
         max_seconds,
+        weights,
     )
     outcome = method.run(problem)
     t = time.perf_counter()
     scope = "plant" if objective.scope == "plant" else None  # a plant-scope objective: the plant's certificate
-    main, certs, notes = _recertify(plant, outcome.gains, region, level, convention, level_options, scope)
+    main, certs, notes = _recertify(
+        plant, outcome.gains, region, level, convention, level_options, scope, problem.weights
+    )
     if method.optimised_level not in (None, level):
         notes.append(
             f"method {method.name!r} optimises the {method.optimised_level} level's bound "

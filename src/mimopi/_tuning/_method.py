@@ -20,7 +20,8 @@ class TuningProblem:
     ``structure`` is as given to ``tune`` (a name, a mask or a GainStructure);
     ``level_options`` are the keyword options for the certificate level; ``t0``
     is the run's start (``time.perf_counter()``), the origin of the history's
-    times; ``max_seconds`` the time budget from ``t0`` (None: none).
+    times; ``max_seconds`` the time budget from ``t0`` (None: none); ``weights`` what every gamma measures
+    (:class:`~mimopi.Weights` checked against the plant, None: unweighted).
     """
 
     plant: object
@@ -39,6 +40,7 @@ class TuningProblem:
     level_options: dict
     t0: float
     max_seconds: float | None = None
+    weights: object = None
 
 
 @dataclass(frozen=True, eq=False)

@@ -36,6 +36,10 @@ class TuningObjective:
     #: What the candidates' certificates are about: "model" (the level's certificate) or "plant" (closed
     #: input and state boxes, :func:`~mimopi.certify` with ``scope="plant"``).
     scope = "model"
+    #: None, or why the objective cannot be asked for with weights (``tune(..., weights=)``): weights change
+    #: what gamma measures, so a gamma objective optimises the weighted gamma; an index of the storage's
+    #: coordinates would change meaning with them.
+    unweighted_only = None
 
     def certifier(self, problem, executor=None):
         """What certifies a search's candidates: ``certifier(K) -> batch`` (the batch :meth:`penalized` scores).
@@ -60,6 +64,7 @@ class TuningObjective:
             problem.convention,
             executor=executor,
             chunk_size=problem.chunk_size,
+            weights=problem.weights,
             **problem.level_options,
         )
 
@@ -227,6 +232,7 @@ class MaxRobustRate(TuningObjective):
     name = "R"
     label = r"best $R_K$ [1/s]"
     sign = -1.0
+    unweighted_only = "R_K = 1/lambda_max(P~) is a rate of the storage of s = [de/dt; C e], not of the weighted s~"
 
     def of_batch(self, batch):
         return batch.R
@@ -247,6 +253,7 @@ class MinAttractorIndex(TuningObjective):
 
     name = "I"
     label = r"best $I_K$"
+    unweighted_only = "I_K is an index of the storage of s = [de/dt; C e] (its conditioning), not of the weighted s~"
 
     def of_batch(self, batch):
         return batch.I
@@ -327,6 +334,7 @@ class PlantScopeObjective(TuningObjective):
             needs_closure=self.needs_closure,
             executor=executor,
             chunk_size=problem.chunk_size,
+            weights=problem.weights,
             **problem.level_options,
         )
 

@@ -11,7 +11,7 @@ its region).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from .._certify import _closure_bounds
 from .._gains import PIGains
 from .._levels import BatchColumns
 from .._scope import scoped
+from .._weights import loop_gain_stack, weighted_plant
 from ..exceptions import InputError
 
 #: The per-candidate columns a plant-scope batch adds to a :class:`CertificateBatch`.
@@ -118,6 +119,9 @@ class PlantScopeCertifier:
         ``needs_closure(level_gamma) -> mask``: which certified candidates are worth closing.
     executor, chunk_size
         Where the level's batched kernel runs (the closures run in process).
+    weights : Weights, optional
+        As in :func:`~mimopi.certify`: the certificates are the weighted ones (made and closed on the same loop
+        in the weighted coordinates).
     **options
         The level's options.
 
@@ -127,22 +131,42 @@ class PlantScopeCertifier:
     """
 
     def __init__(
-        self, plant, region, level, convention="theorem", needs_closure=None, executor=None, chunk_size=None, **options
+        self,
+        plant,
+        region,
+        level,
+        convention="theorem",
+        needs_closure=None,
+        executor=None,
+        chunk_size=None,
+        weights=None,
+        **options,
     ):
         check_plant_problem(region, convention)
         self.plant, self.region = plant, region
         self.model = BatchCertifier(
-            plant, region, level, convention, executor=executor, chunk_size=chunk_size, **options
+            plant, region, level, convention, executor=executor, chunk_size=chunk_size, weights=weights, **options
+        )
+        self.weights = self.model.weights
+        # where the certificates are made and closed: the loop in the weighted coordinates (certify does the same)
+        self.loop, self.loop_region = (
+            (plant, region) if self.weights is None else weighted_plant(self.weights, plant, region)
         )
         self.level = self.model.level
         self.level_name, self.convention = self.model.level_name, self.model.convention
         self.batched = self.model.batched
         self.needs_closure = needs_closure
 
+    def _loop_gains(self, K):
+        K = np.asarray(K, dtype=float)[None]
+        return PIGains.from_stacked(
+            (K if self.weights is None else loop_gain_stack(self.weights, K, self.plant.n))[0], self.plant.n
+        )
+
     def _certificate(self, K):
-        """The level's certificate of one candidate (as :func:`certify` computes it)."""
+        """The level's certificate of one candidate (as :func:`certify` computes it, in the loop's coordinates)."""
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            return self.level.certify(self.plant, PIGains.from_stacked(K, self.plant.n), self.region)
+            return self.level.certify(self.loop, self._loop_gains(K), self.loop_region)
 
     def certify(self, gains):
         """A :class:`PlantScopeBatch` for ``gains`` (N, m, n + p), a PIGains or a list of PIGains."""
@@ -152,10 +176,13 @@ class PlantScopeCertifier:
             model = self.model.certify(K)
         else:  # the loop route: keep each certificate, its closure needs its P
             certs = [self._certificate(k) for k in K]
-            cols = BatchColumns.from_certificates(certs, I=_attractor_indices(self.plant, K))
+            cols = BatchColumns.from_certificates(
+                certs, I=_attractor_indices(self.loop, [self._loop_gains(k).K for k in K])
+            )
             model = CertificateBatch(
                 K=K, level=self.level_name, convention=self.convention, plant=self.plant.name, region=self.region,
-                route="loop", chunk_size=1, **{f.name: getattr(cols, f.name) for f in fields(BatchColumns)},
+                route="loop", chunk_size=1, weights=self.weights,
+                **{f.name: getattr(cols, f.name) for f in fields(BatchColumns)},
             )  # fmt: skip
         level_gamma = np.asarray(model.gamma, dtype=float)
         todo = model.feasible.copy()
@@ -182,6 +209,7 @@ class PlantScopeCertifier:
             route=model.route,
             chunk_size=model.chunk_size,
             executor=model.executor,
+            weights=model.weights,
             notes=model.notes + ("plant scope: the level's certificate closed with close_inputs",),
             level_feasible=model.feasible,
             level_gamma=level_gamma,
@@ -206,8 +234,15 @@ class PlantScopeCertifier:
         Certificate
         """
         cert = self._certificate(K) if certificate is None else certificate
-        gains = PIGains.from_stacked(K, self.plant.n)
-        return scoped(cert, self.plant, gains, self.region, "plant", _closure_bounds(self.level))
+        closed = scoped(cert, self.loop, self._loop_gains(K), self.loop_region, "plant", _closure_bounds(self.level))
+        if self.weights is None:
+            return closed
+        return replace(
+            closed,
+            K=PIGains.from_stacked(np.asarray(K, dtype=float), self.plant.n),
+            region=self.region,
+            weights=self.weights,
+        )
 
 
 def _attractor_indices(plant, K):

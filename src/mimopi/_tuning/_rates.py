@@ -6,6 +6,7 @@ import numpy as np
 
 from .._gains import as_gains
 from .._limits import resolve_limits
+from .._weights import storage_scaling
 
 
 def _rate_limits(limits):
@@ -28,7 +29,7 @@ def _e_rows(plant):
     return None
 
 
-def rate_limit_check(plant, K, region, P, limits="plant", level_set=None):
+def rate_limit_check(plant, K, region, P, limits="plant", level_set=None, weights=None):
     """Do the actuator rate limits hold on the validity region of a storage ``s^T P s``?
 
     The validity region is the largest level set ``{s : s^T P s <= rho}`` whose
@@ -44,6 +45,9 @@ def rate_limit_check(plant, K, region, P, limits="plant", level_set=None):
         Positive definite storage matrix (its scale does not matter).
     level_set : float, optional
         Use ``{s^T P s <= level_set}`` instead of the largest one in the region.
+    weights : Weights, optional
+        ``P`` is a weighted certificate's storage of ``s~ = [de/dt; W_z C e]`` (``Certificate.weights``):
+        it is the storage ``s^T (T P T) s``, ``T = diag(I, W_z)``, of the same loop.
 
     Returns
     -------
@@ -64,6 +68,9 @@ def rate_limit_check(plant, K, region, P, limits="plant", level_set=None):
     (False, [1.11, 1.15])
     """
     gains = as_gains(K, plant)
+    if weights is not None:
+        T = storage_scaling(weights, plant)
+        P = T @ np.asarray(P, dtype=float) @ T
     limits = resolve_limits(plant, limits)
     r = _rate_limits(limits)
     if r is None or not np.isfinite(r).any():

@@ -217,7 +217,13 @@ class SearchOutcome(MethodOutcome):
         if main is not None and main.scope == "plant" and main.feasible and main.validity is not None:
             # the plant-scope certificate's own validity region (the closure's level), where it claims the rates
             rc = rate_limit_check(
-                problem.plant, self.gains, problem.region, main.P, problem.limits, level_set=main.validity.rho
+                problem.plant,
+                self.gains,
+                problem.region,
+                main.P,
+                problem.limits,
+                level_set=main.validity.rho,
+                weights=problem.weights,
             )
             rc["storage"] = f"{problem.level} (the plant-scope validity region)"
         elif P is None:
@@ -226,7 +232,7 @@ class SearchOutcome(MethodOutcome):
                 "reason": "no level with a pointwise-decreasing storage (lyapunov, lmi) certifies K",
             }
         else:
-            rc = rate_limit_check(problem.plant, self.gains, problem.region, P, problem.limits)
+            rc = rate_limit_check(problem.plant, self.gains, problem.region, P, problem.limits, weights=problem.weights)
             rc["storage"] = storage_level
         message = self.message
         if self.best_value >= PENALTY_UNCERTIFIED - 1.0:

@@ -198,12 +198,13 @@ def sound_jacobian_vertices(plant, region, max_entries=12, **bound_options):
     )
 
 
-def vertex_gamma(D1, D2, K, P, G):
-    """The smallest gamma with ``[[A_i^T P + P A_i + I, P G], [G^T P, -gamma^2 I]] <= 0`` at every vertex.
+def vertex_gamma(D1, D2, K, P, G, S=None):
+    """The smallest gamma with ``[[A_i^T P + P A_i + S^T S, P G], [G^T P, -gamma^2 I]] <= 0`` at every vertex.
 
     Exact for fixed ``P`` (no solver): ``gamma_i^2 = lambda_max(G^T P Q_i^-1 P G)``
-    with ``Q_i = -(A_i^T P + P A_i + I)``; ``inf`` if some ``Q_i`` is not positive
-    definite. Returns (gamma, per-vertex gammas).
+    with ``Q_i = -(A_i^T P + P A_i + S^T S)``; ``inf`` if some ``Q_i`` is not positive
+    definite. ``S`` is the output map of the gain (default the identity; ``diag(I, W_z)``
+    with weights, and then ``G`` is ``G W_w^-1``). Returns (gamma, per-vertex gammas).
 
     Examples
     --------
@@ -218,7 +219,7 @@ def vertex_gamma(D1, D2, K, P, G):
     A = D1 + D2 @ K
     P = 0.5 * (P + P.T)
     q = P.shape[0]
-    Q = -(np.swapaxes(A, -1, -2) @ P + P @ A + np.eye(q))
+    Q = -(np.swapaxes(A, -1, -2) @ P + P @ A + (np.eye(q) if S is None else S.T @ S))
     Q = 0.5 * (Q + np.swapaxes(Q, -1, -2))
     per = np.full(A.shape[0], np.inf)
     for i, Qi in enumerate(Q):  # a handful of vertices

@@ -7,10 +7,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .._closedloop import disturbance_matrix
+from .._certify import certify
 from .._gains import PIGains, as_gains
 from .._levels import make_level
 from .._validation import as_positive_float, as_positive_int
+from .._weights import storage_scaling, weighted_channels
 from ..exceptions import InputError, InputTypeError
 from ._method import Conclusion, MethodOutcome, TuningMethod
 from ._rates import rate_limit_check
@@ -33,7 +34,9 @@ class RefinementOutcome(MethodOutcome):
         """Rate limits on the validity region of the lmi level's storage; the refinement record."""
         cert = certificates.get("lmi")
         if cert is not None and cert.feasible:
-            rc = rate_limit_check(problem.plant, self.gains, problem.region, cert.P, problem.limits)
+            rc = rate_limit_check(
+                problem.plant, self.gains, problem.region, cert.P, problem.limits, weights=problem.weights
+            )
             rc["storage"] = "lmi"
         else:
             rc = {"available": False, "reason": "the lmi level does not certify K"}
@@ -166,17 +169,18 @@ class IteratedLMI(TuningMethod):
         if not structure.contains(K0.K, tol=1e-9):
             raise InputError(f"start: its gains do not have structure {structure.name!r}; start from gains that do")
         lmi = make_level("lmi", **problem.level_options)
-        cert0 = lmi.certify(plant, K0, problem.region)
+        cert0 = _lmi_certificate(lmi, problem, K0)
         t = time.perf_counter()
         record = {"start_gamma": cert0.gamma, "start_K": K0.to_dict()}
         if not cert0.feasible:
             record.update(gamma=None, steps=0, stopped="the start is not certified at level lmi", history=[])
             return self._outcome(K0, structure, start, timings, record, problem)
         steps = _Steps(plant, problem.region, structure, lmi, self, problem)
-        K, history, stopped, interrupted = steps.iterate(K0.K, cert0.P, cert0.gamma)
+        T = storage_scaling(problem.weights, plant)  # a weighted certificate's P is that of s~ = T s
+        K, history, stopped, interrupted = steps.iterate(K0.K, T @ cert0.P @ T, cert0.gamma)
         timings["refine"] = time.perf_counter() - t
         gains = PIGains.from_stacked(K, plant.n)
-        final = lmi.certify(plant, gains, problem.region) if history else cert0
+        final = _lmi_certificate(lmi, problem, gains) if history else cert0
         if not (final.feasible and final.gamma <= cert0.gamma):
             stopped += (
                 f"; the lmi level gives the refined gains {_g(final)} > the start's {cert0.gamma:.6g}: kept the start"
@@ -245,6 +249,12 @@ def _level_bounds(level, plant, region):
     )
 
 
+def _lmi_certificate(lmi, problem, gains):
+    """The lmi level's certificate of ``gains`` with the problem's weights (as ``certify`` gives it)."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return certify(problem.plant, gains, problem.region, level=lmi, scope="model", weights=problem.weights)
+
+
 def _g(cert):
     return f"{cert.gamma:.6g}" if cert.feasible else "not certified"
 
@@ -254,7 +264,7 @@ class _Steps:
 
     def __init__(self, plant, region, structure, lmi, method, problem):
         self.V = cell_vertices(plant, _level_bounds(lmi, plant, region), method.max_vertices)
-        self.G = disturbance_matrix(plant)
+        self.S, self.G = weighted_channels(problem.weights, plant)  # the weighted gain's output and input maps
         self.structure, self.method, self.problem = structure, method, problem
         self.m, self.q = plant.m, plant.q
         self._build()
@@ -279,7 +289,7 @@ class _Steps:
         Z = np.zeros
         for D1, D2 in zip(self.V.D1, self.V.D2):
             lin = self.P0 @ D2 @ K + self.P @ D2 @ self.K0 - self.P0 @ D2 @ self.K0
-            M = D1.T @ self.P + self.P @ D1 + lin + lin.T + np.eye(q)
+            M = D1.T @ self.P + self.P @ D1 + lin + lin.T + self.S.T @ self.S
             E = D2 @ dK
             blk = cp.bmat(
                 [
@@ -317,7 +327,7 @@ class _Steps:
                 P_new, K_new, status = self._solve(P, K, tau)
                 if P_new is None:
                     return K, history, f"the step's SDP was not solved ({status})", False
-                g_new, _ = vertex_gamma(self.V.D1, self.V.D2, K_new, P_new, self.G)
+                g_new, _ = vertex_gamma(self.V.D1, self.V.D2, K_new, P_new, self.G, self.S)
                 g_new *= 1 + STEP_SLACK
                 if not g_new < gamma * (1 - self.method.tol):
                     return K, history, f"converged (a step gains less than tol = {self.method.tol:g})", False

@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._closedloop import disturbance_matrix
 from .._gains import PIGains
 from .._limits import resolve_limits
 from .._validation import as_float_array, as_positive_float, as_positive_int, check_choice
+from .._weights import weighted_channels
 from ..exceptions import InputError, InputTypeError, SolverError
 from ._method import Conclusion, MethodOutcome, TuningMethod
 from ._rates import _box_halfwidths, _e_rows, _rate_limits, rate_limit_check
@@ -106,7 +106,7 @@ class SynthesisOutcome(MethodOutcome):
         syn["gamma_at_levels"] = {name: (c.gamma if c.feasible else None) for name, c in certificates.items()}
         if not sol.vertices.sound:
             notes.append("the polytope's vertices come from entry ranges sampled on the region grid, not sound bounds")
-        rc = rate_limit_check(plant, self.gains, region, sol.P, problem.limits)
+        rc = rate_limit_check(plant, self.gains, region, sol.P, problem.limits)  # P: the storage of the physical s
         rc["storage"] = "synthesis"
         syn["rate_check_on_ellipsoid"] = rate_limit_check(
             plant, self.gains, region, sol.P, problem.limits, level_set=1.0
@@ -238,7 +238,7 @@ class LMISynthesis(TuningMethod):
                 f"at a level; its options are {', '.join(self.option_names())}"
             )
         t = time.perf_counter()
-        solution = self._solve(problem.plant, problem.region, problem.limits)
+        solution = self._solve(problem.plant, problem.region, problem.limits, problem.weights)
         return SynthesisOutcome(
             gains=PIGains.from_stacked(solution.K, problem.plant.n),
             structure="full",
@@ -253,7 +253,7 @@ class LMISynthesis(TuningMethod):
             return jacobian_vertices(plant, region, u_samples=self.u_samples)
         return self.vertices(plant, region)
 
-    def _solve(self, plant, region, limits):
+    def _solve(self, plant, region, limits, weights=None):
         import cvxpy as cp
 
         r = _rate_limits(resolve_limits(plant, limits))
@@ -263,14 +263,14 @@ class LMISynthesis(TuningMethod):
                 "limits: the LMI synthesis needs rate limits or a gain_bound: without them gamma -> 0 as the gains grow"
             )
         V = self._polytope(plant, region)
-        G = disturbance_matrix(plant)
+        S, G = weighted_channels(weights, plant)  # the weighted gain: output W_s s, input W_w dw/dt
         q, m = plant.q, plant.m
         X = cp.Variable((q, q), symmetric=True)
         Y = cp.Variable((m, q))
         zeta = cp.Variable(nonneg=True)
         rows = _e_rows(plant)
         cons = [X >> self.x_min * np.eye(q)]
-        parts = [_vertex_lmis(V, X, Y, zeta, G)]
+        parts = [_vertex_lmis(V, X, Y, zeta, G, S)]
         if has_rate:
             parts.append(_rate_lmis(X, Y, r))
         parts.append(_region_constraints(X, rows, _box_halfwidths(region)))
@@ -284,7 +284,7 @@ class LMISynthesis(TuningMethod):
         K = np.linalg.solve(Xv, Yv.T).T  # K = Y X^-1 (X symmetric)
         K[np.abs(K) < 1e-12 * max(1.0, float(np.abs(K).max()))] = 0.0  # solver round-off, not gains
         P = np.linalg.inv(Xv)
-        gamma_v, per_vertex = vertex_gamma(V.D1, V.D2, K, P, G)
+        gamma_v, per_vertex = vertex_gamma(V.D1, V.D2, K, P, G, S)
         # At the exact minimum the bounded-real matrix is singular; the reported bound sits
         # BOUND_SLACK above it so that the inequality holds strictly in floating point.
         gamma_v *= 1 + BOUND_SLACK
@@ -339,8 +339,9 @@ def _check_states(initial_states):
     return S0
 
 
-def _vertex_lmis(V, X, Y, zeta, G):
-    """Bounded-real LMI at every vertex: ``[[D1 X + X D1^T + D2 Y + Y^T D2^T + zeta G G^T, X], [X, -I]] < 0``."""
+def _vertex_lmis(V, X, Y, zeta, G, S):
+    """Bounded-real LMI at every vertex: ``[[D1 X + X D1^T + D2 Y + Y^T D2^T + zeta G G^T, X S^T], [S X, -I]] < 0``
+    (``S`` the output map of the gain: the identity, or ``diag(I, W_z)`` with weights)."""
     import cvxpy as cp
 
     q = X.shape[0]
@@ -349,7 +350,7 @@ def _vertex_lmis(V, X, Y, zeta, G):
     cons = []
     for D1i, D2i in zip(V.D1, V.D2):
         top = D1i @ X + X @ D1i.T + D2i @ Y + Y.T @ D2i.T + zeta * GG
-        blk = cp.bmat([[top, X], [X, -I_q]])
+        blk = cp.bmat([[top, X @ S.T], [S @ X, -I_q]])
         # Strictly negative definite (margin LMI_MARGIN): the vertex re-verification
         # needs Q_i = -(A_i^T P + P A_i + I) > 0, which "<= 0" alone does not give.
         cons.append(0.5 * (blk + blk.T) << -LMI_MARGIN * np.eye(2 * q))
