@@ -82,3 +82,23 @@ def test_bad_arguments_exit_2_one_line(capsys, argv, message):
     base = [] if "--structure" in argv or "--method" in argv else ["--structure", "coupled"]
     code, out, err = run(capsys, "tune", "--no-progress", *base, *argv)
     assert_usage_error(code, err, message)
+
+
+def test_tune_takes_the_weights_of_certify(capsys, tmp_path):
+    # the same --weight-s / --weight-w parser as mimopi certify: the tuned gamma is the weighted one
+    path = tmp_path / "K.json"
+    weights = ["--weight-s", "1.5,1.5", "--weight-w", "1,2"]
+    code, out, err = run(capsys, "tune", *FAST, "--no-local", *weights, "--out", str(path))
+    assert code == 0, err
+    assert "weights  " in out and "W_z = diag(1.5, 1.5) on C e, W_w = diag(1, 2)" in out
+    saved = json.loads(path.read_text())
+    assert saved["certificate"]["weights"] == {"s": [[1.5, 0.0], [0.0, 1.5]], "w": [[1.0, 0.0], [0.0, 2.0]]}
+    code, out, err = run(capsys, "certify", "--gains", str(path), *weights, "--json")
+    assert code == 0, err
+    assert json.loads(out)["gamma"] == saved["gamma"] and json.loads(out)["weights"] == saved["certificate"]["weights"]
+    for argv, message in (
+        (["--weight-s", "1,2,3"], "--weight-s: has shape (3, 3)"),
+        (["--objective", "I", "--weight-w", "2,2"], "objective: 'I' takes no weights"),
+    ):
+        code, _, err = run(capsys, "tune", *FAST, *argv)
+        assert_usage_error(code, err, message)

@@ -313,6 +313,8 @@ class TuneResult:
             ("level", f"{self.level} (convention {self.convention})"),
             ("gamma", g(self.certificate)),
         ]
+        if self.certificate.weights is not None:  # what every gamma below measures
+            rows.insert(4, ("weights", self.certificate.weights.describe().removeprefix("weights: ")))
         if self.objective_bound is not None:
             rows.append(("objective", self._plant_objective_text()))
         if self.no_minimiser:

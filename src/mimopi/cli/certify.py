@@ -56,6 +56,15 @@ def register(sub):
         "--max-vertices", dest="max_vertices", type=integer, default=None, help="cap on polytope vertices [1024]"
     )
     p.add_argument("--solver", help="cvxpy solver of level lmi [CLARABEL]")
+    add_weight_args(p)
+    p.add_argument("--json", action="store_true", help="print the certificate as JSON")
+    p.add_argument("--out", metavar="FILE", help="also write the certificate JSON to FILE")
+    p.add_argument("--strict", action="store_true", help="exit 1 when not certified")
+    p.set_defaults(func=run)
+
+
+def add_weight_args(p):
+    """``--weight-s`` and ``--weight-w`` (certify and tune; :func:`parse_weights` reads them)."""
     p.add_argument(
         "--weight-s",
         dest="weight_s",
@@ -69,10 +78,6 @@ def register(sub):
         help='weight W_w on dw/dt: diagonal "a,b" or a matrix "a,b;c,d"; gamma then bounds the gain from '
         "W_w dw/dt to diag(I, W_z) s [identity]",
     )
-    p.add_argument("--json", action="store_true", help="print the certificate as JSON")
-    p.add_argument("--out", metavar="FILE", help="also write the certificate JSON to FILE")
-    p.add_argument("--strict", action="store_true", help="exit 1 when not certified")
-    p.set_defaults(func=run)
 
 
 def add_scope_args(p):

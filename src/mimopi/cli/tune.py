@@ -28,7 +28,7 @@ from ._common import (
     parse_intervals,
     save_plot,
 )
-from .certify import add_scope_args
+from .certify import add_scope_args, add_weight_args
 
 
 def register(sub):
@@ -69,6 +69,7 @@ def register(sub):
     p.add_argument("--no-local", action="store_true", help="search: skip the Nelder-Mead refinement")
     p.add_argument("--no-limits", action="store_true", help="ignore the plant's actuator limits")
     p.add_argument("--gain-bound", type=number, default=None, help="bound on ||K||_2 (every method)")
+    add_weight_args(p)
     p.add_argument(
         "--start",
         default="search",
@@ -93,7 +94,7 @@ def run(args):
     from .._tuning._driver import METHODS, STRATEGIES, default_level, tune
     from .._tuning._objectives import OBJECTIVES
     from .._tuning._structures import STRUCTURES
-    from .certify import certificate_region, check_level
+    from .certify import certificate_region, check_level, parse_weights
 
     check_choice(args.method, "--method", METHODS)
     # The headline level: --level, else the one the method optimises (its convention is checked either way).
@@ -129,6 +130,7 @@ def run(args):
     png = check_figure_path(args.plot, "--plot")
     plant = load_plant(args.plant)
     region = certificate_region(args, plant)
+    weights = parse_weights(args, plant)
     bounds = None
     if args.bounds is not None:
         lo, hi = parse_intervals(args.bounds, "--bounds")
@@ -148,6 +150,7 @@ def run(args):
             max_workers=args.workers,
             progress=False if args.no_progress else None,
             max_seconds=args.max_seconds,
+            weights=weights,
         )
     except ValueError as exc:
         if str(exc).startswith("limits: the LMI synthesis needs"):
