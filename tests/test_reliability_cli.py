@@ -79,6 +79,8 @@ CASES = [
     (["certify", "--weight-w", "1,-2"], "--weight-w"),
     (["certify", "--weight-w", "1,2;2,1"], "--weight-w"),
     (["certify", "--weight-w", "1,2;0,1"], "--weight-w"),
+    (["tune", "--weight-s", "1,2,3"], "--weight-s"),
+    (["tune", "--weight-w", "1,-2"], "--weight-w"),
     (
         [
             "certify",
