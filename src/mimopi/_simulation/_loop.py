@@ -139,7 +139,7 @@ class Loop:
         mask = np.ones(self.nx, dtype=bool)
         mask[self.layout.y] = False
         # the Gram quadratures feed nothing back and repeat s_sq, omega_dot_sq entry by entry: the step is
-        # chosen as without them
+        # chosen as without them (up to the rounding of the tolerances rescaled for the larger state)
         mask[self.layout.ce_gram] = mask[self.layout.w_dot_gram] = False
         return mask
 
