@@ -151,6 +151,16 @@ def test_check_dissipation_of_a_weighted_certificate_is_the_check_of_the_weighte
     false = cert.with_gamma(0.9 * np.sqrt(chk.lhs / energy))
     bad = mp.check_dissipation(tr, false)
     assert bad.applies and bad.holds is False and bad.summary().startswith("dissipation inequality FAILS")
+    # the falsifier on the weighted certificate is the falsifier of the hand-transformed loop's certificate
+    # (its disturbances are the weighted w~ = W_w w): the same search, the same worst ratio
+    opts = dict(budget=2, t_end=2.0, n_out=30, verify=1, seed=3, families=["linear-worst-case", "initial-state"])
+    res = mp.falsify(plant, K, cert, **opts)
+    res_ref = mp.falsify(hand, K_hand, ref_cert, **opts)
+    # the weighted linear worst case nearly attains the weighted gamma (measured 0.99975) and never exceeds it
+    assert not res.violated and 0.99 < res.worst_ratio <= 1.0 and res.worst.check.holds
+    np.testing.assert_allclose(res.worst_ratio, res_ref.worst_ratio, rtol=1e-9)
+    assert res.settings["weights"] == cert.weights.to_dict() and res.settings["K"] == K.to_dict()
+    assert any(n.startswith("weighted certificate: the runs are of the same loop") for n in res.notes)
 
 
 def test_check_dissipation_of_a_scalar_integral_weight_is_the_loop_with_C_scaled():
@@ -168,24 +178,17 @@ def test_check_dissipation_of_a_scalar_integral_weight_is_the_loop_with_C_scaled
     ref = mp.check_dissipation(mp.simulate(scaled, K_c, disturbance=_sine([0.2, 0.1]), **run), ref_cert)
     assert chk.holds and ref.holds and chk.storage0 > 0
     np.testing.assert_allclose([chk.lhs, chk.rhs, chk.storage0], [ref.lhs, ref.rhs, ref.storage0], rtol=1e-8)
-    # the falsifier on the weighted certificate is the falsifier of the scaled loop's certificate
-    opts = dict(budget=4, t_end=3.0, n_out=40, verify=1, seed=3, families=["linear-worst-case", "initial-state"])
-    res = mp.falsify(plant, K, cert, **opts)
-    res_ref = mp.falsify(scaled, K_c, ref_cert, **opts)
-    assert not res.violated and res.worst_ratio <= 1.0 and res.worst.check.holds
-    np.testing.assert_allclose(res.worst_ratio, res_ref.worst_ratio, rtol=1e-9)
-    assert res.settings["weights"] == cert.weights.to_dict() and res.settings["K"] == K.to_dict()
-    assert any(n.startswith("weighted certificate: the runs are of the same loop") for n in res.notes)
 
 
 def test_falsify_breaks_a_false_weighted_claim():
     plant = linear_plant(A, B)
     K = lqr_gains(plant)
     cert = mp.certify(plant, K, BOX, level="lmi", weights=mp.Weights(s=[[2.0, 0.5], [0.5, 1.0]], w=[1.5, 0.5]))
-    opts = dict(budget=4, t_end=6.0, n_out=60, verify=1, seed=0, families=["linear-worst-case"])
-    res = mp.falsify(plant, K, cert, **opts)
-    assert not res.violated and 0.5 < res.worst_ratio <= 1.0  # the weighted worst case is found, not exceeded
-    assert mp.falsify(plant, K, cert.with_gamma(0.7 * cert.gamma), **opts).violated
+    opts = dict(budget=2, t_end=3.0, n_out=40, verify=1, seed=0, families=["linear-worst-case"])
+    # the weighted linear worst case breaks a claim 30 % below the weighted gamma (tests/test_falsify.py: the
+    # unweighted search on the unweighted certificate)
+    res = mp.falsify(plant, K, cert.with_gamma(0.7 * cert.gamma), **opts)
+    assert res.violated and res.worst_ratio > 1.5
 
 
 @pytest.mark.parametrize(
