@@ -123,7 +123,10 @@ class LMISynthesis(TuningMethod):
     invariant ellipsoid ``s^T X^-1 s <= 1``, the ellipsoid inside the region and
     the options' constraints; maximise ``zeta = 1/gamma^2``, then (``refine``)
     ``log det X`` at near-optimal zeta. The bound is re-verified without the
-    solver at the vertices (docs/tuning.md has the derivation).
+    solver at the vertices (docs/tuning.md has the derivation). With
+    ``tune(..., weights=)`` the LMI is that of the weighted gain (output
+    ``diag(I, W_z) s``, input ``G W_w^-1``); the other constraints stay on the
+    physical ``K`` and ``s``.
 
     Parameters
     ----------
