@@ -30,7 +30,9 @@ CASES = {
     "quadruple-tank": dict(
         scales=(0.25, 1.0, 2.0, 3.0, 3.5), box_scales=(0.25, 1.0, 2.0, 3.0), bisect=(2.0, 3.52), box_bisect=(1.0, 3.0)
     ),
-    "two-link-arm": dict(scales=(0.1, 0.2, 0.3), box_scales=(0.1, 0.2, 0.3), bisect=(0.1, 1.0), box_bisect=(0.2, 0.5)),
+    "two-link-arm": dict(
+        scales=(0.1, 0.2, 0.3, 0.5, 1.0), box_scales=(0.1, 0.2, 0.3), bisect=(1.0, 1.5), box_bisect=(0.2, 0.5)
+    ),
 }
 
 

@@ -120,7 +120,8 @@ def test_four_tank_routes_agree(four_tank_vertices):
 
 def test_attitude_small_box_routes_agree_with_norm_bound():
     plant = mp.examples.rigid_body_attitude()
-    poly, G = _polytope(plant, plant.reference_gains, mp.Box.symmetric([0.002] * 6, samples=2))
+    six = mp.AutoPolytope(max_parameters=6)  # 64 vertices with a norm-bounded residual
+    poly, G = _polytope(plant, plant.reference_gains, mp.Box.symmetric([0.002] * 6, samples=2), polytope=six)
     assert poly.n_vertices == 64
     V = poly.vertices[:16]  # the SDP over 16 of the 64 vertices (with the residual): cheap, same structure
     d, c = (

@@ -163,17 +163,33 @@ def test_vertex_cap_is_named_in_the_reason():
 
 
 # ------------------------------------------------------------------ the two-link arm
-def test_two_link_arm_parameterised_within_15_percent_of_sampled_lower_bound():
+@pytest.mark.parametrize("scale,slack", [(0.1, 1.05), (0.3, 1.15)])
+def test_two_link_arm_parameterised_within_15_percent_of_sampled_lower_bound(scale, slack):
+    # The arm's sampled variations have numerical rank 10: all ten are kept as parameters (1024 vertices,
+    # solved on an active set), so only rounding is left to the residual; measured 0.1811 vs 0.1757 at 0.1,
+    # 0.1967 vs 0.1781 at 0.3 (6 parameters: 0.1999 and 0.5818).
     arm = mp.examples.two_link_arm()
     K = arm.reference_gains.K
-    box = mp.Box(-np.array([0.01, 0.01, 0.02, 0.02]), np.array([0.01, 0.01, 0.02, 0.02]), samples=5)
+    hw = scale * np.array([0.1, 0.1, 0.2, 0.2])
+    box = mp.Box(-hw, hw, samples=5)
     c = mp.certify(arm, K, box, level="lmi", polytope=mp.ParameterPolytope("span"))
     info = c.details["polytope"]["parameters"]
-    assert c.feasible and info["r"] == 6 and c.details["polytope"]["n_vertices"] <= 64
+    assert c.feasible and info["r"] == 10 and c.details["polytope"]["n_vertices"] <= 1024
+    assert c.details["vertex_selection"]["used"] < c.details["polytope"]["n_vertices"]
     lower = sampled_lmi_gamma(arm, K, box)
     hinf = hinf_lower_bound(closed_loop_at_origin(arm, K), disturbance_matrix(arm))
     assert hinf <= lower * (1 + 1e-6) <= c.gamma * (1 + 1e-6)
-    assert c.gamma <= 1.15 * lower
+    assert c.gamma <= slack * lower
+
+
+def test_two_link_arm_default_box_certifies_with_the_default_polytope():
+    # Its whole default box, 3.1x (per axis) the largest the per-entry box polytope certifies (0.3125 of it)
+    # and 10x the +-0.01 rad where nothing but lmi certified before the parameters.
+    arm = mp.examples.two_link_arm()
+    c = mp.certify(arm, None, None, level="lmi")
+    assert c.feasible, c.reason
+    assert c.details["polytope"]["parameters"]["r"] == 10
+    assert 0.1866 <= c.gamma < 1.0  # above the sampled-LMI lower bound 0.1866 on this box
 
 
 # ------------------------------------------------------------------ declarations and fallbacks

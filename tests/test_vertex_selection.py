@@ -95,9 +95,10 @@ def test_four_tank_box_equals_all_vertices(tank_box):
 def test_attitude_equals_all_vertices():
     plant = mp.examples.rigid_body_attitude()
     K, region = plant.reference_gains, plant.default_region
-    poly, G = _setup(plant, K, region)
+    six = mp.AutoPolytope(max_parameters=6)  # 64 vertices and a visible residual, so the full solve stays cheap
+    poly, G = _setup(plant, K, region, polytope=six)
     assert poly.n_vertices == 64 and poly.residual > 0  # with the norm-bounded residual
-    full, active = _both(plant, K, region, mp.ActiveSet())
+    full, active = _both(plant, K, region, mp.ActiveSet(), polytope=six)
     sel = _assert_same_optimum(full, active, poly, G, rel=1e-6)
     assert sel["used"] < 64
 

@@ -18,8 +18,14 @@ from .._jacobian_parameters import ParameterBasis
 from ._forms import Forms, dot_rounding, entry_forms, run_on_affine, sub_boxes, sub_boxes_in_cells
 from ._grid import entry_labels, split_points
 
-#: Parameters at most, by default: 2^6 = 64 vertices per cell.
-DEFAULT_MAX_PARAMETERS = 6
+#: Parameters at most, by default: 2^10 = 1024 vertices per cell. The lmi level solves its SDP on an active set
+#: of them (a few dozen), so keeping more of the physics' directions as parameters costs little, while every
+#: direction left out joins the norm-bounded residual, which enters every vertex (the two-link arm: 6 parameters
+#: certify up to 0.325 of its default box, 10 certify the whole box).
+DEFAULT_MAX_PARAMETERS = 10
+
+#: lmi-pd's default: each parameter adds a symmetric matrix variable P_k and doubles the corner LMIs.
+DEFAULT_PD_MAX_PARAMETERS = 6
 
 #: Default number of sub-boxes of the affine evaluation.
 DEFAULT_AFFINE_BUDGET = 4096
@@ -159,6 +165,7 @@ def _theta_forms(plant, bounds, basis, lo, hi, budget):
 
 __all__ = [
     "DEFAULT_MAX_PARAMETERS",
+    "DEFAULT_PD_MAX_PARAMETERS",
     "DEFAULT_AFFINE_BUDGET",
     "ParameterRanges",
     "automatic_basis",

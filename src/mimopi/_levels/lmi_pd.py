@@ -10,7 +10,7 @@ import numpy as np
 from .._bounds import DEFAULT_INTERVAL_BUDGET, DEFAULT_U_SAMPLES, ParameterPolytope
 from .._bounds._parameter_polytope import _cached, _spectral_bound
 from .._bounds._parameter_rates import DEFAULT_RATE_BUDGET, parameter_slopes
-from .._bounds._parameterisation import DEFAULT_AFFINE_BUDGET, DEFAULT_MAX_PARAMETERS, parameter_ranges
+from .._bounds._parameterisation import DEFAULT_AFFINE_BUDGET, DEFAULT_PD_MAX_PARAMETERS, parameter_ranges
 from .._bounds._polytope import _residual_matrix
 from .._closedloop import compose
 from .._gains import as_gains
@@ -97,7 +97,7 @@ class LMIPDLevel(_SoundLevel):
         self,
         rate_bound="auto",
         parameters="auto",
-        max_parameters=DEFAULT_MAX_PARAMETERS,
+        max_parameters=DEFAULT_PD_MAX_PARAMETERS,
         budget=DEFAULT_AFFINE_BUDGET,
         rate_budget=DEFAULT_RATE_BUDGET,
         rate_fraction=1.0,
