@@ -492,6 +492,58 @@ def test_verified_runs_are_the_runs_simulate_gives(uav, uav_certs):
         assert r.ratio == pytest.approx(np.max(lhs[rhs > 0] / rhs[rhs > 0]), rel=1e-4)
 
 
+def test_chunk_plan_shares_the_workers_between_the_batches_of_a_call():
+    """The runs of the batches screened together are cut into chunks for the workers: the search's first call
+    (the 35-atom linear worst case apart from the rest, 10^4-run search) and a generation (two groups of ~300:
+    one chunk each, not two each, one group after the other)."""
+    from mimopi._falsification._screen import MIN_CHUNK, chunk_plan
+
+    assert chunk_plan([670, 3334], 2) == [(0, 0, 670), (1, 0, 1332), (1, 1332, 3334)]
+    assert chunk_plan([273, 311], 2) == [(0, 0, 273), (1, 0, 311)]
+    assert chunk_plan([273, 311], 1) == [(0, 0, 273), (1, 0, 311)]  # in process: every batch whole
+    assert chunk_plan([130], 2) == [(0, 0, 65), (0, 65, 130)]
+    assert chunk_plan([100], 2) == [(0, 0, 100)]  # halves would be shorter than MIN_CHUNK
+    assert chunk_plan([0, 5], 2) == [(1, 0, 5)]
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        sizes = rng.integers(0, 500, int(rng.integers(1, 4))).tolist()
+        workers = int(rng.integers(1, 9))
+        plan = chunk_plan(sizes, workers)
+        target = -(-sum(sizes) // workers)
+        for j, n in enumerate(sizes):  # every run in one chunk, in order
+            mine = [(a, z) for b, a, z in plan if b == j]
+            assert [a for a, _ in mine] == [0] + [z for _, z in mine[:-1]] if n else not mine
+            assert not n or mine[-1][1] == n
+            for a, z in mine:
+                assert z - a >= MIN_CHUNK or len(mine) == 1
+                assert z - a <= max(target, 2 * MIN_CHUNK) + MIN_CHUNK
+        assert len(plan) <= workers + len(sizes)
+
+
+def _worker_blas_threads(_, chunk):
+    import os
+
+    from mimopi._executor import openblas_threads
+
+    return openblas_threads(), os.environ.get("OPENBLAS_NUM_THREADS")
+
+
+def test_pool_workers_run_their_blas_on_one_thread():
+    """A pool runs one worker per core: a worker's multithreaded BLAS would put two busy threads on every core
+    (on the 10^4-run UAV search a worker's OpenBLAS helper thread took a third of its CPU time)."""
+    import scipy.linalg  # noqa: F401 - its own OpenBLAS is loaded too
+
+    from mimopi._executor import Workers, openblas_threads
+
+    here = openblas_threads()
+    if not here:
+        pytest.skip("no OpenBLAS loaded (another BLAS, or not Linux)")
+    with Workers(None, "process", 2) as workers:
+        seen = list(workers.map(_worker_blas_threads, [0, 1]))
+    assert seen == [([1] * len(here), "1")] * 2
+    assert openblas_threads() == here  # the parent's own BLAS is left alone
+
+
 def test_falsify_on_a_process_pool_or_an_executor_equals_in_process(lin, lin_lmi):
     """The screening chunks run on the shared executor of certify_many (its Dask route is tested there)."""
     from concurrent.futures import ThreadPoolExecutor

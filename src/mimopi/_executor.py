@@ -3,7 +3,8 @@
 :class:`Workers` sends the work's data (``payload``) to the workers once, then only the chunks. With
 ``executor="process"`` the pool's workers are forked with the payload already in memory, so plants built
 from closures work and nothing large is pickled; another executor receives the payload pickled (with
-cloudpickle where it is installed, which handles closures).
+cloudpickle where it is installed, which handles closures). The pool's workers run their BLAS on one thread each
+(:func:`one_blas_thread`): a pool already puts one process on each core.
 """
 
 from __future__ import annotations
@@ -70,8 +71,67 @@ def _loads(data):
 
 _INSTALLED = {}
 
+#: Thread-count variables of the BLAS and OpenMP libraries (read when a library is loaded).
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS")
+
+
+def one_blas_thread():
+    """Run this process's BLAS on one thread; return how many loaded BLAS libraries were set.
+
+    A pool worker calls it: with one worker per core, a multithreaded BLAS puts two or more busy threads on
+    each core (OpenBLAS's helper threads spin while they wait), so every worker runs slower. The BLAS of a
+    forked worker is already loaded: it is set through threadpoolctl when installed, else through OpenBLAS's
+    own ``set_num_threads`` (found in the loaded libraries); the environment variables cover libraries
+    loaded later and spawned children.
+
+    Returns
+    -------
+    int
+        Number of BLAS libraries set to one thread (0 when none could be found).
+    """
+    for var in _THREAD_VARS:
+        os.environ[var] = "1"
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return len(openblas_threads(set_to=1))
+    threadpool_limits(1)  # pragma: no cover - threadpoolctl is optional
+    return 1  # pragma: no cover
+
+
+#: OpenBLAS's thread functions under the names its builds export (scipy-openblas's 64-bit build first).
+_OPENBLAS_NAMES = ("scipy_openblas_{}_num_threads64_", "scipy_openblas_{}_num_threads", "openblas_{}_num_threads64_",
+                   "openblas_{}_num_threads")  # fmt: skip
+
+
+def openblas_threads(set_to=None):
+    """The thread count of every OpenBLAS library this process has loaded (after setting it to ``set_to``).
+
+    Linux only (the loaded libraries are read from ``/proc/self/maps``); elsewhere an empty list.
+    """
+    import ctypes
+
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if "openblas" in line.lower() and ".so" in line}
+    except OSError:  # pragma: no cover - not Linux: the environment variables are all there is
+        return []
+    counts = []
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:  # pragma: no cover
+            continue
+        names = [n for n in _OPENBLAS_NAMES if hasattr(lib, n.format("get"))][:1]
+        for name in names:
+            if set_to is not None:
+                getattr(lib, name.format("set"))(int(set_to))
+            counts.append(int(getattr(lib, name.format("get"))()))
+    return counts
+
 
 def _install(key, payload):
+    one_blas_thread()
     _INSTALLED[key] = payload.obj if isinstance(payload, Portable) else payload
 
 

@@ -32,7 +32,8 @@ class Screened:
         return cls(False, None, None, s0, energy, reason)
 
 
-#: Fewest runs a screening chunk sent to a worker holds (smaller batches cost the integrator's steps twice).
+#: Fewest runs a screening chunk sent to a worker holds (a chunk pays the integrator's per-step cost whatever its
+#: size: below this, splitting a batch costs more than a worker saves).
 MIN_CHUNK = 64
 
 
@@ -44,35 +45,80 @@ class _Chunk:
     u_int0: np.ndarray
     atoms: object  # ChirpSumBatch
 
+    @classmethod
+    def of(cls, batch, a, z):
+        return cls(batch.e0[a:z], batch.u_int0[a:z], batch.atoms.take(slice(a, z)))
 
-def screen(prob, batch):
-    """Simulate the batch with :func:`mimopi.simulate_many` (no actuator limits; a run stops once it leaves the
-    freeze box), in chunks on the search's workers; a :class:`Screened` per run.
+
+def chunk_plan(sizes, workers, min_chunk=MIN_CHUNK):
+    """How batches of ``sizes`` runs, screened together, are cut into chunks for ``workers`` workers.
+
+    The runs of all batches, one after the other, are cut into ``workers`` equal spans; a batch is cut where a
+    span ends (a chunk holds runs of one batch: they share its atom count), and a piece shorter than
+    ``min_chunk`` joins its neighbour in the same batch. Independent batches so share the workers: two
+    batches of 300 runs on 2 workers are one chunk each (each chunk pays the integrator's per-step cost once),
+    not two chunks each, one batch after the other. With one worker every batch is one chunk.
+
+    Returns
+    -------
+    list of (int, int, int)
+        ``(batch, start, stop)`` per chunk, in batch and row order.
+    """
+    target = max(1, -(-sum(sizes) // max(1, workers)))
+    plan, pos = [], 0
+    for j, n in enumerate(sizes):
+        cuts = [0] + [c - pos for c in range(target, pos + n, target) if c > pos] + [n]
+        pieces = [[a, z] for a, z in zip(cuts[:-1], cuts[1:])]
+        k = 0
+        while len(pieces) > 1 and k < len(pieces):
+            if pieces[k][1] - pieces[k][0] < min_chunk:
+                nb = k + 1 if k + 1 < len(pieces) else k - 1  # joins the next piece (the last: the previous)
+                pieces[nb] = [min(pieces[k][0], pieces[nb][0]), max(pieces[k][1], pieces[nb][1])]
+                del pieces[k]
+            else:
+                k += 1
+        plan += [(j, a, z) for a, z in pieces if z > a]
+        pos += n
+    return plan
+
+
+def screen(prob, batches):
+    """Simulate the runs of ``batches`` with :func:`mimopi.simulate_many` (no actuator limits; a run stops once it
+    leaves the freeze box), in chunks on the search's workers (:func:`chunk_plan`, the largest chunks first);
+    a list of :class:`Screened` per batch.
 
     A run excluded before it is simulated (``batch.excluded``: its initial state could not be set up, or the
     certificate does not speak about it) is reported with its reason.
     """
-    if any(batch.excluded):
-        out = [Screened.excluded(batch.s0_target[i], float("nan"), r) for i, r in enumerate(batch.excluded)]
-        good = [i for i, r in enumerate(batch.excluded) if not r]
-        if good:
-            for i, res in zip(good, screen(prob, batch.pick(good))):
-                out[i] = res
-        return out
-    size = max(MIN_CHUNK, -(-batch.N // prob.workers.n))
-    chunks = [
-        _Chunk(batch.e0[a : a + size], batch.u_int0[a : a + size], batch.atoms.take(slice(a, a + size)))
-        for a in range(0, batch.N, size)
-    ]
-    judged = [j for part in prob.workers.map(_screen_chunk, chunks) for j in part]
+    good = [[i for i, r in enumerate(b.excluded) if not r] for b in batches]
+    subs = [b if len(g) == b.N else b.pick(g) if g else None for b, g in zip(batches, good)]
+    plan = chunk_plan([len(g) for g in good], prob.workers.n)
+    first = sorted(range(len(plan)), key=lambda k: plan[k][1] - plan[k][2])  # the largest first: balanced workers
+    chunks = [_Chunk.of(subs[plan[k][0]], plan[k][1], plan[k][2]) for k in first]
+    parts = dict(zip(first, prob.workers.map(_screen_chunk, chunks)))
+    out = []
+    for b, (batch, sub, g) in enumerate(zip(batches, subs, good)):
+        res = [Screened.excluded(batch.s0_target[i], float("nan"), r) for i, r in enumerate(batch.excluded)]
+        judged = [j for k, (owner, _, _) in enumerate(plan) if owner == b for j in parts[k]]
+        for i, screened in zip(g, _verdicts(sub, judged)):
+            res[i] = screened
+        out.append(res)
+    return out
+
+
+def _verdicts(batch, judged):
+    """The :class:`Screened` of every run of ``batch``, from its chunks' verdicts (in row order); an excluded run
+    keeps its target initial state."""
+    if not judged:
+        return []
     cols = {k: np.concatenate([j[k] for j in judged]) for k in ("ratio", "ratio_time", "s0", "energy")}
     reasons = [r for j in judged for r in j["reason"]]
     parts = [p for j in judged for p in j.get("parts", [None] * len(j["reason"]))]
     texts = [x for j in judged for x in j.get("text", [""] * len(j["reason"]))]
     out = []
-    for i in range(batch.N):
-        if reasons[i]:
-            out.append(Screened.excluded(batch.s0_target[i], float(cols["energy"][i]), reasons[i]))
+    for i, reason in enumerate(reasons):
+        if reason:
+            out.append(Screened.excluded(batch.s0_target[i], float(cols["energy"][i]), reason))
         else:
             rt = cols["ratio_time"][i]
             out.append(

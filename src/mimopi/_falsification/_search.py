@@ -35,19 +35,19 @@ class Search:
             if c.N:
                 prepared.append(prepare(prob, c).numbered(offset))
                 offset += c.N
-        # many atoms cost every run of a batch: such batches are screened apart so the others do not pay for them
+        # many atoms cost every run of a batch: such batches are screened apart so the others do not pay for them;
+        # the two are screened together, sharing the workers
         groups = [[b for b in prepared if b.atoms.K > _MANY_ATOMS], [b for b in prepared if b.atoms.K <= _MANY_ATOMS]]
+        batches = [Batch.merge(g) for g in groups if g]
         by_input = []
-        for group in groups:
-            if not group:
-                continue
-            by_input += self._record(Batch.merge(group))
+        for batch, screened in zip(batches, screen(prob, batches)):
+            by_input += self._record(batch, screened)
         return [r for _, r in sorted(by_input, key=lambda x: x[0])]
 
-    def _record(self, batch):
+    def _record(self, batch, screened):
         out = []
-        for i, screened in enumerate(screen(self.prob, batch)):
-            run = batch_run(self.prob, batch, i, len(self.runs), screened)
+        for i, scr in enumerate(screened):
+            run = batch_run(self.prob, batch, i, len(self.runs), scr)
             self.runs.append(run)
             if run.valid and run.ratio > self.best:
                 self.best = run.ratio
