@@ -516,7 +516,7 @@ def test_chunk_plan_shares_the_workers_between_the_batches_of_a_call():
             assert not n or mine[-1][1] == n
             for a, z in mine:
                 assert z - a >= MIN_CHUNK or len(mine) == 1
-                assert z - a <= max(target, 2 * MIN_CHUNK) + MIN_CHUNK
+                assert z - a < max(target, 2 * MIN_CHUNK) + 2 * MIN_CHUNK  # short ends join a span
         assert len(plan) <= workers + len(sizes)
 
 
