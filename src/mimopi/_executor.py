@@ -202,6 +202,14 @@ class Workers:
                 f.cancel()
 
 
+    def map_largest_first(self, fn, chunks, costs):
+        """:meth:`map` with the chunks sent the costliest first (a free worker takes the next: the workers finish
+        together), the results in the chunks' order."""
+        first = sorted(range(len(chunks)), key=lambda k: -costs[k])
+        done = dict(zip(first, self.map(fn, [chunks[k] for k in first])))
+        return [done[k] for k in range(len(chunks))]
+
+
 def _result(future):
     try:
         return future.result()

@@ -93,9 +93,8 @@ def screen(prob, batches):
     good = [[i for i, r in enumerate(b.excluded) if not r] for b in batches]
     subs = [b if len(g) == b.N else b.pick(g) if g else None for b, g in zip(batches, good)]
     plan = chunk_plan([len(g) for g in good], prob.workers.n)
-    first = sorted(range(len(plan)), key=lambda k: plan[k][1] - plan[k][2])  # the largest first: balanced workers
-    chunks = [_Chunk.of(subs[plan[k][0]], plan[k][1], plan[k][2]) for k in first]
-    parts = dict(zip(first, prob.workers.map(_screen_chunk, chunks)))
+    chunks = [_Chunk.of(subs[b], a, z) for b, a, z in plan]
+    parts = prob.workers.map_largest_first(_screen_chunk, chunks, [z - a for _, a, z in plan])
     out = []
     for b, (batch, sub, g) in enumerate(zip(batches, subs, good)):
         res = [Screened.excluded(batch.s0_target[i], float("nan"), r) for i, r in enumerate(batch.excluded)]

@@ -30,11 +30,11 @@ class Search:
         """Prepare and screen :class:`FalsificationCandidates` together; record the runs and return their ratios (None if
         excluded) in the order given."""
         prob = self.prob
-        prepared, offset = [], 0
-        for c in candidates:
-            if c.N:
-                prepared.append(prepare(prob, c).numbered(offset))
-                offset += c.N
+        sets = [c for c in candidates if c.N]
+        # scaling to the levels integrates every disturbance's energy on a fine grid: the sets share the workers
+        ready = prob.workers.map_largest_first(_prepare, sets, [c.N * c.atoms.K for c in sets])
+        offsets = np.cumsum([0] + [c.N for c in sets])
+        prepared = [b.numbered(int(o)) for b, o in zip(ready, offsets)]
         # many atoms cost every run of a batch: such batches are screened apart so the others do not pay for them;
         # the two are screened together, sharing the workers
         groups = [[b for b in prepared if b.atoms.K > _MANY_ATOMS], [b for b in prepared if b.atoms.K <= _MANY_ATOMS]]
@@ -63,6 +63,11 @@ class Search:
 
     def family_worst(self, family):
         return max([r.ratio for r in self.family_runs(family)] or [-1.0])
+
+
+def _prepare(prob, candidates):
+    """Worker entry point: :func:`prepare`."""
+    return prepare(prob, candidates)
 
 
 def batch_run(prob, batch, i, index, screened=None):
