@@ -480,9 +480,11 @@ def falsify_10k(quick=False):
     t0, c0 = time.perf_counter(), time.process_time()
     res = mp.falsify(plant, K, cert, budget=budget, seed=0)
     fast, fast_cpu = time.perf_counter() - t0, time.process_time() - c0
-    t0 = time.perf_counter()
+    t0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu()
     pooled = mp.falsify(plant, K, cert, budget=budget, seed=0, executor="process", max_workers=2)
-    pool_s = time.perf_counter() - t0
+    pool_s, pool_cpu = time.perf_counter() - t0, time.process_time() - c0
+    pool_workers_cpu = _children_cpu() - k0  # the pool's workers, reaped when the search shut it down
+    load_after_pool = _load()
     assert abs(pooled.worst_ratio - res.worst_ratio) <= 1e-9 * res.worst_ratio
     # The naive route: the same budget of runs, each a simulate call (a sample timed, scaled to the budget).
     M = 10 if quick else 30
@@ -501,6 +503,9 @@ def falsify_10k(quick=False):
         "violated": bool(res.violated),
         "screen_rtol": res.settings["screen_rtol"],
         "process_pool_s": pool_s,
+        "process_pool_parent_cpu_s": pool_cpu,
+        "process_pool_workers_cpu_s": pool_workers_cpu,
+        "load_average_after_pool": load_after_pool,
         "fast_cpu_s": fast_cpu,  # this process's CPU time: what the search costs whatever the machine's load
         "load_average_before": load_before,
         "target_s": 60,
@@ -509,6 +514,12 @@ def falsify_10k(quick=False):
         "naive_s": per_run * budget,
         "naive_is_estimate": f"{M} simulate calls timed, scaled to the budget",
     }
+
+
+def _children_cpu():
+    """CPU seconds of this process's reaped children (a process pool's workers once it has shut down)."""
+    t = os.times()
+    return t.children_user + t.children_system
 
 
 def _naive_field_per_point(plant, K, pts):
