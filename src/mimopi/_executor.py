@@ -201,7 +201,6 @@ class Workers:
             for f in futures:
                 f.cancel()
 
-
     def map_largest_first(self, fn, chunks, costs):
         """:meth:`map` with the chunks sent the costliest first (a free worker takes the next: the workers finish
         together), the results in the chunks' order."""

@@ -56,11 +56,19 @@ class SharedSignal(RunSignals):
 
 
 class _ChirpRows:
-    """Signals ``rows`` of a :class:`ChirpSumBatch`, each evaluated at its own time (w and dw/dt together)."""
+    """Signals ``rows`` of a :class:`ChirpSumBatch`, each evaluated at its own time (w and dw/dt together). The
+    batch's kernel is sliced to the rows when they are first evaluated (a loop view whose disturbance is replaced
+    by sampled values, as :meth:`TrajectoryBatch.signals` makes, never slices it)."""
 
-    def __init__(self, kernel):
-        self.kernel = kernel
+    def __init__(self, kernel, rows):
+        self._whole, self._rows, self._kernel = kernel, rows, None
         self._key, self._value = None, None
+
+    @property
+    def kernel(self):
+        if self._kernel is None:
+            self._kernel = self._whole.take(self._rows)
+        return self._kernel
 
     def _both(self, t):
         key = t.tobytes()
@@ -94,7 +102,7 @@ class ChirpSignals(RunSignals):
     def rows(self, rows):
         key = rows.tobytes()
         if self._key != key:  # the integrator asks for the same rows at every stage of a step
-            self._key, self._rows = key, _ChirpRows(self.kernel.take(rows))
+            self._key, self._rows = key, _ChirpRows(self.kernel, rows)
         return self._rows
 
     def on_grid(self, rows, times):
