@@ -102,7 +102,7 @@ class ChirpSignals(RunSignals):
     def rows(self, rows):
         key = rows.tobytes()
         if self._key != key:  # the integrator asks for the same rows at every stage of a step
-            self._key, self._rows = key, _ChirpRows(self.kernel, rows)
+            self._key, self._rows = key, _ChirpRows(self.kernel, np.array(rows))  # a copy: sliced later
         return self._rows
 
     def on_grid(self, rows, times):
