@@ -239,6 +239,7 @@ class LoopProblem(BatchProblem):
 
     def crossed(self, rows, t, X, cols):
         X = X.copy()
+        switched = []
         for k, (i, c) in enumerate(zip(rows, cols)):
             j, s = self.cols[int(c)]
             if s == "diverged" or getattr(s, "ends_run", False):
@@ -256,7 +257,10 @@ class LoopProblem(BatchProblem):
                 self.switches[i].append(
                     {"t": float(t[k]), "channel": int(j), "event": s.name, "from": old, "to": int(modes[0, j])}
                 )
-            self.active[i] = self._active_columns(np.array([i]))[0]
+            switched.append(i)
+        if switched:  # the surfaces of the new modes, for all switched rows at once (per-row calls cost 10 %)
+            switched = np.asarray(switched, dtype=int)
+            self.active[switched] = self._active_columns(switched)
         return X
 
     def reached(self, rows, t, X):
@@ -265,10 +269,12 @@ class LoopProblem(BatchProblem):
         self.done[rows[end]] = True
         self._progress(rows[end], self.t_end)
         if self.loop.base.rate_channels.any():  # the modes may change where w is not smooth
-            for k in np.nonzero(~end)[0]:
+            going = np.nonzero(~end)[0]
+            for k in going:
                 i = rows[k]
                 self.modes[i], X[k] = self.loop.view(np.array([i])).settle_modes(t[k], X[k], self.modes[i])
-                self.active[i] = self._active_columns(np.array([i]))[0]
+            if going.size:
+                self.active[rows[going]] = self._active_columns(rows[going])
         return X
 
     def _end(self, i, t, x, reason):
