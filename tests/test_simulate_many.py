@@ -155,3 +155,30 @@ def test_stiff_plant_ends_each_run_early_and_names_an_implicit_method():
         )
         evaluations = int(status.split("(")[1].split(" evaluations")[0])
         assert 1000 <= evaluations < 2000
+
+
+def test_bracketed_roots_equal_brentq_and_return_the_fallen_end():
+    # Chandrupatla's vectorised root finder (event location of the batched integrators) against scipy's
+    # brentq run one function at a time, on steep and shallow switching-like functions.
+    import scipy.optimize
+
+    from mimopi._simulation._batch_integrator import bracketed_roots
+
+    rng = np.random.default_rng(0)
+    k = 200
+    c, s = rng.uniform(0.1, 0.9, k), rng.uniform(0.5, 30.0, k)
+    idx = np.arange(k)
+
+    def g(x, i):
+        return np.tanh(s[i] * (c[i] - x)) + 0.1 * np.sin(7.0 * x) * (c[i] - x) ** 2
+
+    a, b = np.zeros(k), np.ones(k)
+    roots = bracketed_roots(g, a, b, g(a, idx), g(b, idx))
+    ref = [scipy.optimize.brentq(lambda x, j=j: g(np.array([x]), np.array([j]))[0], 0.0, 1.0, xtol=1e-15) for j in idx]
+    np.testing.assert_allclose(roots, ref, rtol=0, atol=4e-15)
+    assert np.all(g(roots, idx) <= 0.0)  # the end where the value has fallen
+    # a root at an end is that end; a linear function is solved exactly
+    fa, fb = np.array([0.0, 1.0, 0.5]), np.array([-1.0, 0.0, -0.5])
+    out = bracketed_roots(lambda x, i: 0.5 - x, np.zeros(3), np.ones(3), fa, fb)
+    np.testing.assert_array_equal(out[:2], [0.0, 1.0])
+    assert out[2] == pytest.approx(0.5, abs=1e-15)

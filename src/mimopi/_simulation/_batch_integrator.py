@@ -180,38 +180,47 @@ class _SegmentProblem(BatchProblem):
 def bracketed_roots(fun, a, b, fa, fb, xtol=4 * _EPS, rtol=4 * _EPS, maxiter=200):
     """Roots of k scalar functions, each bracketed: ``fun(x, which) -> (k',)`` with ``fa >= 0 >= fb`` (vectorised).
 
-    Illinois' regula falsi, with a bisection whenever a bracket has not halved in two iterations, and a
-    point never closer to an end than the tolerance (so the bracket closes once the estimate is
-    accurate, as in Brent's method); it stops when a bracket is narrower than ``xtol + rtol |x|``.
-    ``which`` are the indices of the functions still evaluated. Returns the end on the side where the
-    value has fallen to zero or below (k,).
+    Chandrupatla's method (Chandrupatla 1997; Scherer, *Computational Physics*, 2010): inverse quadratic
+    interpolation through the last three points where it is safe (the points' values are monotone enough
+    for the interpolant to stay inside the bracket), bisection otherwise, a secant step first; a point is
+    never closer to an end than the tolerance, so the bracket closes once the estimate is accurate. It
+    stops when a bracket is narrower than ``xtol + rtol |x|``. ``which`` are the indices of the functions
+    still evaluated (a NaN counts as above zero). Returns the end on the side where the value has fallen to
+    zero or below (k,). On the smooth switching functions of an actuator it needs about half the
+    evaluations of Illinois' regula falsi safeguarded by bisection.
     """
-    a, b, fa, fb = (np.array(v, dtype=float) for v in (a, b, fa, fb))
-    out = np.where(fa == 0.0, a, b)
-    todo = np.nonzero((fb != 0.0) & (fa != 0.0))[0]
-    side = np.zeros(a.size, dtype=int)  # which end moved last time (Illinois halves the other's value)
-    widths = np.stack([b - a, b - a]) * 2.0  # the bracket's width one and two iterations ago
+    x1, x2, f1, f2 = (np.array(v, dtype=float) for v in (b, a, fb, fa))  # x1 the newest point, x2 the other end
+    x3, f3 = x2.copy(), f2.copy()  # the point dropped last from the bracket
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.clip(f1 / (f1 - f2), 0.0, 1.0)  # the secant step from x1 towards x2
+    t = np.where(np.isfinite(t), t, 0.5)
+    at_a = f2 == 0.0  # a root at a: a is the answer (as at b, which is x1)
+    todo = np.nonzero((f1 != 0.0) & ~at_a)[0]
     for _ in range(maxiter):
-        todo = todo[np.abs(b[todo] - a[todo]) > xtol + rtol * np.abs(b[todo])]
+        lo, hi = np.minimum(x1[todo], x2[todo]), np.maximum(x1[todo], x2[todo])
+        wide = hi - lo > xtol + rtol * np.abs(hi)
+        todo, lo, hi = todo[wide], lo[wide], hi[wide]
         if todo.size == 0:
             break
-        A, B, FA, FB = a[todo], b[todo], fa[todo], fb[todo]
-        width = B - A
-        with np.errstate(invalid="ignore", divide="ignore"):
-            x = B + FB * width / (FA - FB)  # regula falsi (FA > 0 > FB)
-        x = np.where(np.isfinite(x) & (width <= 0.5 * widths[1, todo]), x, 0.5 * (A + B))
+        X1, X2, F1, F2, X3, F3 = x1[todo], x2[todo], f1[todo], f2[todo], x3[todo], f3[todo]
+        x = X1 + t[todo] * (X2 - X1)
         tol = 0.5 * (xtol + rtol * np.abs(x))
-        x = np.clip(x, A + tol, B - tol)
-        widths[1, todo], widths[0, todo] = widths[0, todo], width
+        x = np.clip(x, lo + tol, hi - tol)
         fx = np.asarray(fun(x, todo), dtype=float)
-        fallen = fx <= 0.0
-        keep_a = fallen & (side[todo] == -1)
-        keep_b = ~fallen & (side[todo] == 1)
-        fa[todo] = np.where(fallen, np.where(keep_a, 0.5 * FA, FA), fx)
-        a[todo] = np.where(fallen, A, x)
-        fb[todo] = np.where(fallen, fx, np.where(keep_b, 0.5 * FB, FB))
-        b[todo] = np.where(fallen, x, B)
-        side[todo] = np.where(fallen, -1, 1)
-        out[todo] = b[todo]
+        same = (fx <= 0.0) == (F1 <= 0.0)  # x replaces x1's end of the bracket, else x2's
+        x3[todo], f3[todo] = np.where(same, X1, X2), np.where(same, F1, F2)
+        x2[todo], f2[todo] = np.where(same, X2, X1), np.where(same, F2, F1)
+        x1[todo], f1[todo] = x, fx
+        t[todo] = _next_step(x1[todo], x2[todo], x3[todo], f1[todo], f2[todo], f3[todo])
         todo = todo[fx != 0.0]
-    return out
+    return np.where(at_a, a, np.where(f1 <= 0.0, x1, x2))
+
+
+def _next_step(x1, x2, x3, f1, f2, f3):
+    """Chandrupatla's step (a fraction of the way from x1 to x2): inverse quadratic interpolation where safe, else 1/2."""
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        xi = (x1 - x2) / (x3 - x2)
+        phi = (f1 - f2) / (f3 - f2)
+        safe = (1.0 - np.sqrt(1.0 - xi) < phi) & (phi < np.sqrt(xi))
+        t = f1 / (f2 - f1) * f3 / (f2 - f3) + (x3 - x1) / (x2 - x1) * f1 / (f3 - f1) * f2 / (f3 - f2)
+    return np.where(safe & np.isfinite(t), np.clip(t, 0.0, 1.0), 0.5)
