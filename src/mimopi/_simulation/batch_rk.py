@@ -56,7 +56,7 @@ class BatchRK(BatchIntegrator):
     5(4) ``"RK45"``, Bogacki-Shampine 3(2) ``"RK23"``, Hairer's ``"DOP853"``; the same tableaus, error
     norms, initial step and step factors), vectorised over the runs: each run accepts or rejects its
     own steps, stops at its own breakpoints, and its switching surfaces are located on its own dense
-    output (Illinois' method to ``4 eps``), so a run agrees with :class:`SolveIVP` of the same method
+    output (Chandrupatla's method to ``4 eps``), so a run agrees with :class:`SolveIVP` of the same method
     to the integration tolerance. A run that has ended drops out of the batch. As in :class:`SolveIVP`,
     the actuator output is left out of the error control.
 

@@ -14,7 +14,7 @@ class BatchRK4(BatchIntegrator):
 
     Every run steps at most ``step``, shortened to land exactly on each output time and on its own
     breakpoints; an event is bracketed by the sign of its surface at the two ends of a step and located
-    on the length of a partial RK4 step (Illinois' method), as :class:`RK4` does it.
+    on the length of a partial RK4 step (Chandrupatla's method; :class:`RK4` uses brentq).
 
     Parameters
     ----------
