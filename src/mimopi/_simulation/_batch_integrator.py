@@ -202,7 +202,7 @@ def bracketed_roots(fun, a, b, fa, fb, xtol=4 * _EPS, rtol=4 * _EPS, maxiter=200
         todo, lo, hi = todo[wide], lo[wide], hi[wide]
         if todo.size == 0:
             break
-        X1, X2, F1, F2, X3, F3 = x1[todo], x2[todo], f1[todo], f2[todo], x3[todo], f3[todo]
+        X1, X2, F1, F2 = x1[todo], x2[todo], f1[todo], f2[todo]
         x = X1 + t[todo] * (X2 - X1)
         tol = 0.5 * (xtol + rtol * np.abs(x))
         x = np.clip(x, lo + tol, hi - tol)
