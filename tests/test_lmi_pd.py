@@ -78,8 +78,8 @@ def test_rate_term_costs_gain_and_is_checked():
     assert fast.ok and fast.gamma >= slow.gamma * (1 - 1e-6)
     # The storage for rate 0.5 passes at rate 0.5; with its P_k != 0 it fails at a much larger rate.
     assert check_pd_storage(fast.P0, fast.Pk, fast.Qk, boxes, np.array([0.5])).ok
-    if np.any(fast.Pk):
-        assert not check_pd_storage(fast.P0, fast.Pk, fast.Qk, boxes, np.array([1e6])).ok
+    assert np.abs(fast.Pk).max() > 1.0  # no common quadratic storage exists here: P_1 carries the certificate
+    assert not check_pd_storage(fast.P0, fast.Pk, fast.Qk, boxes, np.array([1e6])).ok
 
 
 def test_scalar_closed_form():
@@ -118,14 +118,10 @@ def test_level_against_lmi_on_the_cubic_plant():
     assert c.feasible and q.feasible
     assert c.gamma <= q.gamma
     assert np.allclose(c.P, c.validity.P) and c.validity.rho > 0
-    if "pd_storage" in c.details:
-        # The validity region: P_hi for the initial states (the certificate's P), P_lo inside the level set.
-        pd = c.details["pd_storage"]
-        assert np.linalg.eigvalsh(c.P - np.array(pd["P_lo"]))[0] >= 0
-        assert c.validity.rho <= pd["rho_rates"]
-        assert any("parameter rates" in a for a in c.assumptions)
-    else:  # the least damping is at e = 0, where the quadratic storage is already optimal: P_k = 0 is kept
-        assert "quadratic storage of level lmi" in c.reason and c.gamma == q.gamma
+    # The least damping is at e = 0, where the quadratic storage is already optimal: P_k = 0 is kept (the
+    # parameter-dependent branch, with its rate cap, is checked in the frozen-parameter test below).
+    assert "pd_storage" not in c.details and not any("parameter rates" in a for a in c.assumptions)
+    assert "quadratic storage of level lmi" in c.reason and c.gamma == q.gamma
     assert mp.Certificate.from_dict(c.to_dict()).storage_problems() == ""
 
 

@@ -167,7 +167,6 @@ class LMIPDLevel(_SoundLevel):
         jb = setup.bounds
         if not jb.between_samples:
             raise InputError("bounds: level 'lmi-pd' needs bounds between the samples (not 'grid')")
-        fields = {}
         if not setup.alpha0 < 0:
             return self._infeasible(plant, gains, region, setup, _not_hurwitz_reason(setup.alpha0))
         P_tilde, R = _lyapunov_at_origin(setup.A0)
@@ -217,7 +216,6 @@ class LMIPDLevel(_SoundLevel):
         details["pd_sdp"] = info
         if quad.feasible and (store is None or not store.gamma < quad.gamma):
             # P_k = 0: the quadratic storage is a parameter-dependent one whose rates do not matter.
-            self._rate_note = None
             return self._result(
                 plant,
                 gains,
@@ -259,7 +257,7 @@ class LMIPDLevel(_SoundLevel):
                 **fields,
             )
         details["pd_storage"] = _storage_record(store, boxes, family, nu, cap)
-        self._rate_note = (
+        rate_note = (
             f"the parameter rates satisfy |d theta_k/dt| <= nu = {np.array2string(nu, precision=4)} ({nu_from}); "
             "with slopes |d theta/d(e, u)| bounded by interval differentiation over the box, this holds on the "
             f"level set s^T P_lo s < {cap['rho_rates']:.6g}, and rho is capped there"
@@ -282,6 +280,7 @@ class LMIPDLevel(_SoundLevel):
             closed_form_gamma=store.gamma,
             solver=info,
             details=details,
+            rate_note=rate_note,
             **fields,
         )
 
@@ -302,13 +301,12 @@ class LMIPDLevel(_SoundLevel):
         return frozen.P_lo, float(v.rho), "the storage for frozen parameters (P_lo)"
 
     def _infeasible(self, plant, gains, region, setup, reason, **fields):
-        self._rate_note = None
         return self._result(plant, gains, region, setup, feasible=False, reason=reason, **fields)
 
-    def _assumptions(self, plant, setup, validity):
-        out = super()._assumptions(plant, setup, validity)
-        note = getattr(self, "_rate_note", None)
-        return out if not note else out + (note,)
+    def _result(self, plant, gains, region, setup, *, rate_note=None, **fields):
+        """:meth:`_SoundLevel._result`, with the rate bound's assumption (``rate_note``) appended when one is used."""
+        cert = super()._result(plant, gains, region, setup, **fields)
+        return cert if rate_note is None else dataclasses.replace(cert, assumptions=cert.assumptions + (rate_note,))
 
     def _family(self, plant, jb):
         """The parameter basis, its per-cell ranges and slopes, cached per plant and bounds."""

@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .._validation import as_positive_int
+from ..exceptions import InputTypeError
 from ._check import verify_storage, vertex_margins
 
 
@@ -150,6 +151,8 @@ class ActiveSet(VertexSelection):
                 check = verify_storage(res.P, res.gamma, V, G, residual, residual_matrix)
                 if check.ok:
                     return _widened(res, check, nv), _record(self.name, rounds, chosen.size, nv, added, seconds)
+                why = f"no vertex is violated but the check fails ({check.detail or 'P is not positive definite'})"
+                break
             new = np.setdiff1d(violated, chosen)
             if new.size == 0:
                 why = "the check over all vertices fails at vertices already in the subset"
@@ -196,8 +199,6 @@ class AutoVertices(VertexSelection):
     def __post_init__(self):
         as_positive_int(self.above, "above")
         if not isinstance(self.active, ActiveSet):
-            from ..exceptions import InputTypeError
-
             raise InputTypeError(f"active: expected an ActiveSet, got {type(self.active).__name__}")
 
     def choose(self, n_vertices):
@@ -250,8 +251,6 @@ def _record(name, rounds, used, total, added=(), seconds=()):
 def as_vertex_selection(value, name="vertices"):
     """``value`` if it is a :class:`VertexSelection`, else a one-line error naming the argument."""
     if not isinstance(value, VertexSelection):
-        from ..exceptions import InputTypeError
-
         raise InputTypeError(
             f"{name}: expected a VertexSelection (e.g. mimopi.ActiveSet()), got {type(value).__name__}"
         )
