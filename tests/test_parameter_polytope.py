@@ -189,7 +189,7 @@ def test_two_link_arm_default_box_certifies_with_the_default_polytope():
     c = mp.certify(arm, None, None, level="lmi")
     assert c.feasible, c.reason
     assert c.details["polytope"]["parameters"]["r"] == 10
-    assert 0.1866 <= c.gamma < 1.0  # above the sampled-LMI lower bound 0.1866 on this box
+    assert 0.1866 <= c.gamma <= 0.70  # above the sampled-LMI lower bound 0.1866; measured 0.6545 (3.5x above it)
 
 
 # ------------------------------------------------------------------ declarations and fallbacks
