@@ -32,7 +32,7 @@ class Search:
         prob = self.prob
         sets = [c for c in candidates if c.N]
         # scaling to the levels integrates every disturbance's energy on a fine grid: the sets share the workers
-        ready = prob.workers.map_largest_first(_prepare, sets, [c.N * c.atoms.K for c in sets])
+        ready = prob.workers.map_largest_first(prepare, sets, [c.N * c.atoms.K for c in sets])
         offsets = np.cumsum([0] + [c.N for c in sets])
         prepared = [b.numbered(int(o)) for b, o in zip(ready, offsets)]
         # many atoms cost every run of a batch: such batches are screened apart so the others do not pay for them;
@@ -63,11 +63,6 @@ class Search:
 
     def family_worst(self, family):
         return max([r.ratio for r in self.family_runs(family)] or [-1.0])
-
-
-def _prepare(prob, candidates):
-    """Worker entry point: :func:`prepare`."""
-    return prepare(prob, candidates)
 
 
 def batch_run(prob, batch, i, index, screened=None):
