@@ -76,27 +76,22 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "B
 
 
 def one_blas_thread():
-    """Run this process's BLAS on one thread; return how many loaded BLAS libraries were set.
+    """Run this process's BLAS on one thread.
 
     A pool worker calls it: with one worker per core, a multithreaded BLAS puts two or more busy threads on
     each core (OpenBLAS's helper threads spin while they wait), so every worker runs slower. The BLAS of a
     forked worker is already loaded: it is set through threadpoolctl when installed, else through OpenBLAS's
     own ``set_num_threads`` (found in the loaded libraries); the environment variables cover libraries
     loaded later and spawned children.
-
-    Returns
-    -------
-    int
-        Number of BLAS libraries set to one thread (0 when none could be found).
     """
     for var in _THREAD_VARS:
         os.environ[var] = "1"
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:
-        return len(openblas_threads(set_to=1))
+        openblas_threads(set_to=1)
+        return
     threadpool_limits(1)  # pragma: no cover - threadpoolctl is optional
-    return 1  # pragma: no cover
 
 
 #: OpenBLAS's thread functions under the names its builds export (scipy-openblas's 64-bit build first).
