@@ -247,7 +247,7 @@ def _trajectory(loop, setup, x0, run):
         "magnitude_excess": X[:, lay.magnitude_excess],
         "rate_limited_time": X[:, lay.rate_limited_time],
     }
-    if lay.ce_gram.stop > lay.ce_gram.start:  # a single run's: what a weighted certificate's check needs
+    if lay.grams:  # a single run's: what a weighted certificate's check needs
         integrals["ce_gram"] = unpacked_gram(X[:, lay.ce_gram], plant.p)
         integrals["w_dot_gram"] = unpacked_gram(X[:, lay.w_dot_gram], plant.l)
     if meta["disturbance_jumps"]:

@@ -60,6 +60,11 @@ class StateLayout:
             start += k
         return cls(**parts, size=start)
 
+    @property
+    def grams(self):
+        """Whether the state holds the Gram quadratures (:meth:`of` with ``grams=True``)."""
+        return self.w_dot_gram.stop > self.ce_gram.start
+
 
 def packed_gram(v):
     """The upper triangles of ``v v'`` per row (N, k(k+1)/2), row-major (``np.triu_indices``)."""
@@ -222,7 +227,7 @@ class Loop:
         out[:, lay.omega_dot_sq] = np.sum(sig.w_dot**2, axis=1)[:, None]
         out[:, lay.magnitude_excess] = np.abs(sig.u_cmd - sig.r)
         out[:, lay.rate_limited_time] = sig.slewing.astype(float)
-        if lay.ce_gram.stop > lay.ce_gram.start or lay.w_dot_gram.stop > lay.w_dot_gram.start:
+        if lay.grams:
             out[:, lay.ce_gram] = packed_gram(sig.ce)
             out[:, lay.w_dot_gram] = packed_gram(sig.w_dot)
         return out
