@@ -145,8 +145,8 @@ def check_dissipation(trajectory, certificate, rtol=1e-9):
     with the integrals from the simulation's quadrature states. For a weighted certificate
     (``certify(..., weights=)``) the inequality it states: ``||W_s s||`` against ``||W_w dw/dt||`` and the
     storage of ``s~ = [de/dt; W_z C e]``, from the run's Gram integrals ``int (C e)(C e)^T`` and
-    ``int (dw/dt)(dw/dt)^T`` (``Trajectory.integrals``; the plant-scope level and ``w_box`` are the weighted ones
-    too). The certificate promises this only
+    ``int (dw/dt)(dw/dt)^T`` (``Trajectory.integrals``; the plant-scope level is the weighted one, while the run's
+    physical w is tested against the region's physical ``w_box``). The certificate promises this only
     for runs that stay in its region (and input box) with no actuator limit active: outside those
     conditions, or when the certificate is not feasible or ``dw/dt`` has an impulse, the check does
     not apply (``applies=False``, ``holds=None``: neither a pass nor a fail; docs/simulation.md).
