@@ -444,10 +444,9 @@ def lmi_active_set(quick=False):
         for key, selection in (("all", mp.AllVertices()), ("active", mp.ActiveSet())):
             print(f"  {label}: {key} ...", file=sys.stderr, flush=True)
             level = mp.LMILevel(vertices=selection, **options)
-            c0 = time.process_time()
-            row[f"{key}_s"] = best_of(lambda: level.certify(plant, K, region), repeat=1, min_time=0.0)
-            row[f"{key}_cpu_s"] = time.process_time() - c0
-            cert = level.certify(plant, K, region)
+            t0, c0 = time.perf_counter(), time.process_time()
+            cert = level.certify(plant, K, region)  # one solve, timed and read (an SDP of seconds: no repeats)
+            row[f"{key}_s"], row[f"{key}_cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
             sel = cert.details["vertex_selection"]
             row[f"{key}_gamma"] = cert.gamma
             row[f"{key}_used"], row[f"{key}_rounds"] = sel["used"], sel["rounds"]
