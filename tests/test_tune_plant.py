@@ -52,6 +52,8 @@ def test_objective_is_the_plant_scope_certificate(uav, region):
             else:
                 assert np.isinf(batch.gamma[i]) and np.isnan(batch.energy[i])
         assert batch.feasible[0]
+        model = mp.certify_many(uav, some, region, level=level)  # the level's columns are certify_many's
+        assert np.array_equal(batch.level_gamma, model.gamma) and np.array_equal(batch.I, model.I, equal_nan=True)
         if level == "lyapunov":
             values = objective.penalized(batch)
     # K* (gamma 17.3) is scored by its energy; K* - 0.2 [I, I] (gamma 42.6) is above the bound: infeasible, never a

@@ -19,6 +19,7 @@ from .._batch import BatchCertifier, CertificateBatch, as_gain_stack
 from .._certify import _closure_bounds
 from .._gains import PIGains
 from .._levels import BatchColumns
+from .._levels._batched import OriginJacobians
 from .._scope import scoped
 from .._weights import loop_gain_stack, weighted_plant
 from ..exceptions import InputError
@@ -176,9 +177,9 @@ class PlantScopeCertifier:
             model = self.model.certify(K)
         else:  # the loop route: keep each certificate, its closure needs its P
             certs = [self._certificate(k) for k in K]
-            cols = BatchColumns.from_certificates(
-                certs, I=_attractor_indices(self.loop, [self._loop_gains(k).K for k in K])
-            )
+            K_loop = K if self.weights is None else loop_gain_stack(self.weights, K, self.plant.n)
+            # I_K does not depend on the level: the batched origin, as the level's loop kernel computes it
+            cols = BatchColumns.from_certificates(certs, I=OriginJacobians.of(self.loop).at(K_loop).I)
             model = CertificateBatch(
                 K=K, level=self.level_name, convention=self.convention, plant=self.plant.name, region=self.region,
                 route="loop", chunk_size=1, weights=self.weights,
@@ -243,18 +244,6 @@ class PlantScopeCertifier:
             region=self.region,
             weights=self.weights,
         )
-
-
-def _attractor_indices(plant, K):
-    from .._indices import attractor_index
-
-    out = []
-    for k in K:
-        try:
-            out.append(attractor_index(plant, PIGains.from_stacked(k, plant.n)))
-        except (ValueError, np.linalg.LinAlgError):
-            out.append(np.nan)
-    return out
 
 
 def plant_front(gamma, energy, feasible):
