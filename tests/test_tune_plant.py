@@ -139,5 +139,10 @@ def test_bad_input(uav, region):
         mp.tune(uav, region, objective="budget")
     with pytest.raises(mp.InputError, match=r"^region: .*w_box"):
         mp.tune(uav, REGIONS["Omega4"].with_u_box(U_BOX), objective=mp.MaxDisturbanceBudget(5.0), progress=False)
+    # sampled Jacobian ranges are no guarantee: refused for the plant as certify(scope="plant") refuses them
+    for call in (lambda: mp.plant_scope_front(uav, region, {"K*": K_STAR}, level="lyapunov", bounds="sampled"),
+                 lambda: mp.certify(uav, K_STAR, region, level="lyapunov", bounds="sampled", scope="plant")):  # fmt: skip
+        with pytest.raises(mp.InputError, match="^bounds: sampled Jacobian ranges are not a guarantee"):
+            call()
     with pytest.raises(mp.InputError, match="^objective: method 'lmi' minimises gamma"):
         mp.tune(uav, region, method="lmi", objective=mp.MaxDisturbanceBudget(5.0))

@@ -20,7 +20,7 @@ from .._certify import _closure_bounds
 from .._gains import PIGains
 from .._levels import BatchColumns
 from .._levels._batched import OriginJacobians
-from .._scope import scoped
+from .._scope import resolve_scope, scoped
 from .._weights import loop_gain_stack, weighted_plant
 from ..exceptions import InputError
 
@@ -155,6 +155,9 @@ class PlantScopeCertifier:
         )
         self.level = self.model.level
         self.level_name, self.convention = self.model.level_name, self.model.convention
+        # as certify(scope="plant") refuses them: sampled Jacobian ranges are no guarantee about the plant
+        self.bounds = _closure_bounds(self.level)
+        resolve_scope("plant", region, self.convention, self.bounds.sound and self.bounds.between_samples)
         self.batched = self.model.batched
         self.needs_closure = needs_closure
 
@@ -235,7 +238,9 @@ class PlantScopeCertifier:
         Certificate
         """
         cert = self._certificate(K) if certificate is None else certificate
-        closed = scoped(cert, self.loop, self._loop_gains(K), self.loop_region, "plant", _closure_bounds(self.level))
+        if cert.caveat:  # sound bounds that fell back to samples: as certify(scope="plant"), never about the plant
+            raise InputError(f"bounds: a plant-scope certificate must be a guarantee; {cert.caveat}")
+        closed = scoped(cert, self.loop, self._loop_gains(K), self.loop_region, "plant", self.bounds)
         if self.weights is None:
             return closed
         return replace(
