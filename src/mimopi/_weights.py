@@ -238,9 +238,6 @@ def weighted_loop(weights, plant, gains, region):
     return loop, PIGains.from_stacked(K, plant.n), region
 
 
-__all__ = ["Weights"]
-
-
 def weighted_run(weights, s, integrals):
     """A run's weighted signals: ``(s~, int ||W_s s||^2, int ||W_w dw/dt||^2)`` at its output times.
 
@@ -280,3 +277,6 @@ def weighted_channels(weights, plant):
     if weights is not None and weights.w is not None:
         G = np.linalg.solve(weights.w.T, G.T).T
     return storage_scaling(weights, plant), G
+
+
+__all__ = ["Weights"]

@@ -255,8 +255,9 @@ def tune(
         What gamma measures, as in :func:`certify`: every method minimises the
         weighted gamma (the gain from ``W_w dw/dt`` to ``diag(I, W_z) s``) and
         the result's certificates carry the weights. The searches move the
-        physical gains; the LMI methods synthesise in the weighted coordinates
-        (``K_I W_z^-1``) and return the physical gains. The objectives "R" and
+        physical gains; the LMI methods put the weighted gain's output and
+        input maps (``diag(I, W_z)``, ``G W_w^-1``) in their LMIs on the
+        physical gains. The objectives "R" and
         "I" (indices of the unweighted storage) refuse weights.
     **options
         With a string ``method``: the options of its class (e.g. ``maxiter``,

@@ -355,7 +355,7 @@ def _vertex_lmis(V, X, Y, zeta, G, S):
         top = D1i @ X + X @ D1i.T + D2i @ Y + Y.T @ D2i.T + zeta * GG
         blk = cp.bmat([[top, X @ S.T], [S @ X, -I_q]])
         # Strictly negative definite (margin LMI_MARGIN): the vertex re-verification
-        # needs Q_i = -(A_i^T P + P A_i + I) > 0, which "<= 0" alone does not give.
+        # needs Q_i = -(A_i^T P + P A_i + S^T S) > 0, which "<= 0" alone does not give.
         cons.append(0.5 * (blk + blk.T) << -LMI_MARGIN * np.eye(2 * q))
     return cons, f"bounded-real LMI at {V.D1.shape[0]} vertices"
 
