@@ -137,6 +137,8 @@ def test_bad_input(uav, region):
         mp.MinPlantGamma(budget=float("nan"))
     with pytest.raises(mp.InputError, match="^objective: 'budget' needs its bound"):
         mp.tune(uav, region, objective="budget")
+    with pytest.raises(mp.InputError, match=r"^objective: 'plant-gamma' needs its bound; pass MinPlantGamma\(budget="):
+        mp.tune(uav, region, objective="plant-gamma")
     with pytest.raises(mp.InputError, match=r"^region: .*w_box"):
         mp.tune(uav, REGIONS["Omega4"].with_u_box(U_BOX), objective=mp.MaxDisturbanceBudget(5.0), progress=False)
     # sampled Jacobian ranges are no guarantee: refused for the plant as certify(scope="plant") refuses them

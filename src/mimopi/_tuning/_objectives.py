@@ -301,7 +301,10 @@ class PlantScopeObjective(TuningObjective):
 
         check_plant_problem(region, convention)
 
-    def bound(self):  # pragma: no cover - interface
+    #: The name of the constructor's bound (an attribute): "gamma_max" or "budget".
+    bound_name = None
+
+    def bound(self):
         """The constraint's bound (:attr:`TuneResult.objective_bound`).
 
         Returns
@@ -309,7 +312,7 @@ class PlantScopeObjective(TuningObjective):
         dict
             ``{"gamma_max": ...}`` or ``{"budget": ...}``.
         """
-        raise NotImplementedError
+        return {self.bound_name: getattr(self, self.bound_name)}
 
     def certifier(self, problem, executor=None):
         """A :class:`~mimopi._tuning._plant_scope.PlantScopeCertifier` on the problem's region and level.
@@ -442,13 +445,11 @@ class MaxDisturbanceBudget(PlantScopeObjective):
     name = "budget"
     label = r"certified energy from rest $\rho/\gamma^2$"
     sign = -1.0
+    bound_name = "gamma_max"
 
     def __init__(self, gamma_max):
 
         self.gamma_max = as_positive_float(gamma_max, "gamma_max")
-
-    def bound(self):
-        return {"gamma_max": self.gamma_max}
 
     def needs_closure(self, level_gamma):
         return np.asarray(level_gamma) <= self.gamma_max
@@ -489,13 +490,11 @@ class MinPlantGamma(PlantScopeObjective):
 
     name = "plant-gamma"
     label = r"plant-scope $\gamma$"
+    bound_name = "budget"
 
     def __init__(self, budget):
 
         self.budget = as_positive_float(budget, "budget")
-
-    def bound(self):
-        return {"budget": self.budget}
 
     def needs_closure(self, level_gamma):
         return np.ones(np.shape(level_gamma), dtype=bool)
@@ -531,9 +530,8 @@ def make_objective(objective):
     if not isinstance(objective, str):
         raise InputTypeError(f"objective: expected a name or a TuningObjective, got {type(objective).__name__}")
     if objective in PLANT_OBJECTIVES:
-        bound = "gamma_max" if objective == "budget" else "budget"
-        cls = PLANT_OBJECTIVES[objective].__name__
-        raise InputError(f"objective: {objective!r} needs its bound; pass {cls}({bound}=...)")
+        cls = PLANT_OBJECTIVES[objective]
+        raise InputError(f"objective: {objective!r} needs its bound; pass {cls.__name__}({cls.bound_name}=...)")
     if objective not in OBJECTIVES:
         raise InputError(f"objective: must be one of {', '.join(map(repr, OBJECTIVES))}; got {objective!r}")
     return OBJECTIVES[objective]()
