@@ -26,7 +26,6 @@ from ._common import (
     load_plant,
     number,
     parse_intervals,
-    save_plot,
 )
 from .certify import add_scope_args, add_weight_args
 
@@ -160,10 +159,8 @@ def run(args):
         text = result.to_json(out)  # writes FILE too when --out is given
     except InputError as exc:  # the disk or device said no
         raise InputError(_renamed(exc, {"output": "--out"})) from None
-    if png and result.objective_bound is not None:  # two panels: the convergence and the plant-scope front
+    if png:  # the result's own figure (two panels for a plant-scope objective: the convergence and the front)
         save(result.plot(), png)
-    elif png:
-        save_plot(png, result.plot, (6.5, 4))
     print(text if args.json else result.summary(), file=sys.stderr if args.out == "-" else sys.stdout)
     if result.interrupted:  # the best gains so far are written, but the run did not finish: as for every command
         print("mimopi: interrupted", file=sys.stderr)
