@@ -52,6 +52,8 @@ def test_objective_is_the_plant_scope_certificate(uav, region):
             else:
                 assert np.isinf(batch.gamma[i]) and np.isnan(batch.energy[i])
         assert batch.feasible[0]
+        model = mp.certify_many(uav, some, region, level=level)  # the level's columns are certify_many's
+        assert np.array_equal(batch.level_gamma, model.gamma) and np.array_equal(batch.I, model.I, equal_nan=True)
         if level == "lyapunov":
             values = objective.penalized(batch)
     # K* (gamma 17.3) is scored by its energy; K* - 0.2 [I, I] (gamma 42.6) is above the bound: infeasible, never a
@@ -135,7 +137,14 @@ def test_bad_input(uav, region):
         mp.MinPlantGamma(budget=float("nan"))
     with pytest.raises(mp.InputError, match="^objective: 'budget' needs its bound"):
         mp.tune(uav, region, objective="budget")
+    with pytest.raises(mp.InputError, match=r"^objective: 'plant-gamma' needs its bound; pass MinPlantGamma\(budget="):
+        mp.tune(uav, region, objective="plant-gamma")
     with pytest.raises(mp.InputError, match=r"^region: .*w_box"):
         mp.tune(uav, REGIONS["Omega4"].with_u_box(U_BOX), objective=mp.MaxDisturbanceBudget(5.0), progress=False)
+    # sampled Jacobian ranges are no guarantee: refused for the plant as certify(scope="plant") refuses them
+    for call in (lambda: mp.plant_scope_front(uav, region, {"K*": K_STAR}, level="lyapunov", bounds="sampled"),
+                 lambda: mp.certify(uav, K_STAR, region, level="lyapunov", bounds="sampled", scope="plant")):  # fmt: skip
+        with pytest.raises(mp.InputError, match="^bounds: sampled Jacobian ranges are not a guarantee"):
+            call()
     with pytest.raises(mp.InputError, match="^objective: method 'lmi' minimises gamma"):
         mp.tune(uav, region, method="lmi", objective=mp.MaxDisturbanceBudget(5.0))

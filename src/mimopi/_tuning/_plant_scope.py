@@ -19,7 +19,8 @@ from .._batch import BatchCertifier, CertificateBatch, as_gain_stack
 from .._certify import _closure_bounds
 from .._gains import PIGains
 from .._levels import BatchColumns
-from .._scope import scoped
+from .._levels._batched import OriginJacobians
+from .._scope import resolve_scope, scoped
 from .._weights import loop_gain_stack, weighted_plant
 from ..exceptions import InputError
 
@@ -154,6 +155,9 @@ class PlantScopeCertifier:
         )
         self.level = self.model.level
         self.level_name, self.convention = self.model.level_name, self.model.convention
+        # as certify(scope="plant") refuses them: sampled Jacobian ranges are no guarantee about the plant
+        self.bounds = _closure_bounds(self.level)
+        resolve_scope("plant", region, self.convention, self.bounds.sound and self.bounds.between_samples)
         self.batched = self.model.batched
         self.needs_closure = needs_closure
 
@@ -176,9 +180,9 @@ class PlantScopeCertifier:
             model = self.model.certify(K)
         else:  # the loop route: keep each certificate, its closure needs its P
             certs = [self._certificate(k) for k in K]
-            cols = BatchColumns.from_certificates(
-                certs, I=_attractor_indices(self.loop, [self._loop_gains(k).K for k in K])
-            )
+            K_loop = K if self.weights is None else loop_gain_stack(self.weights, K, self.plant.n)
+            # I_K does not depend on the level: the batched origin, as the level's loop kernel computes it
+            cols = BatchColumns.from_certificates(certs, I=OriginJacobians.of(self.loop).at(K_loop).I)
             model = CertificateBatch(
                 K=K, level=self.level_name, convention=self.convention, plant=self.plant.name, region=self.region,
                 route="loop", chunk_size=1, weights=self.weights,
@@ -234,7 +238,9 @@ class PlantScopeCertifier:
         Certificate
         """
         cert = self._certificate(K) if certificate is None else certificate
-        closed = scoped(cert, self.loop, self._loop_gains(K), self.loop_region, "plant", _closure_bounds(self.level))
+        if cert.caveat:  # sound bounds that fell back to samples: as certify(scope="plant"), never about the plant
+            raise InputError(f"bounds: a plant-scope certificate must be a guarantee; {cert.caveat}")
+        closed = scoped(cert, self.loop, self._loop_gains(K), self.loop_region, "plant", self.bounds)
         if self.weights is None:
             return closed
         return replace(
@@ -243,18 +249,6 @@ class PlantScopeCertifier:
             region=self.region,
             weights=self.weights,
         )
-
-
-def _attractor_indices(plant, K):
-    from .._indices import attractor_index
-
-    out = []
-    for k in K:
-        try:
-            out.append(attractor_index(plant, PIGains.from_stacked(k, plant.n)))
-        except (ValueError, np.linalg.LinAlgError):
-            out.append(np.nan)
-    return out
 
 
 def plant_front(gamma, energy, feasible):
