@@ -9,6 +9,7 @@ elsewhere. docs/levels.md explains the choice.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import weakref
 from dataclasses import dataclass, field
@@ -23,7 +24,15 @@ from .._validation import as_positive_float, as_positive_int, check_choice
 from ..exceptions import InputError
 from ._grid import split_points
 from ._options import DEFAULT_MAX_VERTICES
-from ._parameterisation import DEFAULT_AFFINE_BUDGET, DEFAULT_MAX_PARAMETERS, automatic_basis, parameter_ranges
+from ._parameterisation import (
+    COORDINATES,
+    DEFAULT_AFFINE_BUDGET,
+    DEFAULT_MAX_PARAMETERS,
+    automatic_basis,
+    box_entry_forms,
+    log_volumes,
+    parameter_ranges,
+)
 from ._polytope import BoxPolytope, Polytope, PolytopeGroup, PolytopeMethod, PreparedPolytope, _residual_matrix
 
 _EPS = 2.0**-52
@@ -39,6 +48,16 @@ AFFINE_ASSUMPTION = (
 
 #: A corner is left out of the vertices only if it lies this far inside every facet of their hull (unit spans).
 HULL_MARGIN = 1e-9
+
+#: Cap on the parameterised polytope's vertices over all cells, by default: every cell of a partition keeps its
+#: 2^r corners (the lmi level solves on an active set of them and checks all in numpy; 2^17 matrices of
+#: order 6 are 38 MB), so a finer partition never loses parameters to the residual (partition=3 at r = 10:
+#: 82 944 corners).
+DEFAULT_MAX_PARAMETER_VERTICES = 2**17
+
+#: Above this many varying parameters the hull of the corners is not computed (qhull's cost grows
+#: exponentially with the dimension); the corners that lie inside another cell's box are still dropped.
+QHULL_MAX_DIMENSION = 6
 
 #: An entry whose range is narrower than this fraction of the widest one does not count as varying.
 VARYING_RTOL = 1e-9
@@ -113,14 +132,19 @@ class ParameterPolytope(PolytopeMethod):
     parameters : {"auto", "declared", "symbolic", "span"}
         ``"declared"``: the plant's ``parameters`` (:class:`~mimopi.JacobianParameters`);
         ``"symbolic"``: a sympy plant's distinct nonlinear sub-expressions; ``"span"``: the span of
-        the sampled Jacobian variations (SVD), with r of the entries as coordinates; ``"auto"``:
-        the first of these that applies (symbolic only when it needs at most ``max_parameters``).
+        the sampled Jacobian variations (SVD); ``"auto"``: the first of these that applies (symbolic
+        only when it needs at most ``max_parameters``).
     max_parameters : int
         At most this many parameters (``2^r`` vertices per cell).
     budget : int
         Sub-boxes of the affine evaluation (the same grid for every partition).
     max_vertices : int
         Cap on the vertices over all cells.
+    coordinates : {"auto", "entries", "principal"}
+        The span's coordinates: r of the entries (the box of their ranges), the principal axes of
+        the variations scaled per entry (a box aligned with the set the Jacobians fill), or
+        ``"auto"``: of the two, the one whose boxes have the smaller volume (both enclose the same
+        Jacobians soundly; ``details["polytope"]["parameters"]["log_volumes"]`` has both).
 
     Examples
     --------
@@ -134,10 +158,12 @@ class ParameterPolytope(PolytopeMethod):
     parameters: str = "auto"
     max_parameters: int = DEFAULT_MAX_PARAMETERS
     budget: int = DEFAULT_AFFINE_BUDGET
-    max_vertices: int = DEFAULT_MAX_VERTICES
+    max_vertices: int = DEFAULT_MAX_PARAMETER_VERTICES
+    coordinates: str = "auto"
 
     def __post_init__(self):
         check_choice(self.parameters, "parameters", PARAMETER_SOURCES)
+        check_choice(self.coordinates, "coordinates", ("auto",) + COORDINATES)
         object.__setattr__(self, "max_parameters", as_positive_int(self.max_parameters, "max_parameters"))
         object.__setattr__(self, "budget", as_positive_int(self.budget, "budget"))
         object.__setattr__(self, "max_vertices", as_positive_int(self.max_vertices, "max_vertices"))
@@ -169,9 +195,41 @@ class ParameterPolytope(PolytopeMethod):
             raise InputError(f"polytope: the parameters of plant '{plant.name}' cannot be bounded: {exc}") from None
 
     def _prepare(self, bounds, plant):
-        basis = self.basis(bounds, plant)
-        ranges = parameter_ranges(plant, bounds, basis, self.budget)
-        return PreparedParameters.of(ranges, bounds, self.max_vertices)
+        return PreparedParameters.of(self.ranges(bounds, plant), bounds, self.max_vertices)
+
+    def ranges(self, bounds, plant):
+        """The :class:`ParameterRanges` of the chosen basis on the cells of ``bounds`` (cached per plant and bounds).
+
+        Parameters
+        ----------
+        bounds : JacobianBounds
+            The region and its cells.
+        plant : Plant
+            The plant.
+
+        Returns
+        -------
+        ParameterRanges
+
+        Raises
+        ------
+        IntervalError
+            The plant's code does not run on affine forms.
+        """
+        return _cached(plant, bounds, ("ranges", self), lambda: self._ranges(bounds, plant))
+
+    def _ranges(self, bounds, plant):
+        bases = self._candidates(bounds, plant)
+        if len(bases) == 1:
+            return parameter_ranges(plant, bounds, bases[0], self.budget)
+        forms = box_entry_forms(plant, bounds, self.budget)  # the Jacobian code runs once for both
+        found = [parameter_ranges(plant, bounds, b, self.budget, forms) for b in bases]
+        volumes = [float(np.logaddexp.reduce(log_volumes(rg))) for rg in found]
+        best = int(np.argmin(volumes))
+        chosen = found[best]
+        names = [b.details["coordinates"] for b in bases]
+        details = {**chosen.basis.details, "log_volumes": dict(zip(names, volumes))}
+        return dataclasses.replace(chosen, basis=dataclasses.replace(chosen.basis, details=details))
 
     def basis(self, bounds, plant):
         """The :class:`ParameterBasis` this method uses for ``plant`` on ``bounds``.
@@ -186,7 +244,18 @@ class ParameterPolytope(PolytopeMethod):
         Returns
         -------
         ParameterBasis
+
+        Raises
+        ------
+        IntervalError
+            With ``coordinates="auto"`` the choice needs the ranges, and the plant's code does not
+            run on affine forms.
         """
+        bases = self._candidates(bounds, plant)
+        return bases[0] if len(bases) == 1 else self.ranges(bounds, plant).basis
+
+    def _candidates(self, bounds, plant):
+        """The bases to choose from: one, or for the span with ``coordinates="auto"`` both orientations."""
         from ._symbolic import symbolic_basis
 
         n, m = bounds.n, bounds.m
@@ -196,18 +265,20 @@ class ParameterPolytope(PolytopeMethod):
                 raise InputError(
                     f"parameters: plant '{plant.name}' declares no parameters (Plant(..., parameters=...))"
                 )
-            return declared.basis(plant, *split_points(plant, bounds.region, bounds.samples["X"]))
+            return [declared.basis(plant, *split_points(plant, bounds.region, bounds.samples["X"]))]
         if self.parameters in ("symbolic", "auto") and getattr(plant, "expressions", None) is not None:
             sym = symbolic_basis(plant, bounds)
             if sym is not None and (self.parameters == "symbolic" or sym.r <= self.max_parameters):
-                return sym
+                return [sym]
             if self.parameters == "symbolic":
                 raise InputError(f"parameters: plant '{plant.name}' has no symbolic parameterisation")
         elif self.parameters == "symbolic":
             raise InputError(f"parameters: plant '{plant.name}' is not a sympy plant (Plant.from_sympy)")
         Je0, Ju0 = plant.jacobians(np.zeros((1, n)))
         J0 = np.concatenate([Je0.reshape(-1), Ju0.reshape(-1)])
-        return automatic_basis(bounds.samples["values"], J0, n, m, self.max_parameters)
+        values = bounds.samples["values"]
+        names = COORDINATES if self.coordinates == "auto" else (self.coordinates,)
+        return [automatic_basis(values, J0, n, m, self.max_parameters, c) for c in names]
 
 
 @dataclass(frozen=True)
@@ -226,11 +297,14 @@ class AutoPolytope(PolytopeMethod):
     Parameters
     ----------
     max_vertices : int
-        Cap on the vertices (both polytopes).
+        Cap on the box polytope's vertices.
     negligible : float
         :class:`BoxPolytope`'s relative effect below which an entry is not a vertex coordinate.
-    max_parameters, budget
+    max_parameters, budget, coordinates
         As in :class:`ParameterPolytope`.
+    max_parameter_vertices : int
+        Cap on the parameterised polytope's vertices over all cells (:class:`ParameterPolytope`'s
+        ``max_vertices``).
 
     Examples
     --------
@@ -247,12 +321,18 @@ class AutoPolytope(PolytopeMethod):
     negligible: float = 1e-12
     max_parameters: int = DEFAULT_MAX_PARAMETERS
     budget: int = DEFAULT_AFFINE_BUDGET
+    coordinates: str = "auto"
+    max_parameter_vertices: int = DEFAULT_MAX_PARAMETER_VERTICES
 
     def __post_init__(self):
         object.__setattr__(self, "max_vertices", as_positive_int(self.max_vertices, "max_vertices"))
         object.__setattr__(self, "negligible", as_positive_float(self.negligible, "negligible", strict=False))
         object.__setattr__(self, "max_parameters", as_positive_int(self.max_parameters, "max_parameters"))
         object.__setattr__(self, "budget", as_positive_int(self.budget, "budget"))
+        check_choice(self.coordinates, "coordinates", ("auto",) + COORDINATES)
+        object.__setattr__(
+            self, "max_parameter_vertices", as_positive_int(self.max_parameter_vertices, "max_parameter_vertices")
+        )
 
     def prepare(self, bounds, plant=None):
         """:class:`ParameterPolytope`'s prepared polytope where the rule above picks it, else :class:`BoxPolytope`'s.
@@ -273,7 +353,9 @@ class AutoPolytope(PolytopeMethod):
         k = int((widths > VARYING_RTOL * widths.max(initial=0.0)).sum())  # outward rounding widens constants
         if plant is None or k <= 1:
             return box.prepare(bounds)
-        method = ParameterPolytope("auto", self.max_parameters, self.budget, self.max_vertices)
+        method = ParameterPolytope(
+            "auto", self.max_parameters, self.budget, self.max_parameter_vertices, self.coordinates
+        )
         try:
             prepared = method.prepare(bounds, plant)
         except InputError:
@@ -342,7 +424,7 @@ class PreparedParameters(PreparedPolytope):
         active = list(range(basis.r))
         moved = []
         while True:
-            pts = _hull_vertices(_corners(lo[:, active], hi[:, active]))
+            pts = _hull_vertices(_corners(lo[:, active], hi[:, active]), lo[:, active], hi[:, active])
             if pts.shape[0] <= max_vertices or not active:
                 break
             # The parameter of least effect (largest radius over the cells times its direction) joins the residual.
@@ -425,7 +507,10 @@ class PreparedParameters(PreparedPolytope):
         source = {
             "declared": "declared by the plant",
             "symbolic": "the distinct nonlinear sub-expressions of the sympy plant's Jacobian",
-            "span": f"the span of the sampled Jacobian variations (numerical rank {info.get('rank')})",
+            "span": (
+                f"the span of the sampled Jacobian variations (numerical rank {info.get('rank')}), "
+                + ("along its principal axes" if info.get("coordinates") == "principal" else "in entry coordinates")
+            ),
         }[info["source"]]
         text = (
             f"the polytope of A_K has as vertices the corners of the boxes of {info['r']} parameters theta_k with "
@@ -454,11 +539,12 @@ def _corners(lo, hi):
     return np.unique(np.concatenate(pts, axis=0), axis=0)
 
 
-def _hull_vertices(pts):
-    """Points whose convex hull contains every point of ``pts`` (N, r): the hull's vertices, as few as decidable.
+def _hull_vertices(pts, lo, hi):
+    """Points whose convex hull contains every point of ``pts`` (N, r), corners of the boxes ``[lo[c], hi[c]]``.
 
-    The bounding box's corners where the points nearly fill it; else the points qhull finds on the hull and
-    those it cannot place clearly inside (all of them if qhull fails).
+    The bounding box's corners where the points nearly fill it; else, in up to :data:`QHULL_MAX_DIMENSION`
+    dimensions, the points qhull finds on the hull and those it cannot place clearly inside (all of them if
+    qhull fails); in more dimensions (where qhull's cost explodes) the corners that lie in no other box.
     """
     N, r = pts.shape
     if N <= 2 or r == 0:
@@ -473,9 +559,11 @@ def _hull_vertices(pts):
     box = _corners(pts.min(axis=0)[None], pts.max(axis=0)[None])
     # The bounding box contains every point: its corners are always a sound set of vertices, and the right one
     # when each of them is (up to HULL_MARGIN of the spans) a corner of some cell (the cells tile a box).
-    near = np.abs(box[:, None, :] - pts[None, :, :]) <= HULL_MARGIN * np.maximum(span, _EPS)
-    if np.all(np.any(np.all(near, axis=-1), axis=1)):
+    if _each_near_a_point(box, pts, HULL_MARGIN * np.maximum(span, _EPS)):
         return box
+    pts = pts[~_inside_other_box(pts, lo, hi)]
+    if dims.size > QHULL_MAX_DIMENSION or pts.shape[0] <= dims.size + 1:
+        return pts
     from scipy.spatial import ConvexHull, QhullError
 
     # Scaled to unit spans so that qhull's tolerances mean the same along every parameter.
@@ -487,9 +575,34 @@ def _hull_vertices(pts):
     # qhull decides with tolerances: a point is dropped only where it lies clearly inside every facet
     # (by HULL_MARGIN of the unit spans, far above the rounding of the facets' equations); others are kept.
     inside = (scaled @ hull.equations[:, :-1].T + hull.equations[:, -1]).max(axis=1) < -HULL_MARGIN
-    keep = np.zeros(N, dtype=bool)
+    keep = np.zeros(pts.shape[0], dtype=bool)
     keep[hull.vertices] = True
     return pts[keep | ~inside]
+
+
+def _each_near_a_point(targets, pts, tol, chunk=256):
+    """Whether every row of ``targets`` lies within ``tol`` (per axis) of some row of ``pts``."""
+    for i in range(0, targets.shape[0], chunk):
+        near = np.all(np.abs(targets[i : i + chunk, None, :] - pts[None, :, :]) <= tol, axis=-1)
+        if not np.all(np.any(near, axis=1)):
+            return False
+    return True
+
+
+def _inside_other_box(pts, lo, hi, chunk=2048):
+    """Which points lie in a box ``[lo[c], hi[c]]`` without being one of its corners (exact comparisons).
+
+    Such a point is a convex combination of two other points of that box (move it along an axis where it
+    lies strictly between the faces), so it is no vertex of the hull of all the boxes: the extreme points
+    are never dropped, and the hull of the rest is the hull of every box.
+    """
+    out = np.zeros(pts.shape[0], dtype=bool)
+    for i in range(0, pts.shape[0], chunk):
+        p = pts[i : i + chunk, None, :]
+        within = np.all((lo[None] <= p) & (p <= hi[None]), axis=-1)
+        between = np.any((lo[None] < p) & (p < hi[None]), axis=-1)
+        out[i : i + chunk] = np.any(within & between, axis=1)
+    return out
 
 
 _CACHE = weakref.WeakKeyDictionary()
@@ -508,6 +621,7 @@ def _cached(plant, bounds, method, compute):
 
 
 __all__ = [
+    "DEFAULT_MAX_PARAMETER_VERTICES",
     "PARAMETER_SOURCES",
     "THIN_RESIDUAL",
     "ParameterisedPolytope",

@@ -36,16 +36,28 @@ RANK_TOL = 1e-9
 _EPS = 2.0**-52
 
 
-def automatic_basis(values, J0, n, m, max_parameters=DEFAULT_MAX_PARAMETERS):
-    """The span of the sampled variations ``values - J0`` (N, E), with r of the entries as coordinates.
+#: How the found parameters are oriented in their span (see :func:`automatic_basis`).
+COORDINATES = ("entries", "principal")
+
+#: Entries whose sampled spread is below this fraction of the largest one are not scaled up to it in the
+#: principal axes (they would promote rounding noise to a direction of its own).
+SPREAD_FLOOR = 1e-3
+
+
+def automatic_basis(values, J0, n, m, max_parameters=DEFAULT_MAX_PARAMETERS, coordinates="entries"):
+    """The span of the sampled variations ``values - J0`` (N, E), with r coordinates chosen by ``coordinates``.
 
     The span is that of the leading right singular vectors ``V_r`` (r the numerical rank, at most
-    ``max_parameters``). Within it, a column-pivoted QR of ``V_r^T`` picks r entries that are well
-    independent (an interpolative decomposition): ``E = V_r V_r[p]^-1`` has the identity at those
-    entries, so ``theta_k`` is entry ``p_k`` of the projection of ``J - J0`` on the span
+    ``max_parameters``). ``coordinates="entries"``: within it, a column-pivoted QR of ``V_r^T`` picks r
+    entries that are well independent (an interpolative decomposition): ``E = V_r V_r[p]^-1`` has the
+    identity at those entries, so ``theta_k`` is entry ``p_k`` of the projection of ``J - J0`` on the span
     (``theta = V_r[p] V_r^T (J - J0)``) and ``R = (I - V_r V_r^T)(J - J0)``. When the entries vary
-    independently this is the box of their ranges; when several share a physical quantity, r is
-    the number of quantities.
+    independently this is the box of their ranges; when several share a physical quantity, r is the
+    number of quantities. ``coordinates="principal"``: the principal axes of the variations with each
+    entry scaled by its sampled spread ``s`` (so that the entries' units do not matter),
+    ``theta = W_r^T diag(1/s) (J - J0)``, ``E_k = diag(s) w_k``: where the variations fill a curved
+    set of lower dimension (the Jacobian a nonlinear function of fewer quantities), the box of these
+    coordinates is thin along the axes of little spread, while every entry's own range is wide.
     """
     D = values - J0[None]
     _, s, Vt = np.linalg.svd(D, full_matrices=False)
@@ -58,10 +70,14 @@ def automatic_basis(values, J0, n, m, max_parameters=DEFAULT_MAX_PARAMETERS):
         "rank": rank,
         "r": r,
         "dropped_singular_value": float(s[r] / smax) if r < s.size and smax > 0 else 0.0,
+        "coordinates": coordinates,
     }
     if r == 0:
         E = np.zeros((0, D.shape[1]))
         return ParameterBasis(J0, E, E, None, (), "span", False, details)
+    if coordinates == "principal":
+        directions, functional, names = _principal_axes(D, r, labels)
+        return ParameterBasis(J0, directions, functional, None, names, "span", False, details)
     Vr = Vt[:r].T  # (E, r)
     _, _, piv = scipy.linalg.qr(Vr.T, pivoting=True, mode="economic")
     p = piv[:r]
@@ -75,6 +91,20 @@ def automatic_basis(values, J0, n, m, max_parameters=DEFAULT_MAX_PARAMETERS):
         names.append(labels[p[k]] + (f" (with {', '.join(others)})" if others else ""))
     details["pivots"] = [labels[i] for i in p]
     return ParameterBasis(J0, directions, functional, None, tuple(names), "span", False, details)
+
+
+def _principal_axes(D, r, labels):
+    """``(directions, functional, labels)`` of the r leading principal axes of ``D`` scaled per entry."""
+    spread = D.std(axis=0)
+    scale = np.maximum(spread, SPREAD_FLOOR * spread.max())
+    _, _, Wt = np.linalg.svd(D / scale, full_matrices=False)
+    W = Wt[:r]  # (r, E), orthonormal rows
+    directions, functional = W * scale, W / scale  # J - J0 = sum_k theta_k E_k on the span, theta = F (J - J0)
+    names = []
+    for k in range(r):
+        top = np.argsort(-np.abs(W[k]))[:3]
+        names.append(f"axis {k + 1} ({', '.join(f'{W[k, i]:+.2f} {labels[i]}' for i in top)}, ...)")
+    return directions, functional, tuple(names)
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,7 +124,7 @@ class ParameterRanges:
     details: dict = field(default_factory=dict)
 
 
-def parameter_ranges(plant, bounds, basis, budget=DEFAULT_AFFINE_BUDGET):
+def parameter_ranges(plant, bounds, basis, budget=DEFAULT_AFFINE_BUDGET, forms=None):
     """The :class:`ParameterRanges` of ``basis`` on the cells of ``bounds``, by affine arithmetic on sub-boxes.
 
     The sub-box grid depends on the box only (not on the partition): a cell's ranges are the hull of
@@ -106,11 +136,13 @@ def parameter_ranges(plant, bounds, basis, budget=DEFAULT_AFFINE_BUDGET):
     IntervalError
         The code needed (the Jacobians for found parameters, ``theta`` for declared ones) does not run
         on affine forms.
+
+    ``forms``, the :func:`box_entry_forms` of ``bounds``, saves running the Jacobian code again when
+    several bases of the same bounds are compared.
     """
     boxes = bounds.cell_boxes
-    lo, hi = boxes[:, :, 0].min(axis=0), boxes[:, :, 1].max(axis=0)
     if basis.functional is not None:
-        forms = entry_forms(plant, bounds.region, lo, hi, budget)
+        forms = box_entry_forms(plant, bounds, budget) if forms is None else forms
         x = forms.forms.shifted(basis.J0)
         theta = x.map(basis.functional)
         R = x.minus(theta.map(basis.directions.T))
@@ -118,6 +150,7 @@ def parameter_ranges(plant, bounds, basis, budget=DEFAULT_AFFINE_BUDGET):
         r_lo, r_hi = R.bounds()
         res_sub = np.maximum(np.abs(r_lo), np.abs(r_hi))
     else:
+        lo, hi = boxes[:, :, 0].min(axis=0), boxes[:, :, 1].max(axis=0)
         theta, sub, n_boxes = _theta_forms(plant, bounds, basis, lo, hi, budget)
         res_sub = np.zeros((n_boxes, basis.J0.size))
     t_lo, t_hi = theta.bounds()
@@ -135,6 +168,22 @@ def parameter_ranges(plant, bounds, basis, budget=DEFAULT_AFFINE_BUDGET):
         i_lo, i_hi = _functional_of_ranges(basis.functional, bounds.cell_lo - basis.J0, bounds.cell_hi - basis.J0)
         out_lo, out_hi = np.maximum(out_lo, i_lo), np.minimum(out_hi, i_hi)
     return ParameterRanges(basis, out_lo, out_hi, residual, n_boxes)
+
+
+def box_entry_forms(plant, bounds, budget=DEFAULT_AFFINE_BUDGET):
+    """The :class:`EntryForms` of the plant's Jacobian code on ``budget`` sub-boxes of the whole box of ``bounds``."""
+    boxes = bounds.cell_boxes
+    return entry_forms(plant, bounds.region, boxes[:, :, 0].min(axis=0), boxes[:, :, 1].max(axis=0), budget)
+
+
+def log_volumes(ranges):
+    """Per cell, the log of the r-dimensional volume of its parallelotope ``{J_0 + sum theta_k E_k}`` (n_cells,)."""
+    E = ranges.basis.directions
+    if E.shape[0] == 0:
+        return np.zeros(ranges.theta_lo.shape[0])
+    logdet = 0.5 * np.linalg.slogdet(E @ E.T)[1]
+    widths = np.maximum(ranges.theta_hi - ranges.theta_lo, np.finfo(float).tiny)
+    return logdet + np.log(widths).sum(axis=1)
 
 
 def _functional_of_ranges(F, lo, hi):
@@ -167,7 +216,10 @@ __all__ = [
     "DEFAULT_MAX_PARAMETERS",
     "DEFAULT_PD_MAX_PARAMETERS",
     "DEFAULT_AFFINE_BUDGET",
+    "COORDINATES",
     "ParameterRanges",
     "automatic_basis",
+    "box_entry_forms",
+    "log_volumes",
     "parameter_ranges",
 ]

@@ -10,7 +10,7 @@ import numpy as np
 from .._bounds import DEFAULT_INTERVAL_BUDGET, DEFAULT_U_SAMPLES, ParameterPolytope
 from .._bounds._parameter_polytope import _cached, _spectral_bound
 from .._bounds._parameter_rates import DEFAULT_RATE_BUDGET, parameter_slopes
-from .._bounds._parameterisation import DEFAULT_AFFINE_BUDGET, DEFAULT_PD_MAX_PARAMETERS, parameter_ranges
+from .._bounds._parameterisation import DEFAULT_AFFINE_BUDGET, DEFAULT_PD_MAX_PARAMETERS
 from .._bounds._polytope import _residual_matrix
 from .._closedloop import compose
 from .._gains import as_gains
@@ -312,9 +312,9 @@ class LMIPDLevel(_SoundLevel):
         """The parameter basis, its per-cell ranges and slopes, cached per plant and bounds."""
 
         def compute():
-            basis = self.polytope.basis(jb, plant)
             try:
-                ranges = parameter_ranges(plant, jb, basis, self.polytope.budget)
+                ranges = self.polytope.ranges(jb, plant)
+                basis = ranges.basis
             except IntervalError as exc:
                 raise InputError(f"polytope: the parameters of plant '{plant.name}' cannot be bounded: {exc}") from None
             return {"basis": basis, "ranges": ranges, "slopes": parameter_slopes(plant, jb, basis, self.rate_budget)}
