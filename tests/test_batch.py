@@ -418,7 +418,9 @@ class _Widened(mimopi.BoundMethod):
 def test_a_new_polytope_or_range_method_is_batched_and_equals_certify(uav, level, region):
     K = random_gains(18, 6, 0.3)
     default = certify_many(uav, K, region, level=level)
-    for options in ({"polytope": _Inflated()}, {"bounds": _Widened()}):
+    # The widened ranges keep the box polytope: with every entry varying, the default would take the
+    # parameters, whose ranges come from the plant's code and not from the widened ranges.
+    for options in ({"polytope": _Inflated()}, {"bounds": _Widened(), "polytope": mimopi.BoxPolytope()}):
         b = assert_same_as_certify_options(uav, K, region, level, **options)
         assert b.route == "batched" and b.feasible.any()
         # Looser parts, larger gammas: the new part is the one in use.

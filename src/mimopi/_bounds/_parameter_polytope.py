@@ -28,9 +28,9 @@ from ._parameterisation import (
     COORDINATES,
     DEFAULT_AFFINE_BUDGET,
     DEFAULT_MAX_PARAMETERS,
+    SPREAD_FLOOR,
     automatic_basis,
     box_entry_forms,
-    log_volumes,
     parameter_ranges,
 )
 from ._polytope import BoxPolytope, Polytope, PolytopeGroup, PolytopeMethod, PreparedPolytope, _residual_matrix
@@ -143,8 +143,9 @@ class ParameterPolytope(PolytopeMethod):
     coordinates : {"auto", "entries", "principal"}
         The span's coordinates: r of the entries (the box of their ranges), the principal axes of
         the variations scaled per entry (a box aligned with the set the Jacobians fill), or
-        ``"auto"``: of the two, the one whose boxes have the smaller volume (both enclose the same
-        Jacobians soundly; ``details["polytope"]["parameters"]["log_volumes"]`` has both).
+        ``"auto"``: of the two, the one whose corners lie closer to the sampled Jacobians (both
+        enclose the same Jacobians soundly; ``details["polytope"]["parameters"]["excursions"]``
+        has both measures, see :func:`_mean_excursion`).
 
     Examples
     --------
@@ -224,11 +225,10 @@ class ParameterPolytope(PolytopeMethod):
             return parameter_ranges(plant, bounds, bases[0], self.budget)
         forms = box_entry_forms(plant, bounds, self.budget)  # the Jacobian code runs once for both
         found = [parameter_ranges(plant, bounds, b, self.budget, forms) for b in bases]
-        volumes = [float(np.logaddexp.reduce(log_volumes(rg))) for rg in found]
-        best = int(np.argmin(volumes))
-        chosen = found[best]
+        excursions = [_mean_excursion(rg, bounds.samples["values"]) for rg in found]
+        chosen = found[int(np.argmin(excursions))]
         names = [b.details["coordinates"] for b in bases]
-        details = {**chosen.basis.details, "log_volumes": dict(zip(names, volumes))}
+        details = {**chosen.basis.details, "excursions": dict(zip(names, excursions))}
         return dataclasses.replace(chosen, basis=dataclasses.replace(chosen.basis, details=details))
 
     def basis(self, bounds, plant):
@@ -519,6 +519,29 @@ class PreparedParameters(PreparedPolytope):
             f"{residual:.3g}"
         )
         return text + (f" ({info['chosen']})" if info.get("chosen") else "")
+
+
+def _mean_excursion(ranges, values, max_corners=4096, chunk=256):
+    """How far the corners stick out: their mean distance to the nearest sampled Jacobian, entries scaled by spread.
+
+    Over at most ``max_corners`` of the cells' corners (evenly spaced in their order); both
+    orientations of a span enclose the same Jacobians, and the one whose corners are nearer the
+    real ones makes the smaller polytope where the storage is decided.
+    """
+    basis = ranges.basis
+    corners = _corners(ranges.theta_lo, ranges.theta_hi)
+    corners = corners[np.unique(np.linspace(0, corners.shape[0] - 1, min(corners.shape[0], max_corners)).astype(int))]
+    D = values - basis.J0[None]
+    spread = D.std(axis=0)
+    scale = np.maximum(spread, SPREAD_FLOOR * spread.max(initial=0.0))
+    scale = np.where(scale > 0, scale, 1.0)
+    Y = D / scale
+    total = 0.0
+    for i in range(0, corners.shape[0], chunk):
+        X = (corners[i : i + chunk] @ basis.directions) / scale
+        d2 = (X * X).sum(axis=1)[:, None] - 2.0 * X @ Y.T + (Y * Y).sum(axis=1)[None]
+        total += float(np.sqrt(np.maximum(d2.min(axis=1), 0.0)).sum())
+    return total / corners.shape[0]
 
 
 def _spectral_bound(E):

@@ -53,11 +53,11 @@ def automatic_basis(values, J0, n, m, max_parameters=DEFAULT_MAX_PARAMETERS, coo
     identity at those entries, so ``theta_k`` is entry ``p_k`` of the projection of ``J - J0`` on the span
     (``theta = V_r[p] V_r^T (J - J0)``) and ``R = (I - V_r V_r^T)(J - J0)``. When the entries vary
     independently this is the box of their ranges; when several share a physical quantity, r is the
-    number of quantities. ``coordinates="principal"``: the principal axes of the variations with each
-    entry scaled by its sampled spread ``s`` (so that the entries' units do not matter),
-    ``theta = W_r^T diag(1/s) (J - J0)``, ``E_k = diag(s) w_k``: where the variations fill a curved
-    set of lower dimension (the Jacobian a nonlinear function of fewer quantities), the box of these
-    coordinates is thin along the axes of little spread, while every entry's own range is wide.
+    number of quantities. ``coordinates="principal"``: the same span, along the principal axes of the
+    variations with each entry scaled by its sampled spread (so that the entries' units do not matter):
+    where the variations fill a curved set of lower dimension (the Jacobian a nonlinear function of fewer
+    quantities), the box of these coordinates is thin along the axes of little spread, while every
+    entry's own range is wide.
     """
     D = values - J0[None]
     _, s, Vt = np.linalg.svd(D, full_matrices=False)
@@ -75,10 +75,10 @@ def automatic_basis(values, J0, n, m, max_parameters=DEFAULT_MAX_PARAMETERS, coo
     if r == 0:
         E = np.zeros((0, D.shape[1]))
         return ParameterBasis(J0, E, E, None, (), "span", False, details)
-    if coordinates == "principal":
-        directions, functional, names = _principal_axes(D, r, labels)
-        return ParameterBasis(J0, directions, functional, None, names, "span", False, details)
     Vr = Vt[:r].T  # (E, r)
+    if coordinates == "principal":
+        directions, functional, names = _principal_axes(D, Vr, labels)
+        return ParameterBasis(J0, directions, functional, None, names, "span", False, details)
     _, _, piv = scipy.linalg.qr(Vr.T, pivoting=True, mode="economic")
     p = piv[:r]
     Vp_inv = np.linalg.inv(Vr[p])
@@ -93,17 +93,25 @@ def automatic_basis(values, J0, n, m, max_parameters=DEFAULT_MAX_PARAMETERS, coo
     return ParameterBasis(J0, directions, functional, None, tuple(names), "span", False, details)
 
 
-def _principal_axes(D, r, labels):
-    """``(directions, functional, labels)`` of the r leading principal axes of ``D`` scaled per entry."""
+def _principal_axes(D, Vr, labels):
+    """``(directions, functional, labels)``: the principal axes within the span ``V_r`` of ``D``, entries scaled by spread.
+
+    With ``c = V_r^T (J - J0)`` the span's coordinates and ``G = V_r^T diag(1/s^2) V_r = L L^T`` the
+    metric of the scaled entries on it, the axes ``Q`` are the right singular vectors of ``D V_r L``:
+    ``theta = Q^T L^T c``, ``J - J0 = V_r L^-T Q theta`` on the span (the span, and so the residual, is
+    that of the entry coordinates; only the box's orientation differs).
+    """
     spread = D.std(axis=0)
     scale = np.maximum(spread, SPREAD_FLOOR * spread.max())
-    _, _, Wt = np.linalg.svd(D / scale, full_matrices=False)
-    W = Wt[:r]  # (r, E), orthonormal rows
-    directions, functional = W * scale, W / scale  # J - J0 = sum_k theta_k E_k on the span, theta = F (J - J0)
+    L = np.linalg.cholesky(Vr.T @ (Vr / scale[:, None] ** 2))
+    _, _, Qt = np.linalg.svd((D @ Vr) @ L, full_matrices=False)
+    functional = Qt @ L.T @ Vr.T  # (r, E)
+    directions = (Vr @ np.linalg.solve(L.T, Qt.T)).T  # (r, E)
     names = []
-    for k in range(r):
-        top = np.argsort(-np.abs(W[k]))[:3]
-        names.append(f"axis {k + 1} ({', '.join(f'{W[k, i]:+.2f} {labels[i]}' for i in top)}, ...)")
+    for k in range(Vr.shape[1]):
+        w = directions[k] / scale  # the axis in scaled entries
+        top = np.argsort(-np.abs(w))[:3]
+        names.append(f"axis {k + 1} ({', '.join(labels[i] for i in top)}, ...)")
     return directions, functional, tuple(names)
 
 
@@ -176,16 +184,6 @@ def box_entry_forms(plant, bounds, budget=DEFAULT_AFFINE_BUDGET):
     return entry_forms(plant, bounds.region, boxes[:, :, 0].min(axis=0), boxes[:, :, 1].max(axis=0), budget)
 
 
-def log_volumes(ranges):
-    """Per cell, the log of the r-dimensional volume of its parallelotope ``{J_0 + sum theta_k E_k}`` (n_cells,)."""
-    E = ranges.basis.directions
-    if E.shape[0] == 0:
-        return np.zeros(ranges.theta_lo.shape[0])
-    logdet = 0.5 * np.linalg.slogdet(E @ E.T)[1]
-    widths = np.maximum(ranges.theta_hi - ranges.theta_lo, np.finfo(float).tiny)
-    return logdet + np.log(widths).sum(axis=1)
-
-
 def _functional_of_ranges(F, lo, hi):
     """Outward-rounded ``[F x]`` for ``x`` in the boxes ``[lo[c], hi[c]]`` (n_cells, E): (n_cells, r) twice."""
     lo, hi = np.nextafter(lo, -np.inf), np.nextafter(hi, np.inf)  # the shift by J_0 was rounded
@@ -220,6 +218,5 @@ __all__ = [
     "ParameterRanges",
     "automatic_basis",
     "box_entry_forms",
-    "log_volumes",
     "parameter_ranges",
 ]
