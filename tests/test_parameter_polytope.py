@@ -163,11 +163,11 @@ def test_vertex_cap_is_named_in_the_reason():
 
 
 # ------------------------------------------------------------------ the two-link arm
-@pytest.mark.parametrize("scale,slack", [(0.1, 1.05), (0.3, 1.15)])
+@pytest.mark.parametrize("scale,slack", [(0.1, 1.05), (0.3, 1.05)])
 def test_two_link_arm_parameterised_within_15_percent_of_sampled_lower_bound(scale, slack):
     # The arm's sampled variations have numerical rank 10: all ten are kept as parameters (1024 vertices,
-    # solved on an active set), so only rounding is left to the residual; measured 0.1811 vs 0.1757 at 0.1,
-    # 0.1967 vs 0.1781 at 0.3 (6 parameters: 0.1999 and 0.5818).
+    # solved on an active set), so only rounding is left to the residual; along the principal axes of the
+    # variations measured 0.1804 vs 0.1757 at 0.1, 0.1805 vs 0.1781 at 0.3 (entry coordinates: 0.1811, 0.1967).
     arm = mp.examples.two_link_arm()
     K = arm.reference_gains.K
     hw = scale * np.array([0.1, 0.1, 0.2, 0.2])
@@ -175,6 +175,7 @@ def test_two_link_arm_parameterised_within_15_percent_of_sampled_lower_bound(sca
     c = mp.certify(arm, K, box, level="lmi", polytope=mp.ParameterPolytope("span"))
     info = c.details["polytope"]["parameters"]
     assert c.feasible and info["r"] == 10 and c.details["polytope"]["n_vertices"] <= 1024
+    assert info["coordinates"] == "principal" and info["excursions"]["principal"] < info["excursions"]["entries"]
     assert c.details["vertex_selection"]["used"] < c.details["polytope"]["n_vertices"]
     lower = sampled_lmi_gamma(arm, K, box)
     hinf = hinf_lower_bound(closed_loop_at_origin(arm, K), disturbance_matrix(arm))
@@ -182,14 +183,75 @@ def test_two_link_arm_parameterised_within_15_percent_of_sampled_lower_bound(sca
     assert c.gamma <= slack * lower
 
 
-def test_two_link_arm_default_box_certifies_with_the_default_polytope():
-    # Its whole default box, 3.1x (per axis) the largest the per-entry box polytope certifies (0.3125 of it)
-    # and 10x the +-0.01 rad where nothing but lmi certified before the parameters.
+def test_two_link_arm_default_box_within_15_percent_with_the_default_polytope():
+    # Its whole default box, 3.2x (per axis) the largest the per-entry box polytope certifies (0.3125 of it)
+    # and 10x the +-0.01 rad where nothing but lmi certified before the parameters. Measured 0.1993 against
+    # the lower bound 0.1866 (+6.8 %; in the entries' coordinates 0.6545, 3.5x).
     arm = mp.examples.two_link_arm()
     c = mp.certify(arm, None, None, level="lmi")
     assert c.feasible, c.reason
-    assert c.details["polytope"]["parameters"]["r"] == 10
-    assert 0.1866 <= c.gamma <= 0.70  # above the sampled-LMI lower bound 0.1866; measured 0.6545 (3.5x above it)
+    info = c.details["polytope"]["parameters"]
+    assert info["r"] == 10 and info["coordinates"] == "principal"
+    assert "along its principal axes" in " ".join(c.assumptions)
+    lower = sampled_lmi_gamma(arm, arm.reference_gains.K, arm.default_region)
+    assert lower <= c.gamma <= 1.15 * lower
+
+
+def test_principal_axes_span_the_entries_span_and_their_ranges_are_sound():
+    """Both orientations: the same span and residual; every theta(e) of the box in its box, J rebuilt from theta."""
+    arm = mp.examples.two_link_arm()
+    box = mp.Box(-np.array([0.2, 0.2, 0.4, 0.4]), np.array([0.2, 0.2, 0.4, 0.4]), samples=5)
+    jb = mp.jacobian_bounds(arm, box)
+    e = box.lo + (box.hi - box.lo) * np.random.default_rng(3).random((500, 4))
+    Je, Ju = arm.jacobians(e, np.tile(arm.u_ref, (500, 1)))
+    J = np.concatenate([Je.reshape(500, -1), Ju.reshape(500, -1)], axis=1)
+    projectors, found = [], {}
+    for coordinates in ("entries", "principal"):
+        rg = mp.ParameterPolytope("span", coordinates=coordinates).ranges(jb, arm)
+        b = rg.basis
+        assert b.details["coordinates"] == coordinates and b.r == 10
+        np.testing.assert_allclose(b.functional @ b.directions.T, np.eye(b.r), atol=1e-9)
+        projectors.append(b.directions.T @ b.functional)
+        theta = (J - b.J0) @ b.functional.T
+        assert np.all(theta >= rg.theta_lo[0]) and np.all(theta <= rg.theta_hi[0])
+        assert np.all(np.abs(J - b.J0 - theta @ b.directions) <= rg.residual[0] + 1e-12)
+        found[coordinates] = rg
+    np.testing.assert_allclose(projectors[0], projectors[1], atol=1e-8)
+    np.testing.assert_allclose(found["entries"].residual, found["principal"].residual, rtol=1e-6, atol=1e-12)
+    # The principal box is thin where the variations are: its corners lie far nearer the sampled Jacobians.
+    widths = found["principal"].theta_hi[0] - found["principal"].theta_lo[0]
+    assert widths.min() < 0.05 * widths.max()  # measured 2.6 %
+    auto = mp.ParameterPolytope("span").ranges(jb, arm).basis.details
+    assert auto["coordinates"] == "principal" and auto["excursions"]["principal"] < 0.2 * auto["excursions"]["entries"]
+
+
+def test_attitude_keeps_entry_coordinates():
+    # Rank 14 > 10 parameters: the principal axes are measured the farther from the samples (4.20 vs 4.29 at the
+    # worst corner but 3.50 vs 3.44 on average), and "auto" keeps the entries, as before the principal axes.
+    plant = mp.examples.rigid_body_attitude()
+    jb = mp.jacobian_bounds(plant, plant.default_region)
+    details = mp.ParameterPolytope("span").basis(jb, plant).details
+    assert details["coordinates"] == "entries" and set(details["excursions"]) == {"entries", "principal"}
+
+
+def test_coordinates_are_validated():
+    with pytest.raises(InputError, match="coordinates"):
+        mp.ParameterPolytope(coordinates="diagonal")
+    with pytest.raises(InputError, match="coordinates"):
+        mp.AutoPolytope(coordinates=3)
+
+
+def test_two_link_arm_partition_is_monotone_along_principal_axes():
+    # The orientation is chosen on the whole box, so every partition has the same basis and nested boxes.
+    arm = mp.examples.two_link_arm()
+    K, box = arm.reference_gains.K, mp.Box(-np.array([0.2, 0.2, 0.4, 0.4]), np.array([0.2, 0.2, 0.4, 0.4]), samples=5)
+    one = mp.LMILevel().certify(arm, K, box)
+    two = mp.LMILevel(partition=2).certify(arm, K, box)
+    assert one.feasible and two.feasible
+    p1, p2 = one.details["polytope"]["parameters"], two.details["polytope"]["parameters"]
+    assert p1["coordinates"] == p2["coordinates"] == "principal" and not p2["moved_to_residual"]
+    assert two.details["polytope"]["n_vertices"] > 4096  # 16 cells' corners: no vertex cap, no qhull
+    assert two.gamma <= one.gamma * (1 + 1e-7)
 
 
 # ------------------------------------------------------------------ declarations and fallbacks
@@ -317,3 +379,28 @@ def test_symbolic_declared_and_span_parameters_agree():
     assert c_sym.gamma == pytest.approx(c_dec.gamma, rel=1e-6)  # the same exact parameter
     assert c_dec.gamma <= c_span.gamma <= 1.001 * c_dec.gamma  # found from samples: within 0.1 %
     assert c_dec.gamma >= sampled_lmi_gamma(plain, K, box) * (1 - 1e-6)
+
+
+def test_corners_inside_another_cell_are_dropped_soundly_in_many_dimensions():
+    """Above qhull's dimensions the kept corners still hold every corner in their hull (an LP per dropped corner)."""
+    import scipy.optimize
+
+    from mimopi._bounds._parameter_polytope import QHULL_MAX_DIMENSION, _corners, _hull_vertices
+
+    rng = np.random.default_rng(5)
+    r = QHULL_MAX_DIMENSION + 2
+    center = rng.normal(size=(6, r)) * 0.3
+    lo, hi = center - rng.uniform(0.2, 1.0, (6, r)), center + rng.uniform(0.2, 1.0, (6, r))
+    pts = _corners(lo, hi)
+    kept = _hull_vertices(pts, lo, hi)
+    assert 0 < kept.shape[0] < pts.shape[0]
+    dropped = pts[~(pts[:, None, :] == kept[None]).all(-1).any(1)]
+    for p in dropped[rng.choice(dropped.shape[0], 12, replace=False)]:
+        # p = kept^T lam, sum lam = 1, lam >= 0 is feasible
+        A = np.vstack([kept.T, np.ones(kept.shape[0])])
+        res = scipy.optimize.linprog(np.zeros(kept.shape[0]), A_eq=A, b_eq=np.append(p, 1.0), bounds=(0, None))
+        assert res.status == 0
+    # Every extreme point of the hull (a maximiser of a random direction) is kept.
+    for w in rng.normal(size=(50, r)):
+        best = pts[np.argmax(pts @ w)]
+        assert (kept == best).all(axis=1).any()

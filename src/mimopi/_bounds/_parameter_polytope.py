@@ -524,13 +524,18 @@ class PreparedParameters(PreparedPolytope):
 def _mean_excursion(ranges, values, max_corners=4096, chunk=256):
     """How far the corners stick out: their mean distance to the nearest sampled Jacobian, entries scaled by spread.
 
-    Over at most ``max_corners`` of the cells' corners (evenly spaced in their order); both
-    orientations of a span enclose the same Jacobians, and the one whose corners are nearer the
-    real ones makes the smaller polytope where the storage is decided.
+    Over the corners of the box that holds every cell's box (at most ``max_corners`` of them, evenly
+    spaced in binary order): it does not depend on the partition (the sub-box grid is the box's), so
+    the same orientation is chosen for every partition and refinements stay nested. Both orientations
+    of a span enclose the same Jacobians; the one whose corners are nearer the real ones makes the
+    smaller polytope where the storage is decided.
     """
     basis = ranges.basis
-    corners = _corners(ranges.theta_lo, ranges.theta_hi)
-    corners = corners[np.unique(np.linspace(0, corners.shape[0] - 1, min(corners.shape[0], max_corners)).astype(int))]
+    lo, hi = ranges.theta_lo.min(axis=0), ranges.theta_hi.max(axis=0)
+    r = lo.size
+    count = 2**r if r < 62 else max_corners
+    index = np.unique(np.linspace(0, count - 1, min(count, max_corners)).astype(np.int64))
+    corners = np.where((index[:, None] >> np.arange(r, dtype=np.int64)) & 1, hi, lo)
     D = values - basis.J0[None]
     spread = D.std(axis=0)
     scale = np.maximum(spread, SPREAD_FLOOR * spread.max(initial=0.0))
