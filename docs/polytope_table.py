@@ -28,12 +28,21 @@ from _hinf import hinf_lower_bound  # noqa: E402
 
 CASES = {
     "quadruple-tank": dict(
-        scales=(0.25, 1.0, 2.0, 3.0, 3.5), box_scales=(0.25, 1.0, 2.0, 3.0), bisect=(2.0, 3.52), box_bisect=(1.0, 3.0)
+        scales=(0.25, 1.0, 2.0, 3.0, 3.5),
+        box_scales=(0.25, 1.0, 2.0, 3.0),
+        partition_scales={},
+        bisect=(2.0, 3.52),
+        box_bisect=(1.0, 3.0),
     ),
     "two-link-arm": dict(
-        scales=(0.1, 0.2, 0.3, 0.5, 1.0), box_scales=(0.1, 0.2, 0.3), bisect=(1.0, 1.5), box_bisect=(0.2, 0.5)
+        scales=(0.1, 0.2, 0.3, 0.5, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0),
+        box_scales=(0.1, 0.2, 0.3),
+        partition_scales={2: (1.5, 2.0, 2.5, 3.0), 3: (2.0, 2.5, 3.0)},
+        bisect=(3.0, 4.0),
+        box_bisect=(0.2, 0.5),
     ),
 }
+PARTITIONS = (2, 3)
 
 
 def log(msg):
@@ -60,11 +69,11 @@ def sampled_lmi(plant, K, region, n_random=200, seed=0):
     return res.gamma if res.ok else None
 
 
-def run(plant, K, region, level, polytope=None):
+def run(plant, K, region, level, polytope=None, partition=1):
     t = time.perf_counter()
     lv = {"paper": mp.PaperLevel, "lyapunov": mp.LyapunovLevel, "lmi": mp.LMILevel}[level]
     c = (
-        lv(polytope=polytope).certify(plant, K, region)
+        lv(polytope=polytope, partition=partition).certify(plant, K, region)
         if level != "paper"
         else mp.certify(plant, K, region, level="paper")
     )
@@ -72,6 +81,8 @@ def run(plant, K, region, level, polytope=None):
     return {
         "level": level,
         "polytope": "default" if polytope is None else type(polytope).__name__,
+        "partition": partition,
+        "coordinates": (poly.get("parameters") or {}).get("coordinates"),
         "feasible": bool(c.feasible),
         "gamma": c.gamma,
         "n_vertices": poly.get("n_vertices"),
@@ -115,6 +126,9 @@ def main():
             row["runs"] = [run(plant, K, region, lv) for lv in ("paper", "lyapunov", "lmi")]
             if s in spec["box_scales"]:
                 row["runs"].append(run(plant, K, region, "lmi", mp.BoxPolytope()))
+            for p, scales in spec["partition_scales"].items():
+                if s in scales:
+                    row["runs"].append(run(plant, K, region, "lmi", partition=p))
             log(f"{name} scale {s}: " + ", ".join(f"{r['level']}/{r['polytope']} {r['gamma']}" for r in row["runs"]))
             rows.append(row)
         big = {
@@ -131,28 +145,33 @@ def main():
     print(markdown({**old, **out}))
 
 
-def fmt(r):
+def fmt(r, lower=None):
+    if r is None:
+        return "(not run)"
     if not r["feasible"]:
         return "not certified"
-    return f"**{r['gamma']:.4g}** ({r['n_vertices']} v, {r['seconds']:.2g} s)"
+    gap = f", {r['gamma'] / lower - 1:+.1%}" if lower else ""
+    return f"**{r['gamma']:.4g}** ({r['n_vertices']} v, {r['seconds']:.2g} s{gap})"
 
 
 def markdown(results):
     lines = []
     for name, res in results.items():
         lines.append(f"\n{name}: H-infinity norm of the linearised loop {res['hinf']:.4g}\n")
+        parts = [p for p in PARTITIONS if any(r.get("partition", 1) == p for row in res["rows"] for r in row["runs"])]
         lines.append(
             "| scale | sampled-LMI lower bound | paper | lyapunov | lmi (default polytope) | lmi (per-entry box) |"
+            + "".join(f" lmi, partition={p} |" for p in parts)
         )
-        lines.append("|---|---|---|---|---|---|")
+        lines.append("|---|---|---|---|---|---|" + "---|" * len(parts))
         for row in res["rows"]:
-            runs = {(r["level"], r["polytope"]): r for r in row["runs"]}
-            box = runs.get(("lmi", "BoxPolytope"))
+            runs = {(r["level"], r["polytope"], r.get("partition", 1)): r for r in row["runs"]}
             lb = row["sampled_lmi"]
             lines.append(
-                f"| {row['scale']:g} | {lb:.4g} | {fmt(runs[('paper', 'default')])} | "
-                f"{fmt(runs[('lyapunov', 'default')])} | {fmt(runs[('lmi', 'default')])} | "
-                f"{fmt(box) if box else '(not run)'} |"
+                f"| {row['scale']:g} | {lb:.4g} | {fmt(runs[('paper', 'default', 1)])} | "
+                f"{fmt(runs[('lyapunov', 'default', 1)])} | {fmt(runs[('lmi', 'default', 1)], lb)} | "
+                f"{fmt(runs.get(('lmi', 'BoxPolytope', 1)), lb)} |"
+                + "".join(f" {fmt(runs.get(('lmi', 'default', p)), lb)} |" for p in parts)
             )
         big = res["largest_scale"]
         lines.append(

@@ -167,7 +167,7 @@ def test_vertex_cap_is_named_in_the_reason():
 def test_two_link_arm_parameterised_within_15_percent_of_sampled_lower_bound(scale, slack):
     # The arm's sampled variations have numerical rank 10: all ten are kept as parameters (1024 vertices,
     # solved on an active set), so only rounding is left to the residual; along the principal axes of the
-    # variations measured 0.1804 vs 0.1757 at 0.1, 0.1805 vs 0.1781 at 0.3 (entry coordinates: 0.1811, 0.1967).
+    # variations measured 0.1764 vs 0.1757 at 0.1, 0.1805 vs 0.1781 at 0.3 (entry coordinates: 0.1811, 0.1967).
     arm = mp.examples.two_link_arm()
     K = arm.reference_gains.K
     hw = scale * np.array([0.1, 0.1, 0.2, 0.2])

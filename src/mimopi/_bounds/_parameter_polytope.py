@@ -95,7 +95,8 @@ class ParameterisedPolytope(Polytope):
     parameters : dict
         ``source`` ("declared", "symbolic" or "span"), ``r``, ``labels``, ``exact``, the vertex
         counts (``corners``, ``kept_on_hull``), ``moved_to_residual`` (by the vertex cap), the
-        ``residual`` norm in the entries' units, and for "span" the rank and singular values.
+        ``residual`` norm in the entries' units, and for "span" the rank, singular values, the
+        ``coordinates`` used and, when chosen automatically, both orientations' ``excursions``.
 
     Examples
     --------
