@@ -10,6 +10,7 @@ with affine arithmetic, ``_forms``); ``_jacobian``: the driver
 from ._jacobian import BOUND_METHODS, EntryBound, JacobianBounds, jacobian_bounds
 from ._options import (
     DEFAULT_INTERVAL_BUDGET,
+    DEFAULT_MAX_PARAMETER_VERTICES,
     DEFAULT_MAX_SAMPLES,
     DEFAULT_MAX_VERTICES,
     DEFAULT_U_SAMPLES,
@@ -26,6 +27,7 @@ __all__ = [
     "JacobianBounds",
     "jacobian_bounds",
     "DEFAULT_INTERVAL_BUDGET",
+    "DEFAULT_MAX_PARAMETER_VERTICES",
     "DEFAULT_MAX_SAMPLES",
     "DEFAULT_MAX_VERTICES",
     "DEFAULT_U_SAMPLES",

@@ -18,6 +18,12 @@ DEFAULT_INTERVAL_BUDGET = 1024
 #: Default cap on the vertices of the polytope (2**10).
 DEFAULT_MAX_VERTICES = 1024
 
+#: Cap on the parameterised polytope's vertices over all cells, by default: every cell of a partition keeps its
+#: 2^r corners (the lmi level solves on an active set of them and checks all in numpy; 2^17 matrices of
+#: order 6 are 38 MB), so a finer partition never loses parameters to the residual (partition=3 at r = 10:
+#: 82 944 corners).
+DEFAULT_MAX_PARAMETER_VERTICES = 2**17
+
 #: Default size cap of the bounding grid.
 DEFAULT_MAX_SAMPLES = 200_000
 

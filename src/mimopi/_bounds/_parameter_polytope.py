@@ -23,7 +23,7 @@ from .._jacobian_parameters import ParameterBasis
 from .._validation import as_positive_float, as_positive_int, check_choice
 from ..exceptions import InputError
 from ._grid import split_points
-from ._options import DEFAULT_MAX_VERTICES
+from ._options import DEFAULT_MAX_PARAMETER_VERTICES, DEFAULT_MAX_VERTICES
 from ._parameterisation import (
     COORDINATES,
     DEFAULT_AFFINE_BUDGET,
@@ -48,12 +48,6 @@ AFFINE_ASSUMPTION = (
 
 #: A corner is left out of the vertices only if it lies this far inside every facet of their hull (unit spans).
 HULL_MARGIN = 1e-9
-
-#: Cap on the parameterised polytope's vertices over all cells, by default: every cell of a partition keeps its
-#: 2^r corners (the lmi level solves on an active set of them and checks all in numpy; 2^17 matrices of
-#: order 6 are 38 MB), so a finer partition never loses parameters to the residual (partition=3 at r = 10:
-#: 82 944 corners).
-DEFAULT_MAX_PARAMETER_VERTICES = 2**17
 
 #: Above this many varying parameters the hull of the corners is not computed (qhull's cost grows
 #: exponentially with the dimension); the corners that lie inside another cell's box are still dropped.
@@ -650,7 +644,6 @@ def _cached(plant, bounds, method, compute):
 
 
 __all__ = [
-    "DEFAULT_MAX_PARAMETER_VERTICES",
     "PARAMETER_SOURCES",
     "THIN_RESIDUAL",
     "ParameterisedPolytope",

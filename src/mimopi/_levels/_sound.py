@@ -9,6 +9,7 @@ import numpy as np
 
 from .._bounds import (
     DEFAULT_INTERVAL_BUDGET,
+    DEFAULT_MAX_PARAMETER_VERTICES,
     DEFAULT_MAX_VERTICES,
     DEFAULT_U_SAMPLES,
     AutoPolytope,
@@ -84,7 +85,11 @@ class _SoundLevel(CertificateLevel):
         # Validated here (one-line errors before any work); the bounds cache keys on them.
         self.bound_options = check_bound_options(partition, u_samples, safety, interval_budget)
         if polytope is None:
-            polytope = AutoPolytope(self.max_vertices)
+            # A cap given explicitly caps both kinds of the default polytope; by default the parameterised one
+            # keeps every cell's corners (they are solved on an active set).
+            explicit = self.max_vertices != DEFAULT_MAX_VERTICES
+            cap = self.max_vertices if explicit else DEFAULT_MAX_PARAMETER_VERTICES
+            polytope = AutoPolytope(self.max_vertices, max_parameter_vertices=cap)
         elif not isinstance(polytope, PolytopeMethod):
             raise InputTypeError(
                 f"polytope: expected a PolytopeMethod (e.g. mimopi.BoxPolytope), got {type(polytope).__name__}"

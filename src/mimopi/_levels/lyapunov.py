@@ -39,8 +39,10 @@ class LyapunovLevel(_SoundLevel):
         then the vertices. A precomputed :class:`~mimopi.JacobianBounds` for the
         same region is reused as is.
     max_vertices : int
-        Cap on the vertices of the default polytope (:class:`~mimopi.AutoPolytope`);
-        what lies beyond it is bounded in norm (the reason says so).
+        Cap on the vertices of the default polytope (:class:`~mimopi.AutoPolytope`): of its
+        per-entry box, and when given, of its parameterised polytope too (by default that one
+        keeps every cell's corners, up to 2^17); what lies beyond it is bounded in norm (the
+        reason says so).
     include_rates : bool
         Shrink the validity region so the plant's rate limits cannot be active.
     partition : int or sequence of int

@@ -53,7 +53,11 @@ def register(sub):
     p.add_argument("--bounds", default="auto", help="auto | interval | sampled | grid (grid is NOT a bound) [auto]")
     p.add_argument("--partition", default="1", help="cells per axis of the (e, u) box, an int or one per axis [1]")
     p.add_argument(
-        "--max-vertices", dest="max_vertices", type=integer, default=None, help="cap on polytope vertices [1024]"
+        "--max-vertices",
+        dest="max_vertices",
+        type=integer,
+        default=None,
+        help="cap on the default polytope's vertices [1024; parameters 2^17]",
     )
     p.add_argument("--solver", help="cvxpy solver of level lmi [CLARABEL]")
     add_weight_args(p)
