@@ -50,7 +50,16 @@ from ._falsification import (
 from ._gains import PIGains
 from ._indices import Field, attractor_index, dissipativity_width, pointwise_index, robust_rate
 from ._jacobian_parameters import JacobianParameters
-from ._levels import BatchColumns, BatchKernel, CertificateLevel, LMILevel, LMIPDLevel, LyapunovLevel, PaperLevel
+from ._levels import (
+    BatchColumns,
+    BatchKernel,
+    CertificateLevel,
+    LMILevel,
+    LMIPDLevel,
+    LyapunovLevel,
+    PaperLevel,
+    RefinedPartition,
+)
 from ._limits import Limits
 from ._linalg import get_kernels, set_kernels, spectral_abscissa, transient_constant
 from ._plant import Plant
@@ -146,6 +155,7 @@ __all__ = [
     "LyapunovLevel",
     "LMILevel",
     "LMIPDLevel",
+    "RefinedPartition",
     "certify",
     "Certificate",
     "Weights",

@@ -16,6 +16,7 @@ from ._options import (
     DEFAULT_U_SAMPLES,
     BoundOptions,
     check_bound_options,
+    check_partition,
 )
 from ._parameter_polytope import AutoPolytope, ParameterisedPolytope, ParameterPolytope, PreparedParameters
 from ._polytope import BoxPolytope, CellBoxes, Polytope, PolytopeGroup, PolytopeMethod, PreparedPolytope
@@ -33,6 +34,7 @@ __all__ = [
     "DEFAULT_U_SAMPLES",
     "BoundOptions",
     "check_bound_options",
+    "check_partition",
     "BoxPolytope",
     "AutoPolytope",
     "ParameterPolytope",

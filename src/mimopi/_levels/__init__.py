@@ -7,6 +7,7 @@ from .lmi import LMILevel
 from .lmi_pd import LMIPDLevel
 from .lyapunov import LyapunovLevel
 from .paper import PaperLevel
+from .refined import RefinedPartition
 
 __all__ = [
     "CertificateLevel",
@@ -14,6 +15,7 @@ __all__ = [
     "LyapunovLevel",
     "LMILevel",
     "LMIPDLevel",
+    "RefinedPartition",
     "LEVELS",
     "make_level",
     "register_level",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -18,6 +20,7 @@ from .._bounds import (
     PolytopeMethod,
     as_bound_method,
     check_bound_options,
+    check_partition,
     jacobian_bounds,
 )
 from .._certificate import Certificate
@@ -100,6 +103,23 @@ class _SoundLevel(CertificateLevel):
 
     def __repr__(self):
         return f"{type(self).__name__}(bounds={self.bound_method!r}, max_vertices={self.max_vertices})"
+
+    def with_partition(self, partition):
+        """This level with another partition of the (e, u) box, every other option the same.
+
+        Parameters
+        ----------
+        partition : int or tuple of int
+            Cells per axis (one int: along every axis the Jacobians depend on).
+
+        Returns
+        -------
+        CertificateLevel
+            A copy of this level.
+        """
+        out = copy.copy(self)
+        out.bound_options = dataclasses.replace(self.bound_options, partition=check_partition(partition))
+        return out
 
     @property
     def bound_method(self):

@@ -16,7 +16,7 @@ import numpy as np
 from .._bounds._jacobian import BOUND_METHODS
 from .._certify import certify
 from .._indices import CONVENTIONS
-from .._levels import LEVELS
+from .._levels import LEVELS, RefinedPartition, make_level
 from .._validation import as_positive_int, check_choice
 from .._weights import Weights, as_weights
 from ..exceptions import InputError
@@ -51,7 +51,11 @@ def register(sub):
     )
     add_scope_args(p)
     p.add_argument("--bounds", default="auto", help="auto | interval | sampled | grid (grid is NOT a bound) [auto]")
-    p.add_argument("--partition", default="1", help="cells per axis of the (e, u) box, an int or one per axis [1]")
+    p.add_argument(
+        "--partition",
+        default="1",
+        help="cells per axis of the (e, u) box, an int, one per axis, or auto (a greedy search) [1]",
+    )
     p.add_argument(
         "--max-vertices",
         dest="max_vertices",
@@ -200,8 +204,9 @@ def run(args):
     check_choice(args.bounds, "--bounds", BOUND_METHODS)
     if args.max_vertices is not None:
         as_positive_int(args.max_vertices, "--max-vertices")
-    partition = parse_ints(args.partition, "--partition", "cells per axis", minimum=1)
-    if not sound_opts and (args.u_box or args.bounds != "auto" or partition != 1 or args.max_vertices):
+    refine = args.partition.strip() == "auto"
+    partition = 1 if refine else parse_ints(args.partition, "--partition", "cells per axis", minimum=1)
+    if not sound_opts and (args.u_box or args.bounds != "auto" or partition != 1 or refine or args.max_vertices):
         raise InputError(
             "--convention: paper-code reproduces the paper's grid sup with J_u at u_ref; it takes no "
             "--u-box/--bounds/--partition/--max-vertices"
@@ -227,8 +232,11 @@ def run(args):
                 f"--solver: {args.solver!r} is not installed; available: {', '.join(cp.installed_solvers())}"
             )
         options["solver"] = args.solver.upper()
+    level = args.level
+    if refine:  # the partition a greedy search picks, around the level with the other options
+        level, options = RefinedPartition(make_level(level, args.convention, **options)), {}
     cert = certify(
-        plant, gains, region, level=args.level, convention=args.convention, scope=scope, weights=weights, **options
+        plant, gains, region, level=level, convention=args.convention, scope=scope, weights=weights, **options
     )
     try:
         text = cert.to_json(out)  # writes FILE too when --out is given
