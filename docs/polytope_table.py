@@ -31,6 +31,7 @@ CASES = {
         scales=(0.25, 1.0, 2.0, 3.0, 3.5),
         box_scales=(0.25, 1.0, 2.0, 3.0),
         partition_scales={},
+        refined_scales=(),
         bisect=(2.0, 3.52),
         box_bisect=(1.0, 3.0),
     ),
@@ -38,6 +39,7 @@ CASES = {
         scales=(0.1, 0.2, 0.3, 0.5, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0),
         box_scales=(0.1, 0.2, 0.3),
         partition_scales={2: (1.5, 2.0, 2.5, 3.0), 3: (2.0, 2.5, 3.0)},
+        refined_scales=(1.0, 1.5, 2.0, 2.5, 3.0),
         bisect=(3.0, 4.0),
         box_bisect=(0.2, 0.5),
     ),
@@ -72,16 +74,18 @@ def sampled_lmi(plant, K, region, n_random=200, seed=0):
 def run(plant, K, region, level, polytope=None, partition=1):
     t = time.perf_counter()
     lv = {"paper": mp.PaperLevel, "lyapunov": mp.LyapunovLevel, "lmi": mp.LMILevel}[level]
-    c = (
-        lv(polytope=polytope, partition=partition).certify(plant, K, region)
-        if level != "paper"
-        else mp.certify(plant, K, region, level="paper")
-    )
+    if level == "paper":
+        c = mp.certify(plant, K, region, level="paper")
+    elif partition == "refined":
+        c = mp.RefinedPartition(lv(polytope=polytope), progress=False).certify(plant, K, region)
+    else:
+        c = lv(polytope=polytope, partition=partition).certify(plant, K, region)
     poly = c.details.get("polytope", {}) if isinstance(c.details, dict) else {}
     return {
         "level": level,
         "polytope": "default" if polytope is None else type(polytope).__name__,
-        "partition": partition,
+        "partition": c.details["refinement"]["partition"] if partition == "refined" else partition,
+        "refined": partition == "refined",
         "coordinates": (poly.get("parameters") or {}).get("coordinates"),
         "feasible": bool(c.feasible),
         "gamma": c.gamma,
@@ -129,6 +133,8 @@ def main():
             for p, scales in spec["partition_scales"].items():
                 if s in scales:
                     row["runs"].append(run(plant, K, region, "lmi", partition=p))
+            if s in spec["refined_scales"]:
+                row["runs"].append(run(plant, K, region, "lmi", partition="refined"))
             log(f"{name} scale {s}: " + ", ".join(f"{r['level']}/{r['polytope']} {r['gamma']}" for r in row["runs"]))
             rows.append(row)
         big = {
@@ -145,27 +151,34 @@ def main():
     print(markdown({**old, **out}))
 
 
+def _key(r):
+    return (r["level"], r["polytope"], "refined" if r.get("refined") else r.get("partition", 1))
+
+
 def fmt(r, lower=None):
     if r is None:
         return "(not run)"
     if not r["feasible"]:
         return "not certified"
     gap = f", {r['gamma'] / lower - 1:+.1%}" if lower else ""
-    return f"**{r['gamma']:.4g}** ({r['n_vertices']} v, {r['seconds']:.2g} s{gap})"
+    cells = f", {tuple(r['partition'])}" if r.get("refined") else ""
+    return f"**{r['gamma']:.4g}** ({r['n_vertices']} v, {r['seconds']:.2g} s{gap}{cells})"
 
 
 def markdown(results):
     lines = []
     for name, res in results.items():
         lines.append(f"\n{name}: H-infinity norm of the linearised loop {res['hinf']:.4g}\n")
-        parts = [p for p in PARTITIONS if any(r.get("partition", 1) == p for row in res["rows"] for r in row["runs"])]
+        parts = [p for p in PARTITIONS if any(_key(r)[2] == p for row in res["rows"] for r in row["runs"])]
+        refined = any(r.get("refined") for row in res["rows"] for r in row["runs"])
+        parts += ["refined"] if refined else []
         lines.append(
             "| scale | sampled-LMI lower bound | paper | lyapunov | lmi (default polytope) | lmi (per-entry box) |"
-            + "".join(f" lmi, partition={p} |" for p in parts)
+            + "".join(f" lmi, partition={p} |" if p != "refined" else " lmi, RefinedPartition |" for p in parts)
         )
         lines.append("|---|---|---|---|---|---|" + "---|" * len(parts))
         for row in res["rows"]:
-            runs = {(r["level"], r["polytope"], r.get("partition", 1)): r for r in row["runs"]}
+            runs = {_key(r): r for r in row["runs"]}
             lb = row["sampled_lmi"]
             lines.append(
                 f"| {row['scale']:g} | {lb:.4g} | {fmt(runs[('paper', 'default', 1)])} | "
