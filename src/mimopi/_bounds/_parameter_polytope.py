@@ -516,11 +516,12 @@ class PreparedParameters(PreparedPolytope):
         return text + (f" ({info['chosen']})" if info.get("chosen") else "")
 
 
-def _mean_excursion(ranges, values, max_corners=4096, chunk=256):
+def _mean_excursion(ranges, values, max_corners=4096, max_samples=4096, chunk=256):
     """How far the corners stick out: their mean distance to the nearest sampled Jacobian, entries scaled by spread.
 
     Over the corners of the box that holds every cell's box (at most ``max_corners`` of them, evenly
-    spaced in binary order): it does not depend on the partition (the sub-box grid is the box's), so
+    spaced in binary order) and at most ``max_samples`` of the samples (evenly spaced; a chunk's distances
+    stay a few MB on the largest grids): it does not depend on the partition (the sub-box grid is the box's), so
     the same orientation is chosen for every partition and refinements stay nested. Both orientations
     of a span enclose the same Jacobians; the one whose corners are nearer the real ones makes the
     smaller polytope where the storage is decided.
@@ -531,6 +532,7 @@ def _mean_excursion(ranges, values, max_corners=4096, chunk=256):
     count = 2**r if r < 62 else max_corners
     index = np.unique(np.linspace(0, count - 1, min(count, max_corners)).astype(np.int64))
     corners = np.where((index[:, None] >> np.arange(r, dtype=np.int64)) & 1, hi, lo)
+    values = values[np.unique(np.linspace(0, values.shape[0] - 1, min(values.shape[0], max_samples)).astype(int))]
     D = values - basis.J0[None]
     spread = D.std(axis=0)
     scale = np.maximum(spread, SPREAD_FLOOR * spread.max(initial=0.0))
