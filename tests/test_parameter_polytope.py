@@ -220,14 +220,14 @@ def test_principal_axes_span_the_entries_span_and_their_ranges_are_sound():
     np.testing.assert_allclose(found["entries"].residual, found["principal"].residual, rtol=1e-6, atol=1e-12)
     # The principal box is thin where the variations are: its corners lie far nearer the sampled Jacobians.
     widths = found["principal"].theta_hi[0] - found["principal"].theta_lo[0]
-    assert widths.min() < 0.05 * widths.max()  # measured 2.6 %
+    assert widths.min() < 0.05 * widths.max()  # measured 2.4 %
     auto = mp.ParameterPolytope("span").ranges(jb, arm).basis.details
     assert auto["coordinates"] == "principal" and auto["excursions"]["principal"] < 0.2 * auto["excursions"]["entries"]
 
 
 def test_attitude_keeps_entry_coordinates():
-    # Rank 14 > 10 parameters: the principal axes are measured the farther from the samples (4.20 vs 4.29 at the
-    # worst corner but 3.50 vs 3.44 on average), and "auto" keeps the entries, as before the principal axes.
+    # Rank 14 > 10 parameters: the principal axes' corners lie farther from the samples (mean scaled distance
+    # 3.72 against 3.46, measured), and "auto" keeps the entries (their gamma is 0.3 % the smaller).
     plant = mp.examples.rigid_body_attitude()
     jb = mp.jacobian_bounds(plant, plant.default_region)
     details = mp.ParameterPolytope("span").basis(jb, plant).details
@@ -252,6 +252,14 @@ def test_two_link_arm_partition_is_monotone_along_principal_axes():
     assert p1["coordinates"] == p2["coordinates"] == "principal" and not p2["moved_to_residual"]
     assert two.details["polytope"]["n_vertices"] > 4096  # 16 cells' corners: no vertex cap, no qhull
     assert two.gamma <= one.gamma * (1 + 1e-7)
+    # What the orientation is chosen on, the box of theta over all sub-boxes, is the same for both partitions.
+    h1, h2 = (mp.ParameterPolytope().ranges(mp.jacobian_bounds(arm, box, partition=p), arm) for p in (1, 2))
+    # (equal to rounding: the matrix products of the affine forms may round differently from run to run)
+    np.testing.assert_allclose(h1.hull_lo, h2.hull_lo, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(h1.hull_hi, h2.hull_hi, rtol=1e-13, atol=1e-15)
+    slack = 1e-13 * np.abs(h1.theta_hi[0] - h1.theta_lo[0])
+    assert h2.theta_lo.shape[0] == 16
+    assert np.all(h2.theta_lo >= h1.theta_lo[0] - slack) and np.all(h2.theta_hi <= h1.theta_hi[0] + slack)
 
 
 # ------------------------------------------------------------------ declarations and fallbacks

@@ -22,7 +22,13 @@ def test_arm_splits_the_shoulder_axis_and_equals_that_partition_certified_direct
     c = mp.RefinedPartition(mp.LMILevel(), max_vertices=2048, progress=False).certify(arm, K, box)
     ref = c.details["refinement"]
     assert c.feasible and ref["partition"] == [2, 1, 1, 1]
-    assert [r["partition"] for r in ref["tried"]] == [[1, 1, 1, 1], [2, 1, 1, 1], [1, 2, 1, 1], [1, 1, 2, 1], [1, 1, 1, 2]]
+    assert [r["partition"] for r in ref["tried"]] == [
+        [1, 1, 1, 1],
+        [2, 1, 1, 1],
+        [1, 2, 1, 1],
+        [1, 1, 2, 1],
+        [1, 1, 1, 2],
+    ]
     assert "max_vertices=2048" in ref["stopped"] and "chosen by refinement among 5 partitions" in c.reason
     one = ref["tried"][0]["gamma"]
     assert all(r["gamma"] <= one * (1 + 1e-7) for r in ref["tried"][1:])  # refinements never raise gamma
@@ -66,7 +72,9 @@ def test_with_partition_copies_the_level():
 def test_partition_auto_on_the_command_line(capsys):
     from _cli import run
 
-    code, out, err = run(capsys, "certify", "--plant", "quadruple-tank", "--level", "lmi", "--partition", "auto", "--json")
+    code, out, err = run(
+        capsys, "certify", "--plant", "quadruple-tank", "--level", "lmi", "--partition", "auto", "--json"
+    )
     assert code == 0, err
     d = json.loads(out)
     assert d["feasible"] and "chosen by refinement" in d["reason"]

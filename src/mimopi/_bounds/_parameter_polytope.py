@@ -519,15 +519,15 @@ class PreparedParameters(PreparedPolytope):
 def _mean_excursion(ranges, values, max_corners=4096, max_samples=4096, chunk=256):
     """How far the corners stick out: their mean distance to the nearest sampled Jacobian, entries scaled by spread.
 
-    Over the corners of the box that holds every cell's box (at most ``max_corners`` of them, evenly
+    Over the corners of the box of theta over all sub-boxes (at most ``max_corners`` of them, evenly
     spaced in binary order) and at most ``max_samples`` of the samples (evenly spaced; a chunk's distances
-    stay a few MB on the largest grids): it does not depend on the partition (the sub-box grid is the box's), so
-    the same orientation is chosen for every partition and refinements stay nested. Both orientations
+    stay a few MB on the largest grids): that box does not depend on the partition (the sub-box grid is the
+    box's), so the same orientation is chosen for every partition and refinements stay nested. Both orientations
     of a span enclose the same Jacobians; the one whose corners are nearer the real ones makes the
     smaller polytope where the storage is decided.
     """
     basis = ranges.basis
-    lo, hi = ranges.theta_lo.min(axis=0), ranges.theta_hi.max(axis=0)
+    lo, hi = ranges.hull_lo, ranges.hull_hi
     r = lo.size
     count = 2**r if r < 62 else max_corners
     index = np.unique(np.linspace(0, count - 1, min(count, max_corners)).astype(np.int64))

@@ -120,7 +120,9 @@ class ParameterRanges:
     """Per cell, the box of the parameters and the entry-wise bound of the residual.
 
     ``theta_lo``, ``theta_hi`` (n_cells, r): every ``theta(e, u)`` with ``(e, u)`` in cell c lies in
-    that box; ``residual`` (n_cells, E): ``|R(e, u)| <= residual[c]`` entry by entry there.
+    that box; ``residual`` (n_cells, E): ``|R(e, u)| <= residual[c]`` entry by entry there;
+    ``hull_lo``, ``hull_hi`` (r,): the box over all sub-boxes, before the cells' boxes are intersected
+    with the entries' own ranges -- the same for every partition of the box.
     """
 
     basis: ParameterBasis
@@ -128,6 +130,8 @@ class ParameterRanges:
     theta_hi: np.ndarray
     residual: np.ndarray
     n_boxes: int
+    hull_lo: np.ndarray | None = None
+    hull_hi: np.ndarray | None = None
     assumptions: tuple = ()
     details: dict = field(default_factory=dict)
 
@@ -175,7 +179,7 @@ def parameter_ranges(plant, bounds, basis, budget=DEFAULT_AFFINE_BUDGET, forms=N
         # correlation, the entries' own ranges are tighter where the affine form of a steep function is wide.
         i_lo, i_hi = _functional_of_ranges(basis.functional, bounds.cell_lo - basis.J0, bounds.cell_hi - basis.J0)
         out_lo, out_hi = np.maximum(out_lo, i_lo), np.minimum(out_hi, i_hi)
-    return ParameterRanges(basis, out_lo, out_hi, residual, n_boxes)
+    return ParameterRanges(basis, out_lo, out_hi, residual, n_boxes, t_lo.min(axis=0), t_hi.max(axis=0))
 
 
 def box_entry_forms(plant, bounds, budget=DEFAULT_AFFINE_BUDGET):

@@ -107,32 +107,26 @@ class RefinedPartition(CertificateLevel):
                 bar.set_postfix_str(f"{list(partition)}: {_gamma_text(cert)}")
                 return cert
 
-            best, stopped = attempt(counts), None
-            while stopped is None:
+            best = attempt(counts)
+            while True:
                 steps = _steps(counts, room, varies, feasible=best.feasible)
-                n_vertices = best.details["polytope"]["n_vertices"]
-                factor = 2 if best.feasible else 2 ** max((sum(varies) if steps else 0), 1)
+                # Doubling the cells along k axes at most multiplies the corners by 2^k.
+                growth = max((int(np.prod(np.divide(p, counts))) for p in steps), default=0)
                 if not steps:
                     stopped = "no axis the Jacobians depend on can be split further on the bounding grid"
-                elif n_vertices * factor > self.max_vertices:
+                elif best.details["polytope"]["n_vertices"] * growth > self.max_vertices:
                     stopped = f"the next partition could have more than max_vertices={self.max_vertices} vertices"
                 elif self.max_seconds is not None and time.perf_counter() - t0 > self.max_seconds:
                     stopped = f"max_seconds={self.max_seconds:g} passed"
-                if stopped:
-                    break
-                found = [(p, attempt(p)) for p in steps]
-                p, cert = min(found, key=lambda x: x[1].gamma if x[1].feasible else np.inf)
-                if not cert.feasible:
-                    if best.feasible:
-                        stopped = "no split certifies"  # cannot happen for a refinement, kept as a guard
+                else:
+                    p, cert = min(((p, attempt(p)) for p in steps), key=lambda x: _gamma_or_inf(x[1]))
+                    if best.feasible and _gamma_or_inf(cert) > best.gamma * (1.0 - self.min_gain):
+                        best_gain = f"best {1.0 - cert.gamma / best.gamma:+.2%}" if cert.feasible else "none certifies"
+                        stopped = f"no axis lowers gamma by min_gain={self.min_gain:g} ({best_gain})"
                     else:
                         counts, best = p, cert
-                    continue
-                gain = 1.0 - cert.gamma / best.gamma if best.feasible else 1.0
-                if best.feasible and gain < self.min_gain:
-                    stopped = f"no axis lowers gamma by min_gain={self.min_gain:g} (best {gain:+.2%})"
-                    break
-                counts, best = p, cert
+                        continue
+                break
         return _with_refinement(best, counts, tried, stopped, time.perf_counter() - t0)
 
 
@@ -162,6 +156,10 @@ def _row(partition, cert, seconds):
         "n_vertices": int(cert.details["polytope"]["n_vertices"]),
         "seconds": float(seconds),
     }
+
+
+def _gamma_or_inf(cert):
+    return cert.gamma if cert.feasible else np.inf
 
 
 def _gamma_text(cert):
