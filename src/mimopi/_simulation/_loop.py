@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,15 +67,23 @@ class StateLayout:
         return self.w_dot_gram.stop > self.ce_gram.start
 
 
+@functools.lru_cache(maxsize=16)
+def _upper_triangle(k):
+    """``np.triu_indices(k)``, computed once per size (packed_gram runs in every right-hand side evaluation)."""
+    i, j = np.triu_indices(k)
+    i.flags.writeable = j.flags.writeable = False
+    return i, j
+
+
 def packed_gram(v):
     """The upper triangles of ``v v'`` per row (N, k(k+1)/2), row-major (``np.triu_indices``)."""
-    i, j = np.triu_indices(v.shape[1])
+    i, j = _upper_triangle(v.shape[1])
     return v[:, i] * v[:, j]
 
 
 def unpacked_gram(x, k):
     """The symmetric (N, k, k) matrices of packed upper triangles ``x`` (N, k(k+1)/2)."""
-    i, j = np.triu_indices(k)
+    i, j = _upper_triangle(k)
     G = np.zeros((x.shape[0], k, k))
     G[:, i, j] = x
     G[:, j, i] = x
