@@ -377,10 +377,11 @@ class BatchCertifier:
         self.level_name = getattr(self.level, "name", type(self.level).__name__)
         self.convention = getattr(self.level, "convention", convention)
         self.weights = as_weights(weights, plant)
-        loop, loop_region = (
+        # where the certificates are made: the loop in the weighted coordinates (certify does the same)
+        self.loop, self.loop_region = (
             (plant, self.region) if self.weights is None else weighted_plant(self.weights, plant, self.region)
         )
-        self.kernel = self.level.batch_kernel(loop, loop_region)
+        self.kernel = self.level.batch_kernel(self.loop, self.loop_region)
         self.batched = bool(self.kernel.portable)
 
     def __repr__(self):
@@ -422,7 +423,7 @@ class BatchCertifier:
         N = K.shape[0]
         size = self._chunk_size(N)
         executor = self.executor if self.batched else None
-        K_loop = K if self.weights is None else loop_gain_stack(self.weights, K, self.plant.n)
+        K_loop = loop_gain_stack(self.weights, K, self.plant.n)
         chunks = [K_loop[i : i + size] for i in range(0, N, size)]
         bar = progress_bar(N, f"certify_many ({self.level_name})", progress)
         try:

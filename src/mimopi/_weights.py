@@ -183,17 +183,12 @@ def loop_gain_stack(weights, K, n):
     """Stacked physical gains ``[K_P, K_I]`` (N, m, n + p) as the weighted loop's ``[K_P, K_I W_z^-1]``.
 
     One batched solve per call, the same arithmetic for one candidate (N = 1) as for many, so a batch and
-    one-by-one :func:`~mimopi.certify` give the same bits."""
-    Wz = weights.s
+    one-by-one :func:`~mimopi.certify` give the same bits. No weights (None) or no ``W_z``: ``K`` itself."""
+    Wz = None if weights is None else weights.s
     if Wz is None:
         return K
     KI = np.linalg.solve(np.broadcast_to(Wz.T, (K.shape[0],) + Wz.shape), K[:, :, n:].transpose(0, 2, 1))
     return np.concatenate([K[:, :, :n], KI.transpose(0, 2, 1)], axis=2)
-
-
-def physical_gain_stack(weights, K, n):
-    """The inverse of :func:`loop_gain_stack`: the loop's ``[K_P, K_I~]`` as the physical ``[K_P, K_I~ W_z]``."""
-    return K if weights.s is None else np.concatenate([K[:, :, :n], K[:, :, n:] @ weights.s], axis=2)
 
 
 def storage_scaling(weights, plant):

@@ -21,7 +21,7 @@ from .._gains import PIGains
 from .._levels import BatchColumns
 from .._levels._batched import OriginJacobians
 from .._scope import resolve_scope, scoped
-from .._weights import loop_gain_stack, weighted_plant
+from .._weights import loop_gain_stack
 from ..exceptions import InputError
 
 #: The per-candidate columns a plant-scope batch adds to a :class:`CertificateBatch`.
@@ -149,10 +149,8 @@ class PlantScopeCertifier:
             plant, region, level, convention, executor=executor, chunk_size=chunk_size, weights=weights, **options
         )
         self.weights = self.model.weights
-        # where the certificates are made and closed: the loop in the weighted coordinates (certify does the same)
-        self.loop, self.loop_region = (
-            (plant, region) if self.weights is None else weighted_plant(self.weights, plant, region)
-        )
+        # where the certificates are made and closed (the same loop object: its bounds are cached once)
+        self.loop, self.loop_region = self.model.loop, self.model.loop_region
         self.level = self.model.level
         self.level_name, self.convention = self.model.level_name, self.model.convention
         # as certify(scope="plant") refuses them: sampled Jacobian ranges are no guarantee about the plant
@@ -163,9 +161,7 @@ class PlantScopeCertifier:
 
     def _loop_gains(self, K):
         K = np.asarray(K, dtype=float)[None]
-        return PIGains.from_stacked(
-            (K if self.weights is None else loop_gain_stack(self.weights, K, self.plant.n))[0], self.plant.n
-        )
+        return PIGains.from_stacked(loop_gain_stack(self.weights, K, self.plant.n)[0], self.plant.n)
 
     def _certificate(self, K):
         """The level's certificate of one candidate (as :func:`certify` computes it, in the loop's coordinates)."""
@@ -180,7 +176,7 @@ class PlantScopeCertifier:
             model = self.model.certify(K)
         else:  # the loop route: keep each certificate, its closure needs its P
             certs = [self._certificate(k) for k in K]
-            K_loop = K if self.weights is None else loop_gain_stack(self.weights, K, self.plant.n)
+            K_loop = loop_gain_stack(self.weights, K, self.plant.n)
             # I_K does not depend on the level: the batched origin, as the level's loop kernel computes it
             cols = BatchColumns.from_certificates(certs, I=OriginJacobians.of(self.loop).at(K_loop).I)
             model = CertificateBatch(
