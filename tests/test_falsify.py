@@ -538,6 +538,8 @@ def test_pool_workers_run_their_blas_on_one_thread():
     here = openblas_threads()
     if not here:
         pytest.skip("no OpenBLAS loaded (another BLAS, or not Linux)")
+    if all(h == 1 for h in here):
+        pytest.skip("the parent already runs OpenBLAS on one thread: the workers' setting would show nothing")
     with Workers(None, "process", 2) as workers:
         seen = list(workers.map(_worker_blas_threads, [0, 1]))
     assert seen == [([1] * len(here), "1")] * 2
