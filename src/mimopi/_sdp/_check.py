@@ -261,8 +261,7 @@ def _storage_checker(P, vertices, G, residual, residual_matrix):
                 detail="gamma <= 0" if not gamma > 0 else "not finite",
             )
         if prep is None:
-            E = None if residual_matrix is None else np.asarray(residual_matrix, dtype=float)[None]
-            prep = _Prepared(P[None], V[None], G, np.array([float(residual)]), E)
+            prep = _prepared_one(P, V, G, residual, residual_matrix)
         worst, tol = _check_rung(prep, np.array([0]), np.array([gamma]))
         worst, tol = float(worst[0]), float(tol[0])
         return StorageCheck(ok=bool(worst <= -tol and prep.p_ok[0]), worst_eig=worst, tolerance=tol, p_min_eig=p_min)
@@ -298,11 +297,29 @@ def vertex_margins(P, gamma, vertices, G, residual=0.0, residual_matrix=None):
     >>> bool(worst[0] > -tol), bool(worst[1] <= -tol)  # gamma = 1 is the least for A = -I, enough for A = -2I
     (True, True)
     """
+    worst, tol, _ = margins_and_check(P, gamma, vertices, G, residual, residual_matrix)
+    return worst, tol
+
+
+def margins_and_check(P, gamma, vertices, G, residual=0.0, residual_matrix=None):
+    """:func:`vertex_margins` and the :class:`StorageCheck` :func:`verify_storage` would return, from one pass.
+
+    For a finite ``P`` and ``gamma > 0``; the check is ``worst.max()``, the tolerance and ``P > 0``.
+    """
     P, V, G = _as_stack(P, vertices, G)
-    E = None if residual_matrix is None else np.asarray(residual_matrix, dtype=float)[None]
-    prep = _Prepared(P[None], V[None], G, np.array([float(residual)]), E)
+    prep = _prepared_one(P, V, G, residual, residual_matrix)
     worst, tol = _vertex_rung(prep, np.array([0]), np.array([float(gamma)]))
-    return worst[0], float(tol[0])
+    worst, tol = worst[0], float(tol[0])
+    top = float(worst.max())
+    p_min = float(np.linalg.eigvalsh(P)[0])
+    check = StorageCheck(ok=bool(top <= -tol and prep.p_ok[0]), worst_eig=top, tolerance=tol, p_min_eig=p_min)
+    return worst, tol, check
+
+
+def _prepared_one(P, V, G, residual, residual_matrix):
+    """:class:`_Prepared` for one storage ``P`` on the vertices ``V``."""
+    E = None if residual_matrix is None else np.asarray(residual_matrix, dtype=float)[None]
+    return _Prepared(P[None], V[None], G, np.array([float(residual)]), E)
 
 
 #: Relative enlargements of a closed-form gamma tried by :func:`verified_gamma`, in order.

@@ -16,9 +16,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .._linalg import lambda_max_sym
 from .._validation import as_positive_int
 from ..exceptions import InputTypeError
-from ._check import verify_storage, vertex_margins
+from ._check import margins_and_check
 
 
 class VertexSelection:
@@ -145,10 +146,9 @@ class ActiveSet(VertexSelection):
             if not res.ok:
                 why = f"a subset solve failed ({res.status})"
                 break
-            worst, tol = vertex_margins(res.P, res.gamma, V, G, residual, residual_matrix)
+            worst, tol, check = margins_and_check(res.P, res.gamma, V, G, residual, residual_matrix)
             violated = np.nonzero(worst > -tol)[0]
             if violated.size == 0:
-                check = verify_storage(res.P, res.gamma, V, G, residual, residual_matrix)
                 if check.ok:
                     return _widened(res, check, nv), _record(self.name, rounds, chosen.size, nv, added, seconds)
                 why = f"no vertex is violated but the check fails ({check.detail or 'P is not positive definite'})"
@@ -225,7 +225,7 @@ def _least_decay(V, P0):
     if P0 is None:
         return np.arange(V.shape[0])
     P0 = 0.5 * (P0 + P0.T)
-    lam = np.linalg.eigvalsh(np.swapaxes(V, 1, 2) @ P0 + P0 @ V)[:, -1]
+    lam = lambda_max_sym(np.swapaxes(V, 1, 2) @ P0 + P0 @ V)
     return np.argsort(-lam, kind="stable")
 
 
