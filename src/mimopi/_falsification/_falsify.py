@@ -241,7 +241,9 @@ def falsify(
     note = (
         "weighted certificate: the runs are of the same loop in the weighted coordinates (integrated C e -> W_z C e, "
         "K_I -> K_I W_z^-1, disturbance w~ = W_w w through Gamma W_w^-1): their s, dw/dt, s0, energy and "
-        "disturbance are the weighted ones (the physical w is W_w^-1 w~)"
+        "disturbance are the weighted ones (the physical w is W_w^-1 w~); they are not runs of the physical loop, "
+        "so check_dissipation(run.trajectory, certificate) refuses them (other gains): re-simulate a run's physical "
+        "inputs with simulate to check it against the weighted certificate"
     )
     return replace(result, notes=tuple(result.notes) + (note,))
 
